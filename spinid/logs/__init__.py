@@ -1,0 +1,1 @@
+"""Flight logs: readers, topic profiles, the canonical flight table and its derivatives."""

@@ -1,0 +1,1 @@
+"""The paper's model, every equation written once: airframe, allocation, rotations, dynamics."""

@@ -1,0 +1,108 @@
+"""Quaternion and rotation helpers, vectorised over a leading sample axis.
+
+Convention: Hamilton quaternions, scalar first ``q = [w, x, y, z]``, body -> world, so that
+``R(q) @ v_B`` expresses a body vector in the world frame (paper Sec. IV-A, eq. 6).
+All functions accept a single quaternion of shape ``(4,)`` or a stack ``(n, 4)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+E3 = np.array([0.0, 0.0, 1.0])
+
+
+def quat_normalize(q: np.ndarray) -> np.ndarray:
+    """Return ``q / |q|`` (row-wise)."""
+    q = np.asarray(q, dtype=float)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a ⊗ b`` (row-wise, broadcasting)."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def quat_conjugate(q: np.ndarray) -> np.ndarray:
+    """Conjugate ``[w, -x, -y, -z]`` (the inverse of a unit quaternion)."""
+    q = np.asarray(q, dtype=float)
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_to_rotmat(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix ``R`` (body -> world) of unit quaternion(s); shape ``(..., 3, 3)``."""
+    w, x, y, z = np.moveaxis(quat_normalize(q), -1, 0)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=-2,
+    )
+
+
+def rotmat_to_quat(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion(s) ``[w, x, y, z]`` with ``w >= 0`` from rotation matrix(es)."""
+    R = np.asarray(R, dtype=float)
+    flat = R.reshape(-1, 3, 3)
+    out = np.empty((flat.shape[0], 4))
+    for k, m in enumerate(flat):
+        tr = np.trace(m)
+        if tr > 0:
+            s = 2.0 * np.sqrt(tr + 1.0)
+            out[k] = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s,
+                      (m[1, 0] - m[0, 1]) / s]
+        else:
+            i = int(np.argmax(np.diag(m)))
+            j, l = (i + 1) % 3, (i + 2) % 3
+            s = 2.0 * np.sqrt(1.0 + m[i, i] - m[j, j] - m[l, l])
+            v = np.empty(3)
+            v[i] = 0.25 * s
+            v[j] = (m[j, i] + m[i, j]) / s
+            v[l] = (m[l, i] + m[i, l]) / s
+            out[k] = [(m[l, j] - m[j, l]) / s, *v]
+    out *= np.where(out[:, :1] < 0, -1.0, 1.0)
+    return out.reshape(R.shape[:-2] + (4,))
+
+
+def rotate_body_to_world(q: np.ndarray, v_body: np.ndarray) -> np.ndarray:
+    """``R(q) v_B`` row-wise."""
+    return np.einsum("...ij,...j->...i", quat_to_rotmat(q), v_body)
+
+
+def rotate_world_to_body(q: np.ndarray, v_world: np.ndarray) -> np.ndarray:
+    """``R(q)^T v_W`` row-wise (e.g. body-frame velocity ``v_B = R^T v``, eq. 10)."""
+    return np.einsum("...ji,...j->...i", quat_to_rotmat(q), v_world)
+
+
+def quat_from_axis_angle(axis: np.ndarray, angle_rad: np.ndarray) -> np.ndarray:
+    """Quaternion of a rotation by ``angle_rad`` about unit ``axis``."""
+    axis = np.asarray(axis, dtype=float)
+    axis = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
+    half = 0.5 * np.asarray(angle_rad, dtype=float)[..., None]
+    return np.concatenate([np.cos(half), np.sin(half) * axis], axis=-1)
+
+
+def yaw_of(q: np.ndarray) -> np.ndarray:
+    """Heading angle [rad] of the body x axis projected on the world xy plane."""
+    R = quat_to_rotmat(q)
+    return np.arctan2(R[..., 1, 0], R[..., 0, 0])
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """Cross-product matrix ``[v]_x`` with ``[v]_x w = v x w``."""
+    x, y, z = np.asarray(v, dtype=float)
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])

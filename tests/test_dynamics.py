@@ -1,0 +1,106 @@
+import numpy as np
+import pytest
+
+from spinid.model import dynamics as dyn
+from spinid.model.airframe import load_airframe
+from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix, hover_thrusts
+from spinid.model.rotations import (
+    quat_from_axis_angle,
+    quat_multiply,
+    quat_normalize,
+    quat_to_rotmat,
+    rotmat_to_quat,
+)
+
+
+def test_hover_wrench_gives_zero_acceleration():
+    af = load_airframe("II")
+    F, tau = dyn.body_wrench(allocation_matrix(af), hover_thrusts(af)[None])
+    acc = dyn.translational_acceleration(np.array([[1.0, 0, 0, 0]]), np.zeros((1, 3)), F,
+                                         af.mass_kg, np.diag([0.3, 0.3, 0.1]))
+    np.testing.assert_allclose(acc, 0.0, atol=1e-12)
+    np.testing.assert_allclose(tau[0, :2], 0.0, atol=1e-12)
+
+
+def test_drag_residual_recovers_drag_times_body_velocity():
+    rng = np.random.default_rng(0)
+    q = quat_normalize(rng.normal(size=(50, 4)))
+    v = rng.normal(size=(50, 3)) * 3
+    F = rng.uniform(5, 15, 50)
+    D = np.diag([0.307, 0.325, 0.145])
+    acc = dyn.translational_acceleration(q, v, F, 1.1245, D)
+    eta = dyn.drag_residual(q, acc, F, 1.1245)
+    v_b = np.einsum("nji,nj->ni", quat_to_rotmat(q), v)
+    np.testing.assert_allclose(eta, v_b @ D.T, atol=1e-12)
+    # the IMU reads the same body specific force
+    f_b = dyn.specific_force_body(v_b, F, 1.1245, D)
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", quat_to_rotmat(q), f_b),
+                               acc + GRAVITY_MPS2 * np.array([0, 0, 1]), atol=1e-12)
+
+
+def test_rotor_inertia_moment_hand_computed():
+    # omega = (1, 2, 3) rad/s, rotors d = (+1, -1, -1), speeds (1000, 1100, 1200) rad/s,
+    # accelerations (10, -20, 30) rad/s^2, I_r = 2e-5 kg m^2.
+    # h_z = 2e-5 (1000 - 1100 - 1200) = -0.026 N m s; h_dot_z = 2e-5 (10 + 20 - 30) = 0
+    # omega x h = (2 h_z, -1 h_z, 0) = (-0.052, 0.026, 0)  ->  tau_ip = (0.052, -0.026, 0)
+    tau_ip = dyn.rotor_inertia_moment(np.array([1.0, 2.0, 3.0]), np.array([1000, 1100, 1200.0]),
+                                      np.array([10.0, -20.0, 30.0]), np.array([1.0, -1, -1]),
+                                      2e-5)
+    np.testing.assert_allclose(tau_ip, [0.052, -0.026, 0.0], atol=1e-15)
+    # spin-up reaction: accelerating rotor 1 (CCW) pushes the body clockwise (-z)
+    tau_ip = dyn.rotor_inertia_moment(np.zeros(3), np.zeros(3), np.array([100.0, 0, 0]),
+                                      np.array([1.0, -1, -1]), 2e-5)
+    np.testing.assert_allclose(tau_ip, [0, 0, -2e-3], atol=1e-15)
+
+
+def test_gyroscopic_term_hand_computed():
+    J = np.diag([5.90e-3, 5.43e-3, 4.65e-3])
+    w = np.array([1.0, 2.0, 3.0])
+    # J w = (5.90, 10.86, 13.95) e-3; w x Jw = (2*13.95 - 3*10.86, 3*5.90 - 1*13.95,
+    #        1*10.86 - 2*5.90) e-3 = (-4.68, 3.75, -0.94) e-3
+    np.testing.assert_allclose(dyn.gyroscopic_moment(w, J), [-4.68e-3, 3.75e-3, -0.94e-3],
+                               atol=1e-12)
+
+
+def test_angular_acceleration_and_residual_are_inverse():
+    rng = np.random.default_rng(1)
+    J = np.array([[5.9e-3, 1e-4, 0], [1e-4, 5.43e-3, 0], [0, 0, 4.65e-3]])
+    w = rng.normal(size=(20, 3)) * 4
+    tau = rng.normal(size=(20, 3)) * 0.05
+    tau_ip = rng.normal(size=(20, 3)) * 0.01
+    af = load_airframe("II")
+    c, A, B = af.aero.residual_or_zero()
+    v_b = rng.normal(size=(20, 3))
+    tau_aero = dyn.aero_residual_moment(v_b, w, c, A, B)
+    wdot = dyn.angular_acceleration(w, tau, tau_ip, tau_aero, J)
+    np.testing.assert_allclose(dyn.rotational_residual(w, wdot, tau, tau_ip, J), tau_aero,
+                               atol=1e-12)
+
+
+def test_quaternion_kinematics_preserve_norm_and_match_exact_rotation():
+    q = np.array([1.0, 0, 0, 0])
+    w = np.array([0.3, -0.2, 8.2])           # spinning at the prototype-II rate
+    dt = 1e-3
+    for _ in range(10_000):
+        q = dyn.quaternion_step(q, w, dt)
+    assert abs(np.linalg.norm(q) - 1.0) < 1e-12
+    exact = quat_from_axis_angle(w, np.linalg.norm(w) * 10.0)
+    assert min(np.abs(q - exact).max(), np.abs(q + exact).max()) < 1e-9
+    # the derivative of eq. (6) is tangent: d|q|^2/dt = 2 q . q_dot = 0
+    qs = quat_normalize(np.random.default_rng(2).normal(size=(10, 4)))
+    qd = dyn.quaternion_derivative(qs, np.random.default_rng(3).normal(size=(10, 3)))
+    np.testing.assert_allclose(np.sum(qs * qd, axis=1), 0.0, atol=1e-14)
+
+
+def test_rotmat_quat_round_trip_and_hamilton_product():
+    qs = quat_normalize(np.random.default_rng(4).normal(size=(30, 4)))
+    back = rotmat_to_quat(quat_to_rotmat(qs))
+    sign = np.sign(qs[:, :1])
+    np.testing.assert_allclose(back, qs * sign, atol=1e-12)
+    a, b = qs[:15], qs[15:]
+    np.testing.assert_allclose(quat_to_rotmat(quat_multiply(a, b)),
+                               quat_to_rotmat(a) @ quat_to_rotmat(b), atol=1e-12)
+
+
+def test_motor_lag():
+    assert dyn.motor_lag_derivative(1.0, 3.0, 0.02) == pytest.approx(100.0)
