@@ -1,0 +1,54 @@
+"""Message-type registry: ROS standard types plus the definitions spinid ships.
+
+Non-standard types used by the topic profiles (``mav_msgs``, ``mavros_msgs``, ``px4_msgs``,
+``spinid_msgs``) ship as ``.msg`` files under ``spinid/data/msg/<pkg>/msg/``. A user's
+``--msg-dir`` adds more (same layout, or flat ``.msg`` files named ``<pkg>/msg/<Name>.msg``
+relative to the directory). Definitions embedded in a bag win over both (readers pass them to
+rosbags' AnyReader, which prefers the bag's own).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys.store import Typestore
+
+from spinid.errors import LogError
+
+SHIPPED_MSG_DIR = Path(__file__).resolve().parent.parent / "data" / "msg"
+
+
+def _msg_files(root: Path) -> Iterable[tuple[str, Path]]:
+    """Yield ``(type_name, path)`` for every ``<pkg>/msg/<Name>.msg`` below ``root``."""
+    for path in sorted(root.rglob("*.msg")):
+        if path.parent.name == "msg" and path.parent.parent != root:
+            yield f"{path.parent.parent.name}/msg/{path.stem}", path
+        else:
+            raise LogError(f"{path}: message files must be laid out as <package>/msg/<Name>.msg")
+
+
+def message_definitions(msg_dirs: Iterable[str | Path] = ()) -> dict[str, str]:
+    """Shipped definitions, overridden by those found in ``msg_dirs`` (later wins)."""
+    defs: dict[str, str] = {}
+    for root in (SHIPPED_MSG_DIR, *map(Path, msg_dirs)):
+        if not root.is_dir():
+            raise LogError(f"{root}: --msg-dir is not a directory")
+        for name, path in _msg_files(root):
+            defs[name] = path.read_text()
+    return defs
+
+
+def make_typestore(msg_dirs: Iterable[str | Path] = (), *, ros1: bool = False) -> Typestore:
+    """A rosbags typestore (ROS 2 Humble or ROS 1 Noetic base) with spinid's and the user's
+    message definitions registered."""
+    store = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    types: dict = {}
+    for name, text in message_definitions(msg_dirs).items():
+        try:
+            types.update(get_types_from_msg(text, name))
+        except Exception as exc:  # rosbags raises several parser errors
+            raise LogError(f"{name}: cannot parse message definition ({exc})") from None
+    store.register(types)
+    return store
