@@ -1,0 +1,155 @@
+"""The explicit rule that picks alpha from the sweep table, and the sentence saying why.
+
+Two rules (paper Sec. VI-B weighs swept-FoV refresh, i.e. a short rotation period ``T_s``,
+against agile-flight performance at the highest reference speed):
+
+``margin`` (default)
+    Among the alphas whose e_RMSE at the criterion speed is within ``e_rmse_margin``
+    (relative) of the best and whose U95 there is within ``u95_margin`` (absolute, in
+    utilisation) of the best, pick the one with the shortest ``T_s``.
+``pareto``
+    Pareto front of (``T_s``, e_RMSE at the criterion speed), both minimised; pick the front
+    member closest (Euclidean) to the utopia point after min-max normalising both axes over
+    all candidates.
+
+Ties are broken by the smaller alpha, so the choice is unique and reproducible.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from spinid.errors import DesignError
+
+RULES = ("margin", "pareto")
+
+
+@dataclass(frozen=True)
+class SelectionRule:
+    """A selection rule and its margins (see the module docstring)."""
+
+    kind: str = "margin"
+    e_rmse_margin: float = 0.10
+    u95_margin: float = 0.05
+
+    def __post_init__(self) -> None:
+        if self.kind not in RULES:
+            raise DesignError(f"--rule: must be one of {', '.join(RULES)} (got {self.kind!r})")
+        if not self.e_rmse_margin >= 0:
+            raise DesignError(f"--e-rmse-margin: must be >= 0 (got {self.e_rmse_margin:g})")
+        if not self.u95_margin >= 0:
+            raise DesignError(f"--u95-margin: must be >= 0 (got {self.u95_margin:g})")
+
+    def describe(self, speed: str) -> str:
+        """One sentence stating the rule."""
+        if self.kind == "margin":
+            return (f"shortest T_s among the alphas whose e_RMSE at {speed} m/s is within "
+                    f"{self.e_rmse_margin:.0%} of the best and whose U95 at {speed} m/s is "
+                    f"within {self.u95_margin:g} of the best")
+        return (f"Pareto front of (T_s, e_RMSE at {speed} m/s); the front member nearest the "
+                "utopia point in min-max normalised coordinates")
+
+
+@dataclass(frozen=True)
+class Selection:
+    """The chosen alpha, the candidates that qualified, and the reason in words."""
+
+    alpha: float
+    reason: str
+    qualified: tuple[float, ...]
+    rule: SelectionRule
+
+
+def _columns(table: pd.DataFrame, speed: str) -> tuple[np.ndarray, ...]:
+    cols = ["alpha", "T_s_s", f"e_rmse_{speed}_m", f"u95_{speed}"]
+    missing = [c for c in cols if c not in table.columns]
+    if missing:
+        raise DesignError(f"sweep table lacks column(s) {', '.join(missing)} for the selection")
+    if table.empty:
+        raise DesignError("sweep table is empty: nothing to select from")
+    arrays = tuple(table[c].to_numpy(dtype=float) for c in cols)
+    bad = ~np.all(np.isfinite(np.vstack(arrays)), axis=0)
+    if bad.any():
+        raise DesignError("sweep table has non-finite T_s/e_RMSE/U95 at alpha "
+                          + ", ".join(f"{a:g}" for a in arrays[0][bad]))
+    return arrays
+
+
+def _first(order_keys: tuple[np.ndarray, ...], mask: np.ndarray) -> int:
+    """Index of the lexicographic minimum among ``mask`` (keys given most significant last)."""
+    idx = np.flatnonzero(mask)
+    return int(idx[np.lexsort(tuple(k[idx] for k in order_keys))[0]])
+
+
+def _margin(table: pd.DataFrame, rule: SelectionRule, speed: str) -> Selection:
+    alpha, ts, e, u = _columns(table, speed)
+    e_lim = e.min() * (1.0 + rule.e_rmse_margin)
+    u_lim = u.min() + rule.u95_margin
+    ok = (e <= e_lim + 1e-12) & (u <= u_lim + 1e-12)
+    head = (f"rule 'margin': {rule.describe(speed)} (e_RMSE <= {e_lim:.3f} m, best "
+            f"{e.min():.3f} m; U95 <= {u_lim:.3f}, best {u.min():.3f}). ")
+    excluded = []
+    for a, ei, ui in zip(alpha, e, u, strict=True):
+        why = []
+        if ei > e_lim + 1e-12:
+            why.append(f"e_RMSE {ei:.3f} m")
+        if ui > u_lim + 1e-12:
+            why.append(f"U95 {ui:.3f}")
+        if why:
+            excluded.append(f"{a:g} ({', '.join(why)})")
+    out = "; ".join(excluded) if excluded else "none"
+    if ok.any():
+        i = _first((alpha, ts), ok)
+        reason = (head + f"Qualified: {', '.join(f'{a:g}' for a in alpha[ok])}; excluded: "
+                  f"{out}. Selected alpha = {alpha[i]:g}: shortest T_s = {ts[i]:.2f} s among "
+                  f"the qualified, with e_RMSE {e[i]:.3f} m and U95 {u[i]:.3f} at {speed} m/s.")
+        return Selection(float(alpha[i]), reason, tuple(float(a) for a in alpha[ok]), rule)
+    i = _first((alpha, e), np.ones_like(ok))
+    reason = (head + f"No alpha meets both margins (excluded: {out}); falling back to the "
+              f"lowest e_RMSE: alpha = {alpha[i]:g} (e_RMSE {e[i]:.3f} m, T_s {ts[i]:.2f} s).")
+    return Selection(float(alpha[i]), reason, (), rule)
+
+
+def pareto_front(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Boolean mask of the points not dominated in (x, y), both minimised."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    dominated = ((x[None, :] <= x[:, None]) & (y[None, :] <= y[:, None])
+                 & ((x[None, :] < x[:, None]) | (y[None, :] < y[:, None])))
+    return ~dominated.any(axis=1)
+
+
+def _pareto(table: pd.DataFrame, rule: SelectionRule, speed: str) -> Selection:
+    alpha, ts, e, _ = _columns(table, speed)
+    front = pareto_front(ts, e)
+
+    def unit(v: np.ndarray) -> np.ndarray:
+        span = v.max() - v.min()
+        return (v - v.min()) / span if span > 0 else np.zeros_like(v)
+
+    dist = np.hypot(unit(ts), unit(e))
+    i = _first((alpha, dist), front)
+    dominated = ", ".join(f"{a:g}" for a in alpha[~front]) or "none"
+    reason = (f"rule 'pareto': {rule.describe(speed)}. Front: "
+              + ", ".join(f"{a:g} (T_s {t:.2f} s, e_RMSE {v:.3f} m, distance {d:.2f})"
+                          for a, t, v, d in zip(alpha[front], ts[front], e[front], dist[front],
+                                                strict=True))
+              + f"; dominated: {dominated}. Selected alpha = {alpha[i]:g}: nearest the utopia "
+              f"point (distance {dist[i]:.2f}).")
+    return Selection(float(alpha[i]), reason, tuple(float(a) for a in alpha[front]), rule)
+
+
+def select_alpha(table: pd.DataFrame, rule: SelectionRule, speed: str) -> Selection:
+    """Apply ``rule`` to the lemniscate rows of a sweep table at criterion speed ``speed``.
+
+    Parameters
+    ----------
+    table : DataFrame
+        One row per alpha with ``alpha``, ``T_s_s``, ``e_rmse_<speed>_m``, ``u95_<speed>``.
+    rule : SelectionRule
+    speed : str
+        Label of the criterion speed (e.g. ``"5"``), normally the highest reference speed.
+    """
+    return (_margin if rule.kind == "margin" else _pareto)(table, rule, speed)
