@@ -20,7 +20,7 @@ from matplotlib.patches import Patch
 #: Colour-blind-safe palette (Okabe & Ito), assigned in order to series/labels.
 PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442",
            "#000000")
-MEASURED_COLOR = "#222222"
+MEASURED_COLOR = "#3a3a3a"
 
 STYLE = {
     "font.size": 10,
@@ -49,6 +49,12 @@ def _figure(width_in: float, height_in: float) -> Figure:
     fig = Figure(figsize=(width_in, height_in), layout="constrained")
     FigureCanvasAgg(fig)
     return fig
+
+
+def _legend_above(ax, ncols: int, **kwargs) -> None:
+    """Legend in one row above the axes, right-aligned (keeps the data unobstructed)."""
+    ax.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), ncols=ncols, borderaxespad=0.2,
+              handlelength=1.6, columnspacing=1.2, **kwargs)
 
 
 def _rms(x: np.ndarray) -> float:
@@ -105,7 +111,7 @@ def residuals_over_time(t, residuals: Mapping[str, np.ndarray], ylabel: str,
             ax.axhline(0.0, color="#888888", lw=0.8)
             ax.set_title(name, loc="left")
             ax.set_ylabel(ylabel)
-            ax.legend(loc="upper right", ncols=min(cols.shape[1], 4))
+            _legend_above(ax, ncols=min(cols.shape[1], 4))
         axes[-1].set_xlabel("time [s]")
         if title:
             fig.suptitle(title)
@@ -114,7 +120,7 @@ def residuals_over_time(t, residuals: Mapping[str, np.ndarray], ylabel: str,
 
 def predicted_vs_measured(t, measured, predicted: Mapping[str, np.ndarray],
                           axis_labels: Sequence[str] = ("x", "y", "z"), units: str = "m/s²",
-                          quantity: str = "a_B", title: str | None = None) -> Figure:
+                          quantity: str = r"a_B", title: str | None = None) -> Figure:
     """Measured vs model-predicted 3-axis signal, one panel per axis, RMSE in the legend.
 
     Parameters
@@ -130,7 +136,8 @@ def predicted_vs_measured(t, measured, predicted: Mapping[str, np.ndarray],
     units : str
         Unit of the signal, shown on the y axes.
     quantity : str
-        Symbol of the signal, shown on the y axes.
+        Mathtext symbol of the signal (e.g. ``"a_B"``, ``r"\\dot\\omega"``); the axis
+        label is ``$<quantity>$ (<axis>) [<units>]``.
     title : str, optional
         Figure title.
 
@@ -147,13 +154,13 @@ def predicted_vs_measured(t, measured, predicted: Mapping[str, np.ndarray],
         fig = _figure(10.0, 1.4 + 2.0 * k)
         axes = fig.subplots(k, 1, sharex=True, squeeze=False)[:, 0]
         for j, ax in enumerate(axes):
-            ax.plot(t, y[:, j], color=MEASURED_COLOR, lw=1.0, label="measured")
+            ax.plot(t, y[:, j], color=MEASURED_COLOR, lw=0.8, alpha=0.55, label="measured")
             for i, (tier, p) in enumerate(predicted.items()):
                 p = _as_1d(tier, t, p)
                 ax.plot(t, p[:, j], color=PALETTE[i % len(PALETTE)], lw=1.1, alpha=0.9,
                         label=f"{tier} (RMSE {_rms(p[:, j] - y[:, j]):.3g})")
-            ax.set_ylabel(f"{quantity},{axis_labels[j]} [{units}]")
-            ax.legend(loc="upper right", ncols=min(len(predicted) + 1, 4))
+            ax.set_ylabel(f"${quantity}$ ({axis_labels[j]}) [{units}]")
+            _legend_above(ax, ncols=min(len(predicted) + 1, 4))
         axes[-1].set_xlabel("time [s]")
         if title:
             fig.suptitle(title)
@@ -198,16 +205,17 @@ def spin_window(t, omega_z, window: tuple[float, float], mean: float | None = No
         fig = _figure(10.0, 3.6)
         ax = fig.add_subplot()
         ax.axvspan(t0, t1, color=PALETTE[5], alpha=0.15, lw=0, label="steady window")
-        ax.plot(t, w, color=PALETTE[0], lw=1.0, label="Ω_z")
+        ax.plot(t, w, color=PALETTE[0], lw=1.0, label=r"$\Omega_z$")
         ax.fill_between([t0, t1], mean - std, mean + std, color=PALETTE[1], alpha=0.25, lw=0)
-        ax.hlines(mean, t0, t1, color=PALETTE[1], lw=2.0, label="window mean ± σ")
+        ax.hlines(mean, t0, t1, color=PALETTE[1], lw=2.0, label=r"window mean $\pm\,\sigma$")
         period = 2.0 * np.pi / abs(mean) if mean else float("inf")
-        ax.text(0.01, 0.96, f"Ω̄_z = {mean:.3g} ± {std:.2g} rad/s   T_s = 2π/Ω̄_z = {period:.3g} s",
+        ax.text(0.01, 0.96, rf"$\bar{{\Omega}}_z = {mean:.3g} \pm {std:.2g}$ rad/s     "
+                rf"$T_s = 2\pi/\bar{{\Omega}}_z = {period:.3g}$ s",
                 transform=ax.transAxes, va="top", ha="left",
                 bbox={"facecolor": "white", "edgecolor": "#cccccc", "boxstyle": "round"})
         ax.set_xlabel("time [s]")
-        ax.set_ylabel("Ω_z [rad/s]")
-        ax.legend(loc="lower right", ncols=3)
+        ax.set_ylabel(r"$\Omega_z$ [rad/s]")
+        _legend_above(ax, ncols=3)
         if title:
             ax.set_title(title, loc="left")
     return fig
@@ -269,7 +277,7 @@ def tracking_error_distributions(errors: Mapping[tuple[str, float], np.ndarray],
                    for i, lab in enumerate(labels)]
         handles.append(matplotlib.lines.Line2D([], [], marker="o", ls="", color="white",
                                                markeredgecolor="#111111", label="RMSE"))
-        ax.legend(handles=handles, loc="upper left", ncols=len(handles))
+        _legend_above(ax, ncols=len(handles), handles=handles)
         if title:
             ax.set_title(title, loc="left")
     return fig
@@ -319,7 +327,8 @@ def trajectories(ref, flown: Mapping[str, np.ndarray], t=None,
         side.set_xlabel("time [s]" if t is not None else "sample")
         side.set_ylabel("z [m]")
         side.set_title("height", loc="left")
-        top.legend(loc="best")
+        handles, names = top.get_legend_handles_labels()
+        fig.legend(handles, names, loc="outside upper center", ncols=len(names))
         if title:
             fig.suptitle(title)
     return fig
@@ -365,8 +374,8 @@ def tradeoff(T_s, e_rmse, labels: Sequence[str], selected: str | None = None,
             ax.annotate(lab + ("  (selected)" if is_sel else ""), (ts[i], e[i]),
                         textcoords="offset points", xytext=(8, 6), fontsize=9,
                         fontweight="bold" if is_sel else "normal")
-        ax.set_xlabel("self-rotation period T_s [s]   (shorter = faster FoV refresh)")
-        ax.set_ylabel("position tracking e_RMSE [m]")
+        ax.set_xlabel(r"self-rotation period $T_s$ [s]   (shorter = faster FoV refresh)")
+        ax.set_ylabel(r"position tracking $e_\mathrm{RMSE}$ [m]")
         ax.margins(x=0.25, y=0.25)
         ax.text(0.99, 0.02, "better ↙", transform=ax.transAxes, ha="right", va="bottom",
                 color="#5b6573")
@@ -377,14 +386,14 @@ def tradeoff(T_s, e_rmse, labels: Sequence[str], selected: str | None = None,
 
 def fov_envelope(envelopes: Mapping[str, tuple[float, float]],
                  marks: Mapping[str, float] | None = None, title: str | None = None) -> Figure:
-    """Vertical coverage as elevation wedges on a half-polar plot (eq. 4, Sec. VI-A).
+    """Vertical coverage as elevation fans on a half-polar plot (eq. 4, Sec. VI-A).
 
     Parameters
     ----------
     envelopes : mapping of str to (float, float)
         Label → (lowest, highest) elevation covered [deg], negative below the horizon;
         e.g. the native Mid-360 band (-7, 52) and the swept envelope of a tilted,
-        self-rotating mount.
+        self-rotating mount (eq. 4).
     marks : mapping of str to float, optional
         Label → elevation [deg] drawn as a dashed ray (e.g. an obstacle edge at -18.4°).
     title : str, optional
@@ -393,10 +402,11 @@ def fov_envelope(envelopes: Mapping[str, tuple[float, float]],
     Returns
     -------
     matplotlib.figure.Figure
-        Each envelope is a ring (outermost first) annotated with its span in degrees.
+        One fan per envelope from the sensor origin (first envelope outermost; radii only
+        separate the fans), each labelled with its span in degrees.
     """
     with matplotlib.rc_context(STYLE):
-        fig = _figure(7.0, 5.4)
+        fig = _figure(8.0, 4.6)
         ax = fig.add_subplot(projection="polar")
         ax.set_thetamin(-90)
         ax.set_thetamax(90)
@@ -406,28 +416,29 @@ def fov_envelope(envelopes: Mapping[str, tuple[float, float]],
             lo, hi = float(lo), float(hi)
             if not hi > lo:
                 raise ValueError(f"envelope {label!r}: upper {hi} must exceed lower {lo} deg")
-            r_out = 1.0 - i * (0.8 / n)
-            r_in = r_out - 0.7 * (0.8 / n)
+            radius = 1.0 - 0.55 * i / n
             theta = np.radians(np.linspace(lo, hi, 181))
             color = PALETTE[i % len(PALETTE)]
-            ax.fill_between(theta, r_in, r_out, color=color, alpha=0.45, lw=0)
-            ax.plot(theta, np.full_like(theta, r_out), color=color, lw=1.2)
-            handles.append(Patch(facecolor=color, alpha=0.45,
-                                 label=f"{label}: {lo:+.1f}° … {hi:+.1f}° ({hi - lo:.1f}°)"))
+            ax.fill_between(theta, 0.0, radius, color=color, alpha=0.30, lw=0)
+            ax.plot(np.concatenate([[theta[0]], theta, [theta[-1]]]),
+                    np.concatenate([[0.0], np.full_like(theta, radius), [0.0]]),
+                    color=color, lw=1.4)
+            handles.append(Patch(facecolor=color, edgecolor=color, alpha=0.5,
+                                 label=f"{label}: {lo:+.1f}° to {hi:+.1f}°  ({hi - lo:.0f}°)"))
         dash = (0, (4, 3))
         for label, elev in (marks or {}).items():
             th = np.radians(float(elev))
-            ax.plot([th, th], [0, 1.05], color="#111111", lw=1.1, ls=dash)
+            ax.plot([th, th], [0.0, 1.05], color="#111111", lw=1.2, ls=dash)
             handles.append(matplotlib.lines.Line2D([], [], color="#111111", ls=dash,
                                                    label=f"{label} ({float(elev):+.1f}°)"))
-        ax.set_ylim(0, 1.08)
+        ax.set_ylim(0, 1.06)
         ax.set_yticks([])
-        ax.set_thetagrids(range(-90, 91, 30), [f"{d}°" for d in range(-90, 91, 30)])
+        ax.set_thetagrids(range(-90, 91, 15),
+                          [f"{d}°" if d % 30 == 0 else "" for d in range(-90, 91, 15)])
         ax.grid(True, color="#dfe3e8")
-        ax.text(np.radians(0), 1.16, "horizon", ha="left", va="center", fontsize=8,
-                color="#5b6573")
-        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.55, 0.98),
-                  fontsize=8.5)
+        fig.legend(handles=handles, loc="outside right center", fontsize=9,
+                   title="vertical coverage (elevation, 0° = horizon)", title_fontsize=9,
+                   alignment="left")
         if title:
             ax.set_title(title, loc="left")
     return fig

@@ -35,7 +35,7 @@ ul, ol { margin: 6px 0 10px; padding-left: 22px; max-width: 880px; }
 code {
   font-family: "SFMono-Regular", Menlo, Consolas, "DejaVu Sans Mono", monospace;
   font-size: 12.5px; background: var(--soft); padding: 1px 5px; border-radius: 4px;
-  word-break: break-all;
+  overflow-wrap: anywhere;
 }
 .cards {
   display: grid; grid-template-columns: repeat(auto-fill, minmax(200px, 1fr)); gap: 12px;
@@ -45,19 +45,14 @@ code {
   border: 1px solid var(--line); border-left: 4px solid var(--accent); border-radius: 8px;
   padding: 10px 14px; background: #fbfcfd;
 }
-.card .label {
-  color: var(--muted); font-size: 11.5px; text-transform: uppercase; letter-spacing: .6px;
-}
+.card .label { color: var(--muted); font-size: 12.5px; font-weight: 500; }
 .card .value {
   font-size: 20px; font-weight: 600; margin-top: 2px; font-variant-numeric: tabular-nums;
   overflow-wrap: anywhere;
 }
 .table-wrap { overflow-x: auto; margin: 8px 0 18px; }
 table { border-collapse: collapse; font-size: 13.5px; font-variant-numeric: tabular-nums; }
-caption {
-  caption-side: top; text-align: left; color: var(--muted); font-size: 13px;
-  padding: 0 0 6px; max-width: 880px;
-}
+p.caption { color: var(--muted); font-size: 13px; margin: 0 0 6px; }
 th, td { padding: 6px 12px; border-bottom: 1px solid var(--line); text-align: left; }
 thead th {
   background: var(--soft); border-bottom: 2px solid #bfc7d2; font-weight: 600;
@@ -77,7 +72,6 @@ figure img {
   border-radius: 6px; background: #ffffff;
 }
 figcaption { color: var(--muted); font-size: 13px; margin-top: 6px; max-width: 880px; }
-figcaption .num, caption .num { color: var(--ink); font-weight: 600; }
 dl.prov { display: grid; grid-template-columns: 170px 1fr; gap: 4px 16px; margin: 8px 0 14px; }
 dl.prov dt { color: var(--muted); }
 dl.prov dd { margin: 0; }
@@ -134,8 +128,9 @@ TEMPLATE = """<!DOCTYPE html>
 {%- if inputs %}
 <section id="inputs" class="section" data-section="Inputs">
 <h2>Inputs</h2>
-<div class="table-wrap"><table>
-<caption>Files this report was computed from (directories hash their sorted files).</caption>
+<div class="table-wrap">
+<p class="caption">Files this report was computed from (directories hash their sorted files).</p>
+<table>
 <thead><tr><th>Path</th><th>Kind</th><th class="num">Size</th><th>SHA-256</th></tr></thead>
 <tbody>
 {%- for f in inputs %}
@@ -154,8 +149,9 @@ TEMPLATE = """<!DOCTYPE html>
 {%- if b.kind == "text" %}
 {{ b.html }}
 {%- elif b.kind == "table" %}
-<div class="table-wrap"><table>
-{%- if b.caption %}<caption>{{ b.caption }}</caption>{% endif %}
+<div class="table-wrap">
+{%- if b.caption %}<p class="caption">{{ b.caption }}</p>{% endif %}
+<table>
 <thead><tr>
 {%- for h in b.header %}<th{% if h.num %} class="num"{% endif %}>{{ h.text }}</th>{% endfor -%}
 </tr></thead>
