@@ -63,7 +63,7 @@ def build(seed: int = 0) -> Report:
         "This demo exercises every building block of a spinid report with **synthetic** "
         "signals. Real reports come from `spinid fit`, `spinid validate`, "
         "`spinid sweep-alpha` and `spinid perception` with `--report FILE.html`.",
-        {"Ω̄_z (window)": f"{omega_mean:.2f} rad/s", "T_s": f"{period:.2f} s",
+        {"mean Ω_z (steady window)": f"{omega_mean:.2f} rad/s", "T_s": f"{period:.2f} s",
          "selected": "prototype II", "e_RMSE at 5 m/s (II)": f"{rmse5['II']:.3f} m"})
     rep.inputs([Path(__file__)])
 

@@ -6,6 +6,7 @@ import datetime as _dt
 import hashlib
 import os
 import platform
+import subprocess
 import sys
 from dataclasses import dataclass
 from importlib import metadata
@@ -38,11 +39,32 @@ def package_versions(names: tuple[str, ...] = KEY_PACKAGES) -> dict[str, str]:
     return versions
 
 
+def source_revision() -> str | None:
+    """``git describe --always --dirty`` of the spinid checkout, or None when not in one."""
+    root = Path(__file__).resolve().parents[2]
+    if not (root / ".git").exists():
+        return None
+    try:
+        out = subprocess.run(["git", "-C", str(root), "describe", "--always", "--dirty"],
+                             capture_output=True, text=True, timeout=5, check=True)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None
+
+
+def default_command() -> tuple[str, ...]:
+    """``sys.argv`` with the program reduced to its file name (``spinid fit ...``)."""
+    if not sys.argv:
+        return ()
+    return (Path(sys.argv[0]).name, *sys.argv[1:])
+
+
 @dataclass(frozen=True)
 class Provenance:
     """Everything needed to say how a report was produced."""
 
     spinid_version: str
+    source_revision: str | None
     command: tuple[str, ...]
     date_utc: str
     seeds: dict
@@ -52,10 +74,11 @@ class Provenance:
 
     @classmethod
     def collect(cls, command: list[str] | None = None, seeds: dict | None = None) -> Provenance:
-        """Collect provenance now; ``command`` defaults to ``sys.argv``."""
-        cmd = tuple(str(c) for c in (sys.argv if command is None else command))
+        """Collect provenance now; ``command`` defaults to :func:`default_command`."""
+        cmd = default_command() if command is None else tuple(str(c) for c in command)
         return cls(
             spinid_version=__version__,
+            source_revision=source_revision(),
             command=cmd,
             date_utc=utc_now().strftime("%Y-%m-%d %H:%M:%S UTC"),
             seeds=dict(seeds or {}),

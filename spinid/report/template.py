@@ -180,7 +180,8 @@ TEMPLATE = """<!DOCTYPE html>
 <section id="provenance" class="section" data-section="Provenance">
 <h2>Provenance</h2>
 <dl class="prov">
-<dt>spinid version</dt><dd>{{ prov.spinid_version }}</dd>
+<dt>spinid version</dt><dd>{{ prov.spinid_version }}
+{%- if prov.source_revision %} (source <code>{{ prov.source_revision }}</code>){% endif %}</dd>
 <dt>Command line</dt><dd><code>{{ command or "(not recorded)" }}</code></dd>
 <dt>Date</dt><dd>{{ prov.date_utc }}</dd>
 <dt>Seeds</dt><dd>
