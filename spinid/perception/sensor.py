@@ -1,0 +1,116 @@
+"""LiDAR sensor model: native vertical bounds, range limits and the tilted mount (Sec. V-B).
+
+Frames
+------
+* World ``W``: z up. Body ``B``: front-left-up (FLU), attitude ``q`` body -> world.
+* Sensor ``S``: the body frame rotated by ``+beta`` about the body y axis, i.e.
+  ``R_BS = R_y(beta)`` maps sensor vectors into the body frame. With FLU axes a positive
+  rotation about y turns x towards -z, so the sensor's forward axis is pitched *down* by
+  ``beta``: forward rays reach ``theta_l - beta`` (-32 deg for the Mid-360 at 25 deg) and
+  rearward rays are raised to ``theta_l + beta`` (+18 deg). This is the sign that matches the
+  paper's fixed tilted reference, which "reaches 32 deg [downward] but only within a fixed
+  forward sector" (Sec. VI-A). The sensor origin is taken at the body origin.
+
+The vertical angle of a direction ``u_S`` in the sensor frame is
+``theta_S = asin(e3 . u_S / |u_S|)``; a point ``x`` is inside the instantaneous field of view
+at pose ``(p_k, R_k)`` when ``r_min <= |x - p_k| <= R_l`` and
+``theta_l <= theta_S,k(x) <= theta_u`` with ``u_S = R_BS^T R_k^T (x - p_k)`` — the first two
+conditions of the observed set ``O_n`` (Sec. V-B); line of sight is checked by ray casting in
+:mod:`spinid.perception.scene`. The horizontal field of view is the full 360 deg.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from spinid.errors import AirframeError
+from spinid.model.airframe import Airframe
+
+
+def rot_y(angle_rad: float) -> np.ndarray:
+    """Rotation matrix about the y axis by ``angle_rad`` (x turns towards -z for > 0)."""
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+@dataclass(frozen=True)
+class LidarModel:
+    """A 360-deg-azimuth LiDAR with native vertical bounds, range limits and a tilt.
+
+    Attributes
+    ----------
+    lower_deg, upper_deg : float
+        Native vertical bounds ``(theta_l, theta_u)`` in the sensor frame [deg].
+    range_min_m, range_max_m : float
+        Range limits ``(r_min, R_l)`` [m].
+    tilt_deg : float
+        Mount tilt ``beta`` [deg] about the body y axis (positive: sensor front pitched down).
+    """
+
+    lower_deg: float = -7.0
+    upper_deg: float = 52.0
+    range_min_m: float = 0.1
+    range_max_m: float = 9.0
+    tilt_deg: float = 25.0
+
+    def __post_init__(self) -> None:
+        if not -90.0 <= self.lower_deg < self.upper_deg <= 90.0:
+            raise AirframeError(f"lidar vertical bounds must satisfy -90 <= lower < upper <= 90 "
+                                f"(got {self.lower_deg}, {self.upper_deg})")
+        if not 0.0 <= self.range_min_m < self.range_max_m:
+            raise AirframeError(f"lidar range must satisfy 0 <= min < max "
+                                f"(got {self.range_min_m}, {self.range_max_m})")
+        if not -90.0 <= self.tilt_deg <= 90.0:
+            raise AirframeError(f"lidar tilt must lie in [-90, 90] deg (got {self.tilt_deg})")
+
+    @classmethod
+    def from_airframe(cls, airframe: Airframe, tilt_deg: float | None = None) -> LidarModel:
+        """The airframe's ``[lidar]`` table, optionally with another tilt (e.g. 0 for a
+        horizontal reference mount)."""
+        li = airframe.lidar
+        return cls(lower_deg=li.vfov_lower_deg, upper_deg=li.vfov_upper_deg,
+                   range_min_m=li.range_min_m, range_max_m=li.range_max_m,
+                   tilt_deg=li.tilt_deg if tilt_deg is None else float(tilt_deg))
+
+    @property
+    def native_vfov_deg(self) -> float:
+        """``theta_u - theta_l`` [deg]."""
+        return self.upper_deg - self.lower_deg
+
+    @property
+    def body_from_sensor(self) -> np.ndarray:
+        """``R_BS = R_y(beta)``: sensor-frame vectors into the body frame."""
+        return rot_y(math.radians(self.tilt_deg))
+
+    def sensor_rotations(self, body_to_world: np.ndarray) -> np.ndarray:
+        """``R_WS = R_WB R_BS`` for a stack of body attitudes ``(n, 3, 3)``."""
+        return np.asarray(body_to_world) @ self.body_from_sensor
+
+    def in_vertical_fov(self, dirs_sensor: np.ndarray) -> np.ndarray:
+        """Whether unit sensor-frame directions satisfy ``theta_l <= theta_S <= theta_u``.
+
+        Compared through ``sin theta_S = u_z`` (monotone on [-90, 90] deg), no arcsin needed.
+        """
+        z = np.asarray(dirs_sensor)[..., 2]
+        return (z >= math.sin(math.radians(self.lower_deg))) & \
+            (z <= math.sin(math.radians(self.upper_deg)))
+
+    def ray_grid(self, vertical_step_deg: float, azimuth_step_deg: float) -> np.ndarray:
+        """Unit ray directions in the sensor frame on a regular angular grid ``(n, 3)``.
+
+        Elevations from ``theta_l`` to ``theta_u`` inclusive, azimuths over 360 deg. This is
+        an idealised, uniform sampling of the field of view (the Mid-360's non-repetitive
+        pattern fills the same envelope densely within a fraction of a second).
+        """
+        if vertical_step_deg <= 0 or azimuth_step_deg <= 0:
+            raise ValueError("ray grid steps must be > 0")
+        n_el = max(2, int(math.ceil(self.native_vfov_deg / vertical_step_deg)) + 1)
+        el = np.radians(np.linspace(self.lower_deg, self.upper_deg, n_el))
+        n_az = max(1, int(round(360.0 / azimuth_step_deg)))
+        az = np.arange(n_az) * (2.0 * math.pi / n_az)
+        E, A = np.meshgrid(el, az, indexing="ij")
+        return np.stack([np.cos(E) * np.cos(A), np.cos(E) * np.sin(A), np.sin(E)],
+                        axis=-1).reshape(-1, 3)
