@@ -111,6 +111,7 @@ def test_markup_subset():
                     "<ol><li>a</li><li>b</li></ol>")
     assert str(markup.render("`**not bold**` 2*3*4")) == (
         "<p><code>**not bold**</code> 2*3*4</p>")
+    assert str(markup.render("a\x000\x00b `c`")) == "<p>a0b <code>c</code></p>"
 
 
 def test_table_formatting_and_highlights(tmp_path):

@@ -21,7 +21,7 @@ _NUMBERED = re.compile(r"^\s*\d+[.)]\s+(.*)$")
 
 def inline(text: str) -> Markup:
     """Escape ``text`` and apply the inline subset (code, bold, italic)."""
-    out = escape(text, quote=True)
+    out = escape(text.replace("\x00", ""), quote=True)
     codes: list[str] = []
 
     def _stash(m: re.Match) -> str:
