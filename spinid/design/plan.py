@@ -134,3 +134,30 @@ class SweepPlan:
         """The gate task at every speed and seed index for one (the selected) alpha."""
         return [self._task(GATES, alpha, v, i, self.flight_duration_s)
                 for i in range(self.n_seeds) for v in self.speeds_mps]
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """What a worker sends back for one run (small: metrics plus downsampled traces).
+
+    Attributes
+    ----------
+    key : RunKey
+    seed : int
+        The seed the run was simulated with.
+    metrics : dict of str to float
+        The simulator's closed-loop metrics (``e_rmse_m``, ``df_rms_n``, ``u95``, ...).
+    spin : dict or None
+        Hover runs: the spin-rate estimator's ``omega_z_mean_radps``, ``omega_z_std_radps``,
+        ``T_s_s`` and ``window`` (t0, t1) [s] on the steady-hover window.
+    trace : dict of str to ndarray
+        Downsampled signals for plots: ``t_s``, ``ref_pos_m`` (n, 3) and ``pos_m`` (n, 3)
+        for flights, ``t_s`` and ``omega_z_radps`` for hovers, and ``error_m`` (position
+        error norm) for flights.
+    """
+
+    key: RunKey
+    seed: int
+    metrics: dict[str, float]
+    spin: dict | None = None
+    trace: dict[str, np.ndarray] = field(default_factory=dict, compare=False, repr=False)
