@@ -38,8 +38,8 @@ class ExecutorConfig:
     scheduler : str or None
         Dask scheduler address (``tcp://host:8786``, ``inproc://...``); only with ``dask``.
         Its workers must have spinid installed.
-    progress : bool
-        Show a progress bar on stderr.
+    progress : bool or None
+        Show a progress bar on stderr (None: only when stderr is a terminal).
     connect_timeout_s : float
         How long to wait for a Dask scheduler.
     """
@@ -47,7 +47,7 @@ class ExecutorConfig:
     kind: str = "process"
     jobs: int | None = None
     scheduler: str | None = None
-    progress: bool = False
+    progress: bool | None = False
     connect_timeout_s: float = 10.0
 
     def __post_init__(self) -> None:
@@ -87,7 +87,8 @@ def _timed(fn: Callable[[Any], Any], item: Any) -> tuple[Any, float]:
 
 
 def _bar(cfg: ExecutorConfig, total: int, desc: str) -> tqdm:
-    return tqdm(total=total, desc=desc, unit="run", disable=not cfg.progress, file=sys.stderr,
+    disable = None if cfg.progress is None else not cfg.progress    # None: only on a tty
+    return tqdm(total=total, desc=desc, unit="run", disable=disable, file=sys.stderr,
                 leave=False, dynamic_ncols=True)
 
 
