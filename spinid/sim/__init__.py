@@ -1,0 +1,1 @@
+"""Closed-loop simulator: plant, sensors, NMPC + INDI control, trajectories and flight logs."""

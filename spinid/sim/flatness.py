@@ -1,0 +1,127 @@
+"""Differential-flatness references for the NMPC (paper Sec. V-A), written once in casadi.
+
+Given the reference position, velocity and acceleration of the trajectory at the shooting
+nodes, the NMPC needs the reference thrust axis ``b3_ref``, the roll/pitch body rates
+``omega_xy_ref`` and the rotor thrusts ``f_ref`` (= ``u_ref`` in steady state) that realise
+them. All functions build casadi expressions (``SX`` or ``MX``), so the same equations are
+evaluated inside the compiled QP builder (:mod:`spinid.sim.nmpc_codegen`) and numerically
+through :func:`spinid.sim.nmpc_codegen.reference_function`.
+
+The equations:
+
+* thrust vector, eq. (5) solved for the thrust with the nominal drag:
+  ``F R e3 / m = a_ref + g e3 + R (D/m) R^T v_ref``, so ``b3_ref`` is its direction and
+  ``F_ref = m |.|``; ``R`` is the attitude of the linearisation trajectory at that node
+  (drag is anisotropic in B);
+* body rates from the motion of the thrust axis: ``omega_W,perp = b3 x b3_dot`` with
+  ``b3_dot`` by finite differences over the nodes (the flat output's jerk), expressed in the
+  reference attitude ``R_ref = [x_ref, y_ref, b3_ref]`` that keeps the heading of ``R``;
+  the yaw rate is not a reference (yaw is left to the passive spin) but the measured spin
+  rate ``omega_z`` enters the moments below;
+* roll/pitch moment that holds ``omega_dot = 0`` in eq. (7) at ``omega_ref = [omega_xy_ref,
+  omega_z]``: ``tau_xy = [tau_aero + omega x J omega - tau_ip,gyro]_xy`` with ``tau_aero`` of
+  eq. (8) at the reference body velocity ``R_ref^T v_ref`` and ``tau_ip,gyro = -omega x h_r``
+  (the spin-up part of ``tau_ip`` acts on yaw only);
+* rotor thrusts from the allocation, ``f_ref = M_Fxy^-1 [F_ref; tau_xy]`` (eq. 1 rows F,
+  tau_x, tau_y; the pseudo-inverse for more than three rotors).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+
+def quat_to_rotmat(q):
+    """Rotation matrix ``R`` (body -> world) of a unit Hamilton quaternion ``[w, x, y, z]``."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return ca.vertcat(
+        ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+        ca.horzcat(2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+        ca.horzcat(2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
+    )
+
+
+def thrust_vector(acc_ref, vel_ref, rotmat, drag_over_mass, gravity):
+    """Mass-specific thrust vector ``F R e3 / m = a + g e3 + R (D/m) R^T v`` [m/s^2] (eq. 5)."""
+    return (acc_ref + ca.vertcat(0, 0, gravity)
+            + ca.mtimes(rotmat, ca.mtimes(drag_over_mass, ca.mtimes(rotmat.T, vel_ref))))
+
+
+def reference_attitude(b3, rotmat):
+    """``R_ref = [x_ref, y_ref, b3]``: the thrust axis ``b3`` with the heading of ``R``.
+
+    ``y_ref = b3 x x_B / |.|``, ``x_ref = y_ref x b3`` (yaw is not a reference; it is taken
+    from the attitude ``R`` of the linearisation trajectory).
+    """
+    y_axis = ca.cross(b3, rotmat[:, 0])
+    y_axis = y_axis / ca.norm_2(y_axis)
+    return ca.horzcat(ca.cross(y_axis, b3), y_axis, b3)
+
+
+def body_rate_xy(b3_prev, b3_next, span_s, b3, ref_rotmat):
+    """Roll/pitch body rates ``(R_ref^T (b3 x b3_dot))_xy`` [rad/s], ``b3_dot`` by finite
+    difference over the nodes."""
+    b3_dot = (b3_next - b3_prev) / span_s
+    return ca.mtimes(ref_rotmat.T, ca.cross(b3, b3_dot))[0:2]
+
+
+def roll_pitch_moment(omega, v_body, rotor_momentum_z, inertia, bias, velocity_coeff,
+                      rate_coeff):
+    """Rotor moment ``tau_xy`` [N m] that gives ``omega_dot = 0`` in eq. (7) at ``omega``.
+
+    ``tau = tau_aero + omega x J omega + omega x h_r`` with ``tau_aero`` of eq. (8) and
+    ``h_r = rotor_momentum_z e3``; only the x, y rows are returned.
+    """
+    tau_aero = bias + ca.mtimes(velocity_coeff, v_body) + ca.mtimes(rate_coeff, omega)
+    gyro = ca.cross(omega, ca.mtimes(inertia, omega))
+    rotor_gyro = ca.cross(omega, ca.vertcat(0, 0, rotor_momentum_z))
+    return (tau_aero + gyro + rotor_gyro)[0:2]
+
+
+def rotor_momentum_z(thrusts, spin_directions, rotor_inertia, thrust_coefficient, floor_n):
+    """``h_r,z = I_r sum_i d_i varpi_i`` [N m s] with ``varpi_i = sqrt(f_i / k_t)``."""
+    speeds = ca.sqrt(ca.fmax(thrusts, floor_n) / thrust_coefficient)
+    return rotor_inertia * ca.dot(spin_directions, speeds)
+
+
+def node_references(states, p_ref, v_ref, a_ref, omega_z, dt_s, prm):
+    """References at all ``N+1`` nodes as a ``(11 + N_rotors, N+1)`` casadi matrix.
+
+    Parameters
+    ----------
+    states : (16, N+1) casadi matrix
+        Linearisation trajectory ``[p, q, v, omega, f]``; supplies each node's attitude ``R``
+        and rotor thrusts (for ``h_r``).
+    p_ref, v_ref, a_ref : (3, N+1) casadi matrices
+        Reference position [m], velocity [m/s], acceleration [m/s^2] in W.
+    omega_z : casadi scalar
+        Measured spin rate [rad/s] used for every node.
+    dt_s : casadi scalar
+        Node spacing [s].
+    prm : dict
+        Nominal model terms (keys of :func:`spinid.sim.nmpc_codegen.parameter_blocks`).
+
+    Returns
+    -------
+    Rows ``[p_ref (3), b3_ref (3), v_ref (3), omega_xy_ref (2), f_ref (N_rotors)]``.
+    """
+    n_nodes = states.shape[1]
+    rots = [quat_to_rotmat(states[3:7, k]) for k in range(n_nodes)]
+    thrust_vecs = [thrust_vector(a_ref[:, k], v_ref[:, k], rots[k], prm["drag_over_mass"],
+                                 prm["gravity_mps2"]) for k in range(n_nodes)]
+    norms = [ca.norm_2(t) for t in thrust_vecs]
+    b3 = [t / n for t, n in zip(thrust_vecs, norms, strict=True)]
+    cols = []
+    for k in range(n_nodes):
+        lo, hi = max(k - 1, 0), min(k + 1, n_nodes - 1)
+        ref_rot = reference_attitude(b3[k], rots[k])
+        omega_xy = body_rate_xy(b3[lo], b3[hi], (hi - lo) * dt_s, b3[k], ref_rot)
+        omega = ca.vertcat(omega_xy, omega_z)
+        h_z = rotor_momentum_z(states[13:, k], prm["spin_directions"], prm["rotor_inertia"],
+                               prm["thrust_coefficient"], prm["thrust_floor"])
+        tau_xy = roll_pitch_moment(omega, ca.mtimes(ref_rot.T, v_ref[:, k]), h_z,
+                                   prm["inertia"], prm["residual_bias"],
+                                   prm["residual_velocity"], prm["residual_rate"])
+        f_ref = ca.mtimes(prm["m_fxy_pinv"], ca.vertcat(prm["mass_kg"] * norms[k], tau_xy))
+        cols.append(ca.vertcat(p_ref[:, k], b3[k], v_ref[:, k], omega_xy, f_ref))
+    return ca.horzcat(*cols)

@@ -1,0 +1,318 @@
+"""NMPC (paper Sec. V-A) on its own: model, condensed QP, references, closed loop.
+
+The closed-loop tests fly the NMPC against a minimal truth written here with
+:mod:`spinid.model.dynamics` (RK4 at 2 ms, piecewise-constant commands, rotor lag, tau_ip),
+i.e. the same nominal model integrated independently of the casadi code, plus a linear yaw
+damping torque chosen so that the passive spin settles at 8 rad/s.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from spinid.model import dynamics as dyn
+from spinid.model.airframe import AeroCoefficients, load_airframe
+from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix, hover_thrusts
+from spinid.model.rotations import quat_from_axis_angle, rotate_world_to_body
+from spinid.sim import nmpc_codegen as cg
+from spinid.sim.nmpc import NMPC, NMPCConfig, _shift_matrix
+
+SPIN_RADPS = 8.0
+CONTROL_DT = 0.01
+PLANT_DT = 0.002
+
+
+def _test_airframe():
+    """Prototype II with its identified drag and the roll/pitch rows of c, A_v, B_omega.
+
+    The yaw row of the printed residual is dropped: with eq. (7) as printed its B_omega[z, z]
+    < 0 destabilises the spin, which the harness instead holds with its own yaw damping.
+    """
+    af = load_airframe("II")
+    bias, vel, rate = af.aero.residual_or_zero()
+    keep_xy = np.diag([1.0, 1.0, 0.0])
+    return af.with_aero(AeroCoefficients(drag_over_mass=af.aero.drag_over_mass,
+                                         residual_bias=keep_xy @ bias,
+                                         residual_velocity=keep_xy @ vel,
+                                         residual_rate=keep_xy @ rate))
+
+
+class Plant:
+    """Truth for the tests: eqs. (5)-(8), (13) with tau_ip, plus yaw damping ``-k omega_z``."""
+
+    def __init__(self, af, x0):
+        self.af, self.x = af, np.array(x0, dtype=float)
+        self.alloc = allocation_matrix(af)
+        self.bias, self.vel, self.rate = af.aero.residual_or_zero()
+        f_hover = hover_thrusts(af)
+        tau_z = self.alloc[3] @ f_hover - self.bias[2]
+        self.yaw_damping = tau_z / SPIN_RADPS  # spin equilibrium at SPIN_RADPS in hover
+
+    def deriv(self, x, u):
+        af = self.af
+        q, v, om, f = x[3:7], x[7:10], x[10:13], x[13:]
+        thrust, tau = dyn.body_wrench(self.alloc, f)
+        acc = dyn.translational_acceleration(q, v, thrust, af.mass_kg, af.aero.drag_or_zero())
+        f_dot = dyn.motor_lag_derivative(f, u, af.motor_time_constant_s)
+        speeds = np.sqrt(f / af.thrust_coefficient_n_s2)
+        tau_ip = dyn.rotor_inertia_moment(om, speeds, f_dot / (2 * af.thrust_coefficient_n_s2
+                                                               * speeds),
+                                          af.rotor_spin_directions, af.rotor_inertia_kg_m2)
+        tau_aero = dyn.aero_residual_moment(rotate_world_to_body(q, v), om, self.bias,
+                                            self.vel, self.rate)
+        tau_aero = tau_aero + np.array([0.0, 0.0, self.yaw_damping * om[2]])
+        om_dot = dyn.angular_acceleration(om, tau, tau_ip, tau_aero, af.inertia_kg_m2)
+        return np.concatenate([v, dyn.quaternion_derivative(q, om), acc, om_dot, f_dot])
+
+    def advance(self, u, duration):
+        h = PLANT_DT
+        for _ in range(int(round(duration / h))):
+            x = self.x
+            k1 = self.deriv(x, u)
+            k2 = self.deriv(x + h / 2 * k1, u)
+            k3 = self.deriv(x + h / 2 * k2, u)
+            k4 = self.deriv(x + h * k3, u)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            x[3:7] /= np.linalg.norm(x[3:7])
+            self.x = x
+        return self.x
+
+
+def hover_state(af, p=(0.0, 0.0, 1.0), spin=SPIN_RADPS):
+    x = np.zeros(16)
+    x[0:3] = p
+    x[3] = 1.0
+    x[12] = spin
+    x[13:] = hover_thrusts(af)
+    return x
+
+
+def fly(af, x0, reference, duration, config=None):
+    """Closed loop at 100 Hz; ``reference(t) -> (p, v, a)`` arrays of shape (n, 3)."""
+    config = config or NMPCConfig()
+    ctrl = NMPC(af, config)
+    plant = Plant(af, x0)
+    nodes = np.arange(config.horizon + 1) * config.dt_s
+    log_t, log_x, log_u, log_p = [], [], [], []
+    for k in range(int(round(duration / CONTROL_DT))):
+        t = k * CONTROL_DT
+        p_ref, v_ref, a_ref = reference(t + nodes)
+        u = ctrl.step(plant.x, p_ref, v_ref, a_ref)
+        log_t.append(t)
+        log_x.append(plant.x.copy())
+        log_u.append(u)
+        log_p.append(p_ref[0])
+        plant.advance(u, CONTROL_DT)
+    return (np.array(log_t), np.array(log_x), np.array(log_u), np.array(log_p), ctrl)
+
+
+def hold(point):
+    point = np.asarray(point, dtype=float)
+
+    def ref(t):
+        n = len(t)
+        return np.tile(point, (n, 1)), np.zeros((n, 3)), np.zeros((n, 3))
+    return ref
+
+
+def circle(radius, speed, height=1.0):
+    rate = speed / radius
+
+    def ref(t):
+        c, s, z = np.cos(rate * t), np.sin(rate * t), np.zeros_like(t)
+        return (np.c_[radius * c, radius * s, z + height],
+                np.c_[-speed * s, speed * c, z],
+                np.c_[-speed * rate * c, -speed * rate * s, z])
+    return ref
+
+
+# --------------------------------------------------------------------------- model / QP
+
+
+def test_prediction_model_rates_match_dynamics_module():
+    af = load_airframe("II")  # full printed aero, tau_ip on
+    cfg = NMPCConfig()
+    par = cg.pack_parameters(af, cfg.dt_s, cfg.stage_weights(3), cfg.stage_weights(3),
+                             np.full(3, cfg.r_u))
+    xs, fs, fds = ca.SX.sym("x", 13), ca.SX.sym("f", 3), ca.SX.sym("fd", 3)
+    ps = ca.SX.sym("p", par.size)
+    rates = ca.Function("r", [xs, fs, fds, ps],
+                        [cg.rigid_body_rates(xs, fs, fds, cg.unpack_parameters(ps, 3))])
+    plant = Plant(af, hover_state(af))
+    plant.yaw_damping = 0.0
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        x = hover_state(af)
+        x[3:7] = quat_from_axis_angle(rng.normal(size=3), rng.uniform(0, np.pi))
+        x[7:10], x[10:13] = rng.normal(size=3) * 3, rng.normal(size=3) * 5
+        x[13:] = rng.uniform(0.5, 6.5, 3)
+        u = rng.uniform(0.001, 7.0, 3)
+        want = plant.deriv(x, u)
+        got = np.array(rates(x[:13], x[13:], want[13:], par)).ravel()
+        np.testing.assert_allclose(got, want[:13], rtol=1e-10, atol=1e-10)
+
+
+def _qp_inputs(af, rng):
+    cfg = NMPCConfig()
+    n = cfg.horizon
+    par = cg.pack_parameters(af, cfg.dt_s, cfg.stage_weights(3), cfg.stage_weights(3),
+                             np.full(3, cfg.r_u))
+    x0 = hover_state(af)
+    x0[3:7] = quat_from_axis_angle(rng.normal(size=3), 0.3)
+    x0[7:10], x0[10:12] = rng.normal(size=3), rng.normal(size=2) * 0.5
+    u_bar = hover_thrusts(af)[None] + rng.normal(size=(n, 3)) * 0.3
+    p_ref, v_ref, a_ref = circle(2.0, 2.0)(np.arange(n + 1) * cfg.dt_s)
+    return cfg, (x0, u_bar, p_ref, v_ref, a_ref, par)
+
+
+def test_condensed_qp_is_gauss_newton_of_the_shooting_problem():
+    """H = J^T J + R, g = J^T r for the residual r(U) of the rolled-out model, by casadi AD."""
+    af = load_airframe("II")
+    cfg, inputs = _qp_inputs(af, np.random.default_rng(5))
+    qp, _ = cg.evaluators(3, cfg.horizon, cfg.substeps)
+    for buf, val in zip(qp.inputs, inputs, strict=True):
+        np.copyto(buf, val)
+    qp()
+    hess, grad, x_bar, u_ref = qp.outputs
+    x0, u_bar, p_ref, v_ref, a_ref, par = inputs
+    fns = cg.build_functions(3, cfg.horizon, cfg.substeps)
+    refs = np.array(fns.references(x_bar.T, p_ref.T, v_ref.T, a_ref.T, par))
+    np.testing.assert_allclose(refs[11:, :-1].T, u_ref, rtol=1e-12)
+    u_sym = ca.MX.sym("U", 3, cfg.horizon)
+    traj = fns.rollout(x0, u_sym, par)
+    w = np.sqrt(cfg.stage_weights(3))
+    res = [w * cg.stage_error(traj[:, k], refs[:, k]) for k in range(1, cfg.horizon + 1)]
+    res += [np.sqrt(cfg.r_u) * (u_sym[:, k] - refs[11:, k]) for k in range(cfg.horizon)]
+    r = ca.vertcat(*res)
+    fj = ca.Function("fj", [u_sym], [r, ca.jacobian(r, ca.vec(u_sym))])
+    r_val, j_val = (np.array(v) for v in fj(u_bar.T))
+    np.testing.assert_allclose(hess, j_val.T @ j_val, rtol=1e-9, atol=1e-9 * np.abs(hess).max())
+    np.testing.assert_allclose(grad, j_val.T @ r_val.ravel(), rtol=1e-9,
+                               atol=1e-9 * np.abs(grad).max())
+    assert np.linalg.eigvalsh(hess).min() >= cfg.r_u * 0.999
+
+
+def test_compiled_and_in_memory_qp_agree():
+    af = load_airframe("II")
+    cfg, inputs = _qp_inputs(af, np.random.default_rng(6))
+    outs = []
+    for compiled in (True, False):
+        qp, _ = cg.evaluators(3, cfg.horizon, cfg.substeps, compiled=compiled)
+        assert isinstance(qp, cg.NativeEvaluator if compiled else cg.InMemoryEvaluator)
+        for buf, val in zip(qp.inputs, inputs, strict=True):
+            np.copyto(buf, val)
+        qp()
+        outs.append([o.copy() for o in qp.outputs])
+    for a, b in zip(*outs, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+
+
+def test_flatness_references_hover_tilt_and_drag():
+    af = load_airframe("II")
+    n = 5
+    refs_fn = cg.reference_function(n, 3)
+    par = cg.pack_parameters(af, 0.05, np.ones(13), np.ones(13), np.ones(3))
+    xs = np.tile(hover_state(af, spin=0.0), (n, 1))
+    zero = np.zeros((n, 3))
+    level = np.array(refs_fn(xs.T, zero.T, zero.T, zero.T, par))
+    np.testing.assert_allclose(level[3:6].T, np.tile([0, 0, 1.0], (n, 1)), atol=1e-12)
+    # hover with the identified residual: thrusts give mg and cancel c_xy (eq. 7, omega = 0)
+    f_ref = level[11:].T
+    wrench = f_ref @ allocation_matrix(af).T
+    np.testing.assert_allclose(wrench[:, 0], af.mass_kg * GRAVITY_MPS2, rtol=1e-12)
+    np.testing.assert_allclose(wrench[:, 1:3], np.tile(af.aero.residual_bias[:2], (n, 1)),
+                               atol=1e-12)
+    # constant horizontal acceleration and velocity: axis along a + g e3 + (D/m) v, no rates
+    acc = np.tile([3.0, 0.0, 0.0], (n, 1))
+    vel = np.tile([0.0, 2.0, 0.0], (n, 1))
+    tilted = np.array(refs_fn(xs.T, zero.T, vel.T, acc.T, par))
+    want = np.array([3.0, 0.325 * 2.0, GRAVITY_MPS2])
+    np.testing.assert_allclose(tilted[3:6].T, np.tile(want / np.linalg.norm(want), (n, 1)),
+                               atol=1e-12)
+    np.testing.assert_allclose(tilted[9:11], 0.0, atol=1e-12)
+    assert np.sum(tilted[11:, 0]) == pytest.approx(af.mass_kg * np.linalg.norm(want))
+    # thrust axis turning at a known rate -> body roll/pitch rate of that size
+    rate, g_tilt = 1.0, 3.0
+    t = np.arange(n) * 0.05
+    acc = np.c_[g_tilt * np.cos(rate * t), g_tilt * np.sin(rate * t), 0 * t]
+    turning = np.array(refs_fn(xs.T, zero.T, zero.T, acc.T, par))
+    tilt = np.arctan2(g_tilt, GRAVITY_MPS2)
+    assert np.linalg.norm(turning[9:11, 2]) == pytest.approx(rate * np.sin(tilt), rel=1e-3)
+
+
+def test_warm_start_shift_interpolates():
+    s = _shift_matrix(20, 0.2)
+    ramp = np.arange(20.0)[:, None] * np.ones((1, 3))
+    shifted = s @ ramp
+    np.testing.assert_allclose(shifted[:-1, 0], np.arange(19) + 0.2)
+    assert shifted[-1, 0] == 19.0
+    np.testing.assert_allclose(s.sum(axis=1), 1.0)
+    np.testing.assert_allclose(_shift_matrix(20, 1.0) @ ramp, np.r_[np.arange(1, 20), 19][:, None]
+                               * np.ones((1, 3)))
+
+
+# --------------------------------------------------------------------------- closed loop
+
+
+def test_hover_holds_position_while_spinning():
+    af = _test_airframe()
+    t, x, u, _, ctrl = fly(af, hover_state(af), hold([0.0, 0.0, 1.0]), 5.0)
+    late = t >= 2.0
+    err = np.linalg.norm(x[late, :3] - [0.0, 0.0, 1.0], axis=1)
+    assert err.max() < 0.03, err.max()
+    assert np.mean(x[late, 12]) == pytest.approx(SPIN_RADPS, abs=0.5)
+    assert np.all(u >= af.thrust_min_n) and np.all(u <= af.thrust_max_n)
+    assert ctrl.qp_failures == 0
+    assert ctrl.timing_ms.shape == (len(t),)
+    pred = ctrl.predicted_states()
+    assert pred.shape == (21, 16)
+    np.testing.assert_allclose(pred[0], x[-1])
+    assert np.linalg.norm(pred[-1, :3] - [0, 0, 1]) < 0.05
+
+
+def test_converges_from_half_metre_offset():
+    af = _test_airframe()
+    x0 = hover_state(af, p=(0.5, 0.0, 1.0))
+    t, x, u, _, _ = fly(af, x0, hold([0.0, 0.0, 1.0]), 4.0)
+    err = np.linalg.norm(x[:, :3] - [0.0, 0.0, 1.0], axis=1)
+    assert err[0] == pytest.approx(0.5)
+    assert err[t >= 2.5].max() < 0.05, err[t >= 2.5].max()
+    assert np.all(u >= af.thrust_min_n) and np.all(u <= af.thrust_max_n)
+
+
+def test_tracks_circle_at_2mps_with_bounded_error():
+    af = _test_airframe()
+    ref = circle(2.0, 2.0)
+    p0, _, _ = ref(np.zeros(1))
+    t, x, u, p_ref, ctrl = fly(af, hover_state(af, p=p0[0]), ref, 7.0)
+    err = np.linalg.norm(x[:, :3] - p_ref, axis=1)
+    steady = t >= 2.5
+    assert err[steady].max() < 0.15, err[steady].max()
+    assert np.sqrt(np.mean(err[steady] ** 2)) < 0.08
+    assert np.all(u >= af.thrust_min_n) and np.all(u <= af.thrust_max_n)
+    assert np.abs(x[:, 12]).max() > 4.0  # still spinning while tracking
+    assert ctrl.qp_failures == 0
+
+
+def test_aggressive_reference_saturates_but_respects_bounds():
+    af = _test_airframe()
+    t, x, u, _, _ = fly(af, hover_state(af), hold([3.0, 0.0, 2.0]), 1.0)
+    assert np.all(u >= af.thrust_min_n) and np.all(u <= af.thrust_max_n)
+    assert np.isclose(u, af.thrust_max_n).any() or np.isclose(u, af.thrust_min_n).any()
+
+
+def test_same_inputs_give_identical_commands():
+    af = _test_airframe()
+    ref = circle(2.0, 2.0)
+    nodes = np.arange(21) * 0.05
+    states = np.tile(hover_state(af, p=(2.0, 0.0, 1.0)), (30, 1))
+    states[:, :3] += np.random.default_rng(11).normal(size=(30, 3)) * 0.02
+    outs = []
+    for _ in range(2):
+        ctrl = NMPC(af)
+        outs.append(np.array([ctrl.step(x, *ref(k * CONTROL_DT + nodes))
+                              for k, x in enumerate(states)]))
+    np.testing.assert_array_equal(outs[0], outs[1])
+    assert np.ptp(outs[0], axis=0).max() > 0.1  # the commands do respond to the states
