@@ -46,7 +46,8 @@ def _finite_xyz(xyz: np.ndarray, path: Path) -> np.ndarray:
     return xyz[ok]
 
 
-def _read_header(path: Path, terminator: re.Pattern[bytes]) -> tuple[list[str], int]:
+def _read_header(path: Path, terminator: re.Pattern[bytes],
+                 kind: str) -> tuple[list[str], int]:
     """Header lines (decoded, stripped) up to and including the line matching
     ``terminator``, and the byte offset of the data that follows it."""
     lines: list[str] = []
@@ -60,7 +61,7 @@ def _read_header(path: Path, terminator: re.Pattern[bytes]) -> tuple[list[str], 
             try:
                 line = raw.decode("ascii").strip()
             except UnicodeDecodeError:
-                raise LogError(f"{path}: header is not ASCII text") from None
+                raise LogError(f"{path}: not a {kind} file (header is not ASCII text)") from None
             lines.append(line)
             if terminator.match(raw):
                 return lines, offset
@@ -79,7 +80,7 @@ def read_ply(path: str | Path) -> np.ndarray:
         magic = fh.readline(8).strip()
     if magic != b"ply":
         raise LogError(f"{path}: not a PLY file (first line is not 'ply')")
-    lines, data_offset = _read_header(path, re.compile(rb"^end_header\s*$"))
+    lines, data_offset = _read_header(path, re.compile(rb"^end_header\s*$"), "PLY")
     if data_offset < 0:
         raise LogError(f"{path}: PLY header has no 'end_header' line")
     fmt = None
@@ -168,7 +169,7 @@ def read_pcd(path: str | Path) -> np.ndarray:
     path = Path(path)
     if not path.is_file():
         raise LogError(f"{path}: no such file")
-    lines, data_offset = _read_header(path, re.compile(rb"^DATA\b"))
+    lines, data_offset = _read_header(path, re.compile(rb"^DATA\b"), "PCD")
     if data_offset < 0:
         raise LogError(f"{path}: not a PCD file (no 'DATA' header line)")
     hdr: dict[str, list[str]] = {}

@@ -14,8 +14,9 @@ arcs ``a0(e) <= |a| <= a1(e)`` (``a0 = acos c_hi``, ``a1 = acos c_lo``). A yaw s
     ``L(e, psi) = 2 (a1 - a0) + min(psi, 2 a0) + min(psi, 2 pi - 2 a1)``
 
 and the covered solid angle is ``Omega(psi) = integral of L(e, psi) cos(e) de``, evaluated by
-quadrature in ``sin e`` with break points at the four critical elevations
-``theta_l -+ beta``, ``theta_u -+ beta``. After one full turn (``psi = 2 pi``) every
+Gauss-Legendre quadrature in ``sin e`` between the elevations where ``L`` has kinks (the
+critical elevations ``theta_l -+ beta``, ``theta_u -+ beta`` and those where a widened arc
+closes its gap). After one full turn (``psi = 2 pi``) every
 elevation in ``[theta_l - beta, theta_u + beta]`` (clipped to +-90 deg) is covered at every
 azimuth, so the envelope is ``FoV_native + 2 beta`` (eq. 4: 109 deg for the Mid-360 at
 25 deg) and
@@ -40,7 +41,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import quad
 from scipy.optimize import brentq
 
 from spinid.perception.sensor import LidarModel
@@ -121,28 +121,43 @@ def covered_azimuth_rad(lidar: LidarModel, elevation_rad: np.ndarray,
     return np.where(empty | (a1 < a0), 0.0, np.minimum(length, 2.0 * math.pi))
 
 
-def _critical_sines(lidar: LidarModel) -> list[float]:
-    b = abs(lidar.tilt_deg)
-    pts = {-1.0, 1.0}
+def _break_sines(lidar: LidarModel, psi: float) -> np.ndarray:
+    """``sin e`` of every elevation where ``L(e, psi)`` has a kink or a square-root end:
+    ``c_lo(e)`` or ``c_hi(e)`` equal to +-1 (arc ends) or to +-cos(psi / 2) (a widened arc
+    closing its gap). Each solves ``cos(beta) sin e + k sin(beta) cos e = sin theta``."""
+    beta = math.radians(abs(lidar.tilt_deg))
+    cb, sb = math.cos(beta), math.sin(beta)
+    out = [-1.0, 1.0]
     for th in (lidar.lower_deg, lidar.upper_deg):
-        for e in (th - b, th + b, 180.0 - th - b, 180.0 - th + b, -180.0 - th - b,
-                  -180.0 - th + b):
-            if -90.0 < e < 90.0:
-                pts.add(math.sin(math.radians(e)))
-    return sorted(pts)
+        st = math.sin(math.radians(th))
+        for k in (1.0, -1.0, math.cos(psi / 2.0), -math.cos(psi / 2.0)):
+            r = math.hypot(cb, k * sb)
+            if abs(st) > r:
+                continue
+            phi = math.atan2(k * sb, cb)
+            base = math.asin(st / r)
+            for e in (base - phi, math.pi - base - phi):
+                e = (e + math.pi) % (2.0 * math.pi) - math.pi
+                if -0.5 * math.pi < e < 0.5 * math.pi:
+                    out.append(math.sin(e))
+    return np.unique(out)
+
+
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(48)
 
 
 def solid_angle_after_sweep_sr(lidar: LidarModel, yaw_swept_rad: float) -> float:
     """Solid angle [sr] covered by a level body after turning ``yaw_swept_rad`` about world z.
 
-    ``Omega(0)`` is the native solid angle; ``Omega(2 pi)`` is ``Omega_eff``.
+    ``Omega(0)`` is the native solid angle; ``Omega(2 pi)`` is ``Omega_eff``. Gauss-Legendre
+    quadrature in ``sin e`` on each smooth piece between the break points.
     """
-    def integrand(s: float) -> float:
-        return float(covered_azimuth_rad(lidar, np.arcsin(np.clip(s, -1, 1)), yaw_swept_rad))
-
-    knots = _critical_sines(lidar)
-    return float(sum(quad(integrand, a, b, limit=200, epsabs=1e-10)[0]
-                     for a, b in zip(knots[:-1], knots[1:], strict=True) if b > a))
+    psi = min(max(float(yaw_swept_rad), 0.0), 2.0 * math.pi)
+    knots = _break_sines(lidar, psi)
+    a, b = knots[:-1, None], knots[1:, None]
+    s = 0.5 * (b - a) * _GL_NODES + 0.5 * (a + b)
+    L = covered_azimuth_rad(lidar, np.arcsin(np.clip(s, -1.0, 1.0)), psi)
+    return float(np.sum(0.5 * (b - a) * (L @ _GL_WEIGHTS[:, None])))
 
 
 def yaw_to_reach_rad(lidar: LidarModel, solid_angle_sr: float) -> float:
