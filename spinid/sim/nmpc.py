@@ -108,7 +108,8 @@ class NMPC:
         self._u_min = np.full(n * nr, airframe.thrust_min_n)
         self._u_max = np.full(n * nr, airframe.thrust_max_n)
         self._shift = _shift_matrix(n, config.control_period_s / config.dt_s)
-        self._solver: daqp.Model | None = None
+        self._lower, self._upper = np.empty(n * nr), np.empty(n * nr)
+        self._no_rows = np.zeros((0, n * nr))
         self._u_plan: np.ndarray | None = None
         self._times_ms: list[float] = []
         self.qp_failures = 0
@@ -145,13 +146,11 @@ class NMPC:
                 out=self._u_bar)
         self._qp()
         u_flat = self._u_bar.ravel()
-        lower, upper = self._u_min - u_flat, self._u_max - u_flat
-        if self._solver is None:
-            self._solver = daqp.Model()
-            self._solver.setup(self._hess, self._grad, np.zeros((0, u_flat.size)), upper, lower)
-        else:
-            self._solver.update(H=self._hess, f=self._grad, bupper=upper, blower=lower)
-        du, _, flag, _ = self._solver.solve()
+        np.subtract(self._u_min, u_flat, out=self._lower)
+        np.subtract(self._u_max, u_flat, out=self._upper)
+        # a fresh daqp solve of this 60-variable box QP is faster than Model.update + solve
+        du, _, flag, _ = daqp.solve(self._hess, self._grad, self._no_rows, self._upper,
+                                    self._lower)
         if flag < 0:  # keep the shifted plan rather than apply a failed step
             self.qp_failures += 1
             du = np.zeros_like(u_flat)

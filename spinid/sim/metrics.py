@@ -1,0 +1,112 @@
+"""Closed-loop metrics of the paper's Table II and Sec. VI-D, computed from a flight table.
+
+All are computed from what a log holds (the canonical table: estimated state, IMU, rotor
+speeds, commands, reference), so they mean the same on simulated and real flights:
+
+* ``e_rmse_m``: RMS of the Euclidean position error ``|p - p_ref|`` over the metric window;
+* ``df_rms_n``: RMS of the Euclidean norm of the INDI correction, ``|u_INDI - u_NMPC|`` [N];
+* ``u95``: 95th percentile over time of ``max_i f_i / u_max``, ``f_i = k_t varpi_i^2`` from the
+  measured rotor speeds;
+* ``omega_z_mean_radps``, ``omega_z_std_radps``: gyro yaw rate over the last 12 s;
+* ``recovery_time_s``: after a disturbance starts, the time until ``|p - p_ref|`` is back
+  within 0.15 m for good (0 if it never left, NaN if it never returns);
+  ``recovery_after_peak_s`` counts from the displacement peak, ``max_displacement_m`` is the
+  peak;
+* ``solver_ms_*``: NMPC step wall time (median, p95, max; the first, initialising step
+  excluded).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from spinid.logs import schema
+
+RECOVERY_RADIUS_M = 0.15
+SPIN_WINDOW_S = 12.0
+
+
+def position_error(table: pd.DataFrame) -> np.ndarray:
+    """``|p - p_ref|`` [m] per row."""
+    return np.linalg.norm(table[schema.POSITION].to_numpy()
+                          - table[schema.REFERENCE_POSITION].to_numpy(), axis=1)
+
+
+def rms(x: np.ndarray) -> float:
+    """Root mean square (NaN for an empty array)."""
+    return float(np.sqrt(np.mean(np.square(x)))) if x.size else float("nan")
+
+
+def spin_statistics(table: pd.DataFrame, window_s: float = SPIN_WINDOW_S) -> tuple[float, float]:
+    """Mean and standard deviation of the gyro yaw rate over the last ``window_s``."""
+    t = table[schema.TIME].to_numpy()
+    w = table[schema.ANGULAR_RATE[2]].to_numpy()[t >= t[-1] - window_s]
+    return float(np.mean(w)), float(np.std(w))
+
+
+def recovery(t: np.ndarray, err: np.ndarray, onset_s: float,
+             radius_m: float = RECOVERY_RADIUS_M) -> dict[str, float]:
+    """Recovery metrics after a disturbance starting at ``onset_s`` (module docstring)."""
+    after = t >= onset_s
+    ta, ea = t[after], err[after]
+    if ta.size == 0:
+        return {"recovery_time_s": float("nan"), "recovery_after_peak_s": float("nan"),
+                "max_displacement_m": float("nan")}
+    i_peak = int(np.argmax(ea))
+    outside = np.flatnonzero(ea > radius_m)
+    if outside.size == 0:
+        back = onset_s
+    elif outside[-1] == ea.size - 1:
+        back = float("nan")
+    else:
+        back = float(ta[outside[-1] + 1])
+    return {"recovery_time_s": back - onset_s,
+            "recovery_after_peak_s": max(back - float(ta[i_peak]), 0.0) if outside.size
+            else 0.0,
+            "max_displacement_m": float(ea[i_peak])}
+
+
+def solver_timing(timing_ms: np.ndarray) -> dict[str, float]:
+    """Median, 95th percentile and maximum NMPC step time [ms] (first step excluded)."""
+    t = np.asarray(timing_ms, dtype=float)[1:]
+    if t.size == 0:
+        return {"solver_ms_median": float("nan"), "solver_ms_p95": float("nan"),
+                "solver_ms_max": float("nan")}
+    return {"solver_ms_median": float(np.median(t)), "solver_ms_p95": float(np.percentile(t, 95)),
+            "solver_ms_max": float(np.max(t))}
+
+
+def flight_metrics(table: pd.DataFrame, *, k_t: float, u_max: float, metric_start_s: float,
+                   onset_s: float | None = None) -> dict[str, float]:
+    """Tracking, correction, utilisation and spin metrics of one flight table."""
+    n = schema.count_rotors(table.columns)
+    t = table[schema.TIME].to_numpy()
+    err = position_error(table)
+    win = t >= metric_start_s
+    corr = (table[schema.thrust_command(n)].to_numpy()
+            - table[schema.nmpc_command(n)].to_numpy())
+    thrust = k_t * np.square(table[schema.rotor_speed(n)].to_numpy())
+    mean, std = spin_statistics(table)
+    out = {
+        "e_rmse_m": rms(err[win]),
+        "e_max_m": float(np.max(err[win])) if win.any() else float("nan"),
+        "df_rms_n": rms(np.linalg.norm(corr[win], axis=1)),
+        "u95": float(np.percentile(np.max(thrust[win], axis=1) / u_max, 95)) if win.any()
+        else float("nan"),
+        "omega_z_mean_radps": mean,
+        "omega_z_std_radps": std,
+    }
+    if onset_s is not None:
+        out.update(recovery(t, err, onset_s))
+    return out
+
+
+def passage_metrics(table: pd.DataFrame, length_m: float, height_m: float) -> dict[str, float]:
+    """Deviation from the passage centre line (``y = 0``, ``z = height``) inside the tunnel."""
+    p = table[schema.POSITION].to_numpy()
+    inside = (p[:, 0] >= 0.0) & (p[:, 0] <= length_m)
+    dev = np.hypot(p[inside, 1], p[inside, 2] - height_m)
+    if dev.size == 0:
+        return {"passage_mean_dev_m": float("nan"), "passage_max_dev_m": float("nan")}
+    return {"passage_mean_dev_m": float(np.mean(dev)), "passage_max_dev_m": float(np.max(dev))}

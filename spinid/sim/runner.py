@@ -1,0 +1,351 @@
+"""Closed-loop scenarios: truth plant + sensors + NMPC + INDI, returned as a flight log would be.
+
+:func:`run_scenario` is the entry point the alpha-sweep calls (a :class:`ScenarioSpec` is a
+frozen, picklable dataclass, so it can be shipped to process pools or Dask workers).
+
+Schedule (:class:`~spinid.sim.inner.LoopRates`, default NMPC 100 Hz, INDI/IMU/rotor speeds
+500 Hz, plant RK4 1 kHz). At each NMPC tick ``t_k``:
+
+1. odometry = truth at ``t_k - latency`` + estimator errors (:mod:`spinid.sim.sensors`);
+   the controller state is ``[p, q, v, omega]`` of the odometry and the thrusts from the
+   latest measured rotor speeds (nominal ``k_t``);
+2. the NMPC gets the reference at ``t_k + i dt`` (``i = 0..N``) and returns ``u_NMPC``;
+3. the compiled inner loop (:mod:`spinid.sim.inner`) runs the INDI ticks and the plant up to
+   ``t_{k+1}`` with the disturbances of the spec.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+import pandas as pd
+from scipy.spatial.transform import Rotation, Slerp
+
+from spinid.errors import SpinidError
+from spinid.logs import schema
+from spinid.model.airframe import Airframe
+from spinid.model.allocation import hover_thrusts
+from spinid.model.rotations import quat_multiply, rotate_body_to_world, rotate_world_to_body
+from spinid.model.yaw_damping import YawDampingLaw, calibrated_yaw_law
+from spinid.sim import metrics as met
+from spinid.sim.disturbances import disturbance_inputs, onset_s
+from spinid.sim.indi import (
+    IndiConfig,
+    control_parameters,
+    filter_coefficients,
+    initial_filter_state,
+)
+from spinid.sim.inner import InnerLoop, LoopRates, tick_input_layout, tick_output_layout
+from spinid.sim.models import nominal_airframe, passive_rate
+from spinid.sim.plant import hover_state, model_parameters, state_size, truth_parameters
+from spinid.sim.sensors import (
+    SensorConfig,
+    imu_errors,
+    odometry_errors,
+    rotor_speed_errors,
+)
+from spinid.sim.trajectories import Passage, make_trajectory
+
+#: a run stops early (``metrics["diverged"] = 1``) when the truth leaves the reference this far
+DIVERGENCE_M = 20.0
+
+
+class OuterLoop(Protocol):
+    """What the runner needs from a tracking controller (the NMPC or a test stand-in)."""
+
+    config: object          # with ``horizon`` (N) and ``dt_s``
+    timing_ms: np.ndarray
+
+    def step(self, x: np.ndarray, p_ref: np.ndarray, v_ref: np.ndarray,
+             a_ref: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """One closed-loop flight.
+
+    Attributes
+    ----------
+    airframe : the truth airframe (its ``aero`` is the truth's; see :mod:`spinid.sim.models`).
+    trajectory : ``hover``, ``lemniscate``, ``gates`` or ``passage``.
+    speed_mps, duration_s : reference speed; duration (``None``: the trajectory's default).
+    seed : seeds every random draw (sensors, turbulence).
+    nominal : the controller's airframe (``None``: :func:`~spinid.sim.models.nominal_airframe`).
+    disturbances : :mod:`spinid.sim.disturbances` objects.
+    use_indi : ``False`` sends the NMPC command straight to the rotors.
+    yaw_law : truth yaw damping (``None``: the law calibrated on the paper's hover rates).
+    initial_spin_radps : yaw rate at t = 0 (``None``: the passive rate of the law).
+    initial_offset_m : start position minus the reference start [m, world].
+    """
+
+    airframe: Airframe
+    trajectory: str = "lemniscate"
+    speed_mps: float = 2.0
+    duration_s: float | None = None
+    seed: int = 0
+    nominal: Airframe | None = None
+    disturbances: tuple = ()
+    use_indi: bool = True
+    yaw_law: YawDampingLaw | None = None
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+    rates: LoopRates = field(default_factory=LoopRates)
+    indi: IndiConfig = field(default_factory=IndiConfig)
+    initial_spin_radps: float | None = None
+    initial_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def resolved_yaw_law(self) -> YawDampingLaw:
+        """The truth's yaw damping law."""
+        return self.yaw_law if self.yaw_law is not None else calibrated_yaw_law().law
+
+    def resolved_nominal(self) -> Airframe:
+        """The controller's airframe."""
+        if self.nominal is not None:
+            return self.nominal
+        return nominal_airframe(self.airframe, self.resolved_yaw_law())
+
+
+@dataclass
+class SimResult:
+    """A simulated flight.
+
+    Attributes
+    ----------
+    table : canonical flight table (:mod:`spinid.logs.schema`) as a log gives it, on the
+        inner-loop time base.
+    truth : true state, thrusts, rotor speeds, specific force and disturbances per tick.
+    metrics : :mod:`spinid.sim.metrics` values plus run facts.
+    streams : per-topic sample tables at their native rates (what :func:`write_log` writes).
+    spec : the scenario.
+    """
+
+    table: pd.DataFrame
+    truth: pd.DataFrame
+    metrics: dict[str, float]
+    streams: dict[str, pd.DataFrame]
+    spec: ScenarioSpec
+
+
+def default_controller(nominal: Airframe) -> OuterLoop:
+    """The paper's NMPC (:mod:`spinid.sim.nmpc`) on the nominal airframe."""
+    try:
+        from spinid.sim.nmpc import NMPC
+    except ImportError as exc:
+        raise SpinidError(f"the NMPC is not available ({exc})") from None
+    return NMPC(nominal)
+
+
+def _check(spec: ScenarioSpec) -> None:
+    af = spec.airframe
+    if af.thrust_coefficient_n_s2 is None:
+        raise SpinidError(f"{af.source}: rotors.thrust_coefficient_n_s2 is needed to simulate "
+                          "rotor speeds")
+    spec.rates.validate()
+    if spec.seed < 0:
+        raise SpinidError(f"seed must be >= 0 (got {spec.seed})")
+
+
+def run_scenario(spec: ScenarioSpec) -> SimResult:
+    """Simulate ``spec`` with the NMPC + INDI stack (picklable entry point)."""
+    _check(spec)
+    return simulate(spec, default_controller(spec.resolved_nominal()))
+
+
+def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
+    """Simulate ``spec`` with any :class:`OuterLoop` (the NMPC, or a stand-in in tests)."""
+    _check(spec)
+    truth_af, nominal = spec.airframe, spec.resolved_nominal()
+    law = spec.resolved_yaw_law()
+    n, rates = truth_af.n_rotors, spec.rates
+    K = rates.indi_per_nmpc
+    traj = make_trajectory(spec.trajectory, spec.speed_mps, spec.duration_s)
+    n_k = max(int(math.floor(traj.duration_s * rates.nmpc_hz + 1e-9)), 2)
+    n_ticks = n_k * K
+    t_tick = np.arange(n_ticks) / rates.indi_hz
+    t_k = np.arange(n_k) / rates.nmpc_hz
+
+    horizon, dt_ref = int(controller.config.horizon), float(controller.config.dt_s)
+    t_ref = t_k[:, None] + dt_ref * np.arange(horizon + 1)[None, :]
+    ref = traj.sample(t_ref.ravel())
+    P_ref, V_ref, A_ref = (a.reshape(n_k, horizon + 1, 3)
+                           for a in (ref.position, ref.velocity, ref.acceleration))
+
+    seeds = np.random.SeedSequence(spec.seed).spawn(5)
+    rng_imu, rng_rotor, rng_odom, rng_dist, rng_att = (np.random.default_rng(s) for s in seeds)
+    li, lo = tick_input_layout(n), tick_output_layout(n)
+    tin = np.zeros((n_ticks, max(s.stop for s in li.values())))
+    tin[:, li["gyro_err"]], tin[:, li["accel_err"]] = imu_errors(
+        spec.sensors, n_ticks, 1.0 / rates.indi_hz, rng_imu)
+    tin[:, li["speed_err"]] = rotor_speed_errors(spec.sensors, n_ticks, n, rng_rotor)
+    dist = disturbance_inputs(spec.disturbances, t_tick, truth_af.rotor_spin_directions,
+                              rng_dist)
+    for key, val in dist.items():
+        tin[:, li[key]] = val
+    odo_err = odometry_errors(spec.sensors, n_k, 1.0 / rates.nmpc_hz, rng_odom)
+    tout = np.zeros((n_ticks, max(s.stop for s in lo.values())))
+
+    p_ctrl = control_parameters(nominal, spec.indi, rates.indi_hz, spec.use_indi)
+    loop = InnerLoop(n, rates, truth_parameters(truth_af, law).vector(),
+                     model_parameters(nominal).vector(), p_ctrl, tin, tout)
+    f0 = hover_thrusts(truth_af)
+    spin0 = (passive_rate(truth_af, law) if spec.initial_spin_radps is None
+             else float(spec.initial_spin_radps))
+    x0 = hover_state(P_ref[0, 0] + np.asarray(spec.initial_offset_m, float), f0, spin0)
+    loop.x[:] = x0
+    loop.fs[:] = initial_filter_state(filter_coefficients(spec.indi.cutoff_hz, rates.indi_hz),
+                                      x0[10:13], f0)
+
+    lat = spec.sensors.latency_ticks(rates.indi_hz)
+    k_t_nom = float(nominal.thrust_coefficient_n_s2)
+    u_lo, u_hi = nominal.thrust_min_n, nominal.thrust_max_n
+    sl_state, sl_speed = lo["state"], lo["speed_meas"]
+    odo = np.zeros((n_k, 13))
+    u_nmpc = np.zeros((n_k, n))
+    w_des = np.zeros((n_k, 3))
+    x_c = np.zeros(state_size(n))
+    f_meas = f0.copy()
+    done = n_k
+    for k in range(n_k):
+        j = k * K - lat
+        src = x0 if j < 0 else (loop.x if j == k * K else tout[j, sl_state])
+        x_c[0:3] = src[0:3] + odo_err.position_m[k]
+        x_c[3:7] = quat_multiply(src[3:7], odo_err.attitude_quat[k])
+        x_c[7:10] = src[7:10] + odo_err.velocity_mps[k]
+        x_c[10:13] = src[10:13] + odo_err.rate_radps[k]
+        if k:
+            f_meas = k_t_nom * np.square(tout[k * K - 1, sl_speed])
+        x_c[13:] = f_meas
+        odo[k] = x_c[:13]
+        u = np.clip(controller.step(x_c.copy(), P_ref[k], V_ref[k], A_ref[k]), u_lo, u_hi)
+        u_nmpc[k] = u
+        loop.x_ctrl[:] = x_c
+        loop.u_nmpc[:] = u
+        loop.advance(k)
+        w_des[k] = loop.w_dot_des
+        if not (np.all(np.isfinite(loop.x))
+                and np.linalg.norm(loop.x[0:3] - P_ref[k, 0]) < DIVERGENCE_M):
+            done = k + 1
+            break
+
+    n_ticks, diverged = done * K, done < n_k
+    streams = _streams(t_k[:done], t_tick[:n_ticks], odo[:done], u_nmpc[:done],
+                       P_ref[:done, 0], V_ref[:done, 0], A_ref[:done, 0], tout[:n_ticks], lo,
+                       n, spec, rng_att)
+    table = _table(streams, traj, n)
+    truth = _truth(t_tick[:n_ticks], tout[:n_ticks], tin[:n_ticks], lo, li, n, traj)
+    m = met.flight_metrics(table, k_t=k_t_nom, u_max=truth_af.thrust_max_n,
+                           metric_start_s=traj.metric_start_s,
+                           onset_s=onset_s(spec.disturbances))
+    err_truth = np.linalg.norm(truth[_cols("pos", "m")].to_numpy()
+                               - truth[schema.REFERENCE_POSITION].to_numpy(), axis=1)
+    m["e_rmse_truth_m"] = met.rms(err_truth[truth[schema.TIME].to_numpy()
+                                            >= traj.metric_start_s])
+    m.update(met.solver_timing(controller.timing_ms))
+    if isinstance(traj, Passage):
+        m.update(met.passage_metrics(table, traj.length_m, traj.height_m))
+    m.update({"diverged": float(diverged), "duration_s": float(t_tick[n_ticks - 1]),
+              "omega_z_passive_radps": passive_rate(truth_af, law),
+              "indi_hz": rates.indi_hz, "plant_hz": rates.plant_hz, "nmpc_hz": rates.nmpc_hz})
+    return SimResult(table, truth, m, streams, spec)
+
+
+def _cols(prefix: str, unit: str, axes: str = "xyz") -> list[str]:
+    return [f"{prefix}_{a}_{unit}" for a in axes]
+
+
+def _streams(t_k, t_tick, odo, u_nmpc, p_ref, v_ref, a_ref, tout, lo, n, spec,
+             rng_att) -> dict[str, pd.DataFrame]:
+    """Per-topic samples at native rates (the content of the written log)."""
+    q_odo = odo[:, 3:7]
+    v_body = rotate_world_to_body(q_odo, odo[:, 7:10])
+    state = tout[:, lo["state"]]
+    rot = rng_att.normal(0.0, spec.sensors.odom_attitude_noise_rad, (len(t_tick), 3))
+    dq = np.column_stack([np.ones(len(t_tick)), 0.5 * rot])
+    q_imu = quat_multiply(state[:, 3:7], dq / np.linalg.norm(dq, axis=1, keepdims=True))
+
+    def frame(t, blocks):
+        cols = {"t_s": t}
+        for names, arr in blocks:
+            cols.update(dict(zip(names, np.asarray(arr).T, strict=True)))
+        return pd.DataFrame(cols)
+
+    quat = ["qw", "qx", "qy", "qz"]
+    rotor = [f"rotor_{i}" for i in range(1, n + 1)]
+    return {
+        "odometry": frame(t_k, [(_cols("pos", "m"), odo[:, 0:3]), (quat, q_odo),
+                                (_cols("vel_body", "mps"), v_body),
+                                (_cols("omega_body", "radps"), odo[:, 10:13])]),
+        "imu": frame(t_tick, [(_cols("gyro", "radps"), tout[:, lo["gyro"]]),
+                              (_cols("accel", "mps2"), tout[:, lo["accel"]]), (quat, q_imu)]),
+        "rotor_speeds": frame(t_tick, [(rotor, tout[:, lo["speed_meas"]])]),
+        "thrust_command": frame(t_tick, [(rotor, tout[:, lo["u_sent"]])]),
+        "nmpc_command": frame(t_k, [(rotor, u_nmpc)]),
+        "reference": frame(t_k, [(_cols("pos", "m"), p_ref), (_cols("vel", "mps"), v_ref),
+                                 (_cols("acc", "mps2"), a_ref)]),
+        "angular_acceleration": frame(t_tick, [(_cols("omega_dot", "radps2"),
+                                                tout[:, lo["omega_dot_f"]])]),
+    }
+
+
+def _table(streams: dict[str, pd.DataFrame], traj, n: int) -> pd.DataFrame:
+    """The canonical table on the inner-loop grid, as an ingester would build it from the log:
+    odometry interpolated (quaternions by slerp), commands zero-order held."""
+    odo, imu = streams["odometry"], streams["imu"]
+    t_o = odo["t_s"].to_numpy()
+    t = imu["t_s"].to_numpy()
+    t = t[t <= t_o[-1]]
+    quat = odo[["qw", "qx", "qy", "qz"]].to_numpy()
+    slerp = Slerp(t_o, Rotation.from_quat(quat[:, [1, 2, 3, 0]]))
+    q = slerp(t).as_quat()[:, [3, 0, 1, 2]]
+    q *= np.where(q[:, :1] < 0, -1.0, 1.0)
+    pos = np.column_stack([np.interp(t, t_o, odo[c]) for c in _cols("pos", "m")])
+    v_odo = rotate_body_to_world(quat, odo[_cols("vel_body", "mps")].to_numpy())
+    v_w = np.column_stack([np.interp(t, t_o, v_odo[:, i]) for i in range(3)])
+    hold = np.searchsorted(t_o, t, side="right") - 1
+    m = len(t)
+    ref = traj.sample(t)
+    cols: dict[str, np.ndarray] = {schema.TIME: t, schema.SEGMENT: np.zeros(m, dtype=np.int64)}
+
+    def put(names, arr):
+        cols.update(dict(zip(names, np.asarray(arr).T, strict=True)))
+
+    rotor = [f"rotor_{i}" for i in range(1, n + 1)]
+    put(schema.POSITION, pos)
+    put(schema.VELOCITY, v_w)
+    put(schema.QUATERNION, q)
+    put(schema.ANGULAR_RATE, imu[_cols("gyro", "radps")].to_numpy()[:m])
+    put(schema.SPECIFIC_FORCE, imu[_cols("accel", "mps2")].to_numpy()[:m])
+    put(schema.rotor_speed(n), streams["rotor_speeds"][rotor].to_numpy()[:m])
+    put(schema.thrust_command(n), streams["thrust_command"][rotor].to_numpy()[:m])
+    put(schema.nmpc_command(n), streams["nmpc_command"][rotor].to_numpy()[hold])
+    put(schema.REFERENCE_POSITION, ref.position)
+    put(schema.REFERENCE_VELOCITY, ref.velocity)
+    put(schema.ANGULAR_ACCELERATION_LOGGED,
+        streams["angular_acceleration"][_cols("omega_dot", "radps2")].to_numpy()[:m])
+    table = pd.DataFrame(cols)
+    table.attrs["spinid"] = {"source": "spinid simulator", "trajectory": traj.name}
+    return table
+
+
+def _truth(t, tout, tin, lo, li, n, traj) -> pd.DataFrame:
+    """True state and inputs per inner-loop tick."""
+    s = tout[:, lo["state"]]
+    rotor = range(1, n + 1)
+    cols = {schema.TIME: t}
+    blocks = [
+        (_cols("pos", "m"), s[:, 0:3]), (["quat_w", "quat_x", "quat_y", "quat_z"], s[:, 3:7]),
+        (_cols("vel", "mps"), s[:, 7:10]), (_cols("omega", "radps"), s[:, 10:13]),
+        ([f"thrust_{i}_n" for i in rotor], s[:, 13:]),
+        ([f"rotor_speed_{i}_radps" for i in rotor], tout[:, lo["speed"]]),
+        (_cols("specific_force", "mps2"), tout[:, lo["specific_force"]]),
+        ([f"thrust_cmd_{i}_n" for i in rotor], tout[:, lo["u_sent"]]),
+        (_cols("wind", "mps"), tin[:, li["wind_w"]]), (_cols("force", "n"), tin[:, li["force_w"]]),
+        ([f"efficiency_{i}" for i in rotor], tin[:, li["efficiency"]]),
+        (schema.REFERENCE_POSITION, traj.sample(t).position),
+    ]
+    for names, arr in blocks:
+        cols.update(dict(zip(names, np.asarray(arr).T, strict=True)))
+    return pd.DataFrame(cols)
+
