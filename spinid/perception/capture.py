@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from spinid.errors import SpinidError
 from spinid.model.airframe import Airframe
 from spinid.perception.scene import Box, Scene, scan
 from spinid.perception.sensor import LidarModel
@@ -144,3 +145,33 @@ def capture_obstacles(mount: Mount, scene: Scene, hover_height_m: float, duratio
                     n_returns=int(count[i]),
                     min_depression_deg=None if first[i] is None else float(min_dep[i]))
             for i, box in enumerate(scene.boxes)]
+
+
+#: the obstacle of Sec. VI-A: 0.6 m cube, near face 1.2 m away, straight behind the start heading
+PAPER_OBSTACLE = {"size": 0.6, "distance": 1.2, "bearing": 180.0}
+
+
+def parse_obstacle(spec: str, index: int = 1) -> Box:
+    """A cube on the ground from ``"size=S,distance=D,bearing=B[,name=N]"`` (metres, deg;
+    bearing in the world frame from the vehicle's initial heading, CCW), or ``"paper"`` for
+    the Sec. VI-A cube. Missing keys take the paper's values."""
+    values: dict[str, float] = dict(PAPER_OBSTACLE)
+    name = f"obstacle {index}"
+    if spec.strip().lower() != "paper":
+        for part in filter(None, (p.strip() for p in spec.split(","))):
+            key, sep, raw = part.partition("=")
+            key = key.strip().lower()
+            if not sep or key not in (*PAPER_OBSTACLE, "name"):
+                raise SpinidError(f"--obstacle {spec!r}: expected key=value pairs of size, "
+                                  "distance, bearing, name (or 'paper')")
+            if key == "name":
+                name = raw.strip()
+                continue
+            try:
+                values[key] = float(raw)
+            except ValueError:
+                raise SpinidError(f"--obstacle {spec!r}: {key} must be a number") from None
+    if not (values["size"] > 0 and values["distance"] > 0) or not all(
+            map(math.isfinite, values.values())):
+        raise SpinidError(f"--obstacle {spec!r}: size and distance must be finite and > 0")
+    return Box.cube_at_bearing(values["size"], values["distance"], values["bearing"], name=name)
