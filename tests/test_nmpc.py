@@ -178,7 +178,8 @@ def test_condensed_qp_is_gauss_newton_of_the_shooting_problem():
     hess, grad, x_bar, u_ref = qp.outputs
     x0, u_bar, p_ref, v_ref, a_ref, par = inputs
     fns = cg.build_functions(3, cfg.horizon, cfg.substeps)
-    refs = np.array(fns.references(x_bar.T, p_ref.T, v_ref.T, a_ref.T, par))
+    refs = np.array(cg.reference_function(cfg.horizon + 1, 3)(x_bar.T, p_ref.T, v_ref.T,
+                                                              a_ref.T, par))
     np.testing.assert_allclose(refs[11:, :-1].T, u_ref, rtol=1e-12)
     u_sym = ca.MX.sym("U", 3, cfg.horizon)
     traj = fns.rollout(x0, u_sym, par)

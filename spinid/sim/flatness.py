@@ -84,14 +84,57 @@ def rotor_momentum_z(thrusts, spin_directions, rotor_inertia, thrust_coefficient
     return rotor_inertia * ca.dot(spin_directions, speeds)
 
 
-def node_references(states, p_ref, v_ref, a_ref, omega_z, dt_s, prm):
+def thrust_axis(acc_ref, vel_ref, q, prm):
+    """Reference thrust axis ``b3_ref`` and collective thrust ``F_ref`` [N] at one node.
+
+    ``q`` is the node's attitude on the linearisation trajectory (for the body-frame drag).
+    Returns the 4-vector ``[b3_ref, F_ref]``.
+    """
+    vec = thrust_vector(acc_ref, vel_ref, quat_to_rotmat(q), prm["drag_over_mass"],
+                        prm["gravity_mps2"])
+    norm = ca.norm_2(vec)
+    return ca.vertcat(vec / norm, prm["mass_kg"] * norm)
+
+
+def node_reference(state, p_ref, v_ref, axis, axis_prev, axis_next, span_s, omega_z, prm):
+    """Reference column ``[p_ref, b3_ref, v_ref, omega_xy_ref, f_ref]`` at one node.
+
+    Parameters
+    ----------
+    state : (16,) casadi vector
+        The node's state on the linearisation trajectory (attitude and rotor thrusts).
+    p_ref, v_ref : (3,) casadi vectors
+        Reference position [m] and velocity [m/s] in W.
+    axis, axis_prev, axis_next : (4,) casadi vectors
+        :func:`thrust_axis` at this node and its neighbours (for ``b3_dot``).
+    span_s : casadi scalar
+        Time between the neighbours [s].
+    omega_z : casadi scalar
+        Measured spin rate [rad/s].
+    prm : dict
+        Nominal model terms (keys of :func:`spinid.sim.nmpc_codegen.parameter_blocks`).
+    """
+    b3 = axis[0:3]
+    ref_rot = reference_attitude(b3, quat_to_rotmat(state[3:7]))
+    omega_xy = body_rate_xy(axis_prev[0:3], axis_next[0:3], span_s, b3, ref_rot)
+    omega = ca.vertcat(omega_xy, omega_z)
+    h_z = rotor_momentum_z(state[13:], prm["spin_directions"], prm["rotor_inertia"],
+                           prm["thrust_coefficient"], prm["thrust_floor"])
+    tau_xy = roll_pitch_moment(omega, ca.mtimes(ref_rot.T, v_ref), h_z, prm["inertia"],
+                               prm["residual_bias"], prm["residual_velocity"],
+                               prm["residual_rate"])
+    f_ref = ca.mtimes(prm["m_fxy_pinv"], ca.vertcat(axis[3], tau_xy))
+    return ca.vertcat(p_ref, b3, v_ref, omega_xy, f_ref)
+
+
+def node_references(states, p_ref, v_ref, a_ref, omega_z, dt_s, prm, *, axis_fn=None,
+                    node_fn=None):
     """References at all ``N+1`` nodes as a ``(11 + N_rotors, N+1)`` casadi matrix.
 
     Parameters
     ----------
     states : (16, N+1) casadi matrix
-        Linearisation trajectory ``[p, q, v, omega, f]``; supplies each node's attitude ``R``
-        and rotor thrusts (for ``h_r``).
+        Linearisation trajectory ``[p, q, v, omega, f]``.
     p_ref, v_ref, a_ref : (3, N+1) casadi matrices
         Reference position [m], velocity [m/s], acceleration [m/s^2] in W.
     omega_z : casadi scalar
@@ -99,29 +142,26 @@ def node_references(states, p_ref, v_ref, a_ref, omega_z, dt_s, prm):
     dt_s : casadi scalar
         Node spacing [s].
     prm : dict
-        Nominal model terms (keys of :func:`spinid.sim.nmpc_codegen.parameter_blocks`).
+        Nominal model terms; unused when both functions below are given.
+    axis_fn, node_fn : callables, optional
+        Stand-ins for :func:`thrust_axis` / :func:`node_reference` without the ``prm``
+        argument (e.g. casadi Functions, so a compiled graph calls one per-node routine).
 
     Returns
     -------
     Rows ``[p_ref (3), b3_ref (3), v_ref (3), omega_xy_ref (2), f_ref (N_rotors)]``.
     """
+    if axis_fn is None:
+        def axis_fn(a, v, q):
+            return thrust_axis(a, v, q, prm)
+    if node_fn is None:
+        def node_fn(*args):
+            return node_reference(*args, prm)
     n_nodes = states.shape[1]
-    rots = [quat_to_rotmat(states[3:7, k]) for k in range(n_nodes)]
-    thrust_vecs = [thrust_vector(a_ref[:, k], v_ref[:, k], rots[k], prm["drag_over_mass"],
-                                 prm["gravity_mps2"]) for k in range(n_nodes)]
-    norms = [ca.norm_2(t) for t in thrust_vecs]
-    b3 = [t / n for t, n in zip(thrust_vecs, norms, strict=True)]
+    axes = [axis_fn(a_ref[:, k], v_ref[:, k], states[3:7, k]) for k in range(n_nodes)]
     cols = []
     for k in range(n_nodes):
         lo, hi = max(k - 1, 0), min(k + 1, n_nodes - 1)
-        ref_rot = reference_attitude(b3[k], rots[k])
-        omega_xy = body_rate_xy(b3[lo], b3[hi], (hi - lo) * dt_s, b3[k], ref_rot)
-        omega = ca.vertcat(omega_xy, omega_z)
-        h_z = rotor_momentum_z(states[13:, k], prm["spin_directions"], prm["rotor_inertia"],
-                               prm["thrust_coefficient"], prm["thrust_floor"])
-        tau_xy = roll_pitch_moment(omega, ca.mtimes(ref_rot.T, v_ref[:, k]), h_z,
-                                   prm["inertia"], prm["residual_bias"],
-                                   prm["residual_velocity"], prm["residual_rate"])
-        f_ref = ca.mtimes(prm["m_fxy_pinv"], ca.vertcat(prm["mass_kg"] * norms[k], tau_xy))
-        cols.append(ca.vertcat(p_ref[:, k], b3[k], v_ref[:, k], omega_xy, f_ref))
+        cols.append(node_fn(states[:, k], p_ref[:, k], v_ref[:, k], axes[k], axes[lo],
+                            axes[hi], (hi - lo) * dt_s, omega_z))
     return ca.horzcat(*cols)

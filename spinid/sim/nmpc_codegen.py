@@ -39,6 +39,7 @@ import ctypes
 import functools
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -51,10 +52,17 @@ import numpy as np
 
 from spinid.model.airframe import Airframe
 from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix, thrust_roll_pitch_inverse
-from spinid.sim.flatness import node_references, quat_to_rotmat, rotor_momentum_z
+from spinid.sim.flatness import (
+    node_reference,
+    node_references,
+    quat_to_rotmat,
+    rotor_momentum_z,
+    thrust_axis,
+)
 
 N_STATES = 16
 COMPILER_FLAGS = ("-O2", "-shared", "-fPIC")
+NATIVE_FLAG = "-march=native"  # tried first (FMA etc., ~35 % faster); dropped if unsupported
 QP_NAME = "spinid_nmpc_qp"
 ROLLOUT_NAME = "spinid_nmpc_rollout"
 
@@ -216,7 +224,6 @@ class QPFunctions:
 
     qp: ca.Function
     rollout: ca.Function
-    references: ca.Function
     n_rotors: int
     horizon: int
     substeps: int
@@ -262,10 +269,14 @@ def build_functions(n_rotors: int, horizon: int, substeps: int) -> QPFunctions:
         ca.densify(g_next), ca.densify(ca.mtimes(pb_sym.T, g_next))])
 
     n_nodes = horizon + 1
-    xs_sym = ca.SX.sym("X", nx, n_nodes)
-    refs_in = [ca.SX.sym(name, 3, n_nodes) for name in ("pr", "vr", "ar")]
-    node_refs = node_references(xs_sym, *refs_in, xs_sym[12, 0], prm["dt_s"], prm)
-    f_refs = ca.Function("references", [xs_sym, *refs_in, par], [node_refs])
+    vec3 = [ca.SX.sym(name, 3) for name in ("a", "v", "p")]
+    quat, axes, span, spin = ca.SX.sym("q", 4), ca.SX.sym("axes", 4, 3), ca.SX.sym("span"), \
+        ca.SX.sym("omega_z")
+    f_axis = ca.Function("thrust_axis", [vec3[0], vec3[1], quat, par],
+                         [thrust_axis(vec3[0], vec3[1], quat, prm)])
+    f_node = ca.Function("node_reference", [x, vec3[2], vec3[1], axes, span, spin, par], [
+        node_reference(x, vec3[2], vec3[1], axes[:, 0], axes[:, 1], axes[:, 2], span, spin,
+                       prm)])
 
     # ---- the MX composition: rollout, references, costs, condensing
     x0, ubar = ca.MX.sym("x0", nx), ca.MX.sym("U_bar", nu, horizon)
@@ -281,7 +292,12 @@ def build_functions(n_rotors: int, horizon: int, substeps: int) -> QPFunctions:
         a_list.append(ak)
         b_list.append(bk)
     x_traj = ca.horzcat(*xs)
-    refs = f_refs(x_traj, p_ref, v_ref, a_ref, par_mx)
+    prm_mx = unpack_parameters(par_mx, nu)
+    refs = node_references(
+        x_traj, p_ref, v_ref, a_ref, x0[12], prm_mx["dt_s"], prm_mx,
+        axis_fn=lambda a, v, q: f_axis(a, v, q, par_mx),
+        node_fn=lambda st, p, v, ax, ax_lo, ax_hi, sp, om: f_node(
+            st, p, v, ca.horzcat(ax, ax_lo, ax_hi), sp, om, par_mx))
     u_refs = refs[11:, :horizon]
     q_mats, q_vecs = [None], [None]
     for k in range(1, n_nodes):
@@ -312,8 +328,8 @@ def build_functions(n_rotors: int, horizon: int, substeps: int) -> QPFunctions:
         xr.append(f_next(xr[k], u_mx[:, k], par_mx))
     rollout = ca.Function(ROLLOUT_NAME, [x0, u_mx, par_mx], [ca.horzcat(*xr)],
                           ["x0", "U", "params"], ["X"])
-    return QPFunctions(qp=qp, rollout=rollout, references=f_refs, n_rotors=nu,
-                       horizon=horizon, substeps=substeps)
+    return QPFunctions(qp=qp, rollout=rollout, n_rotors=nu, horizon=horizon,
+                       substeps=substeps)
 
 
 def _block_offsets(n_rotors: int) -> dict[str, tuple[int, int]]:
@@ -433,27 +449,43 @@ def _load_library(n_rotors: int, horizon: int, substeps: int) -> ctypes.CDLL | N
     gen.add(fns.qp)
     gen.add(fns.rollout)
     code = gen.dump()
-    key = hashlib.sha256("\n".join([code, cc, *COMPILER_FLAGS]).encode()).hexdigest()[:20]
-    target = cache_dir() / f"nmpc_{key}.so"
-    if not target.is_file():
-        try:
-            _compile(code, cc, target)
-        except (OSError, subprocess.CalledProcessError) as exc:
-            detail = getattr(exc, "stderr", b"") or str(exc)
-            warnings.warn(f"compiling the NMPC QP builder with {cc} failed ({str(detail)[:200]}); "
-                          "falling back to casadi's in-memory evaluation", stacklevel=3)
-            return None
-    return ctypes.CDLL(str(target))
+    failure = ""
+    for flags in ((*COMPILER_FLAGS, NATIVE_FLAG), COMPILER_FLAGS):
+        # the key names the code, the compiler command and (for -march=native) this CPU, so
+        # a cache shared between machines never loads a library built for another ISA
+        host = _host_signature() if NATIVE_FLAG in flags else ""
+        key = hashlib.sha256("\n".join([code, cc, *flags, host]).encode()).hexdigest()[:20]
+        target = cache_dir() / f"nmpc_{key}.so"
+        if not target.is_file():
+            try:
+                _compile(code, cc, flags, target)
+            except (OSError, subprocess.CalledProcessError) as exc:
+                failure = str(getattr(exc, "stderr", b"") or exc)[:200]
+                continue
+        return ctypes.CDLL(str(target))
+    warnings.warn(f"compiling the NMPC QP builder with {cc} failed ({failure}); falling back "
+                  "to casadi's in-memory evaluation", stacklevel=3)
+    return None
 
 
-def _compile(code: str, cc: str, target: Path) -> None:
+def _host_signature() -> str:
+    """CPU model and feature flags (``/proc/cpuinfo``), or the platform string."""
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+    except OSError:
+        return platform.platform() + platform.processor()
+    keep = [ln for ln in lines if ln.startswith(("model name", "flags"))]
+    return "\n".join(sorted(set(keep))) or platform.platform()
+
+
+def _compile(code: str, cc: str, flags: tuple[str, ...], target: Path) -> None:
     """Compile ``code`` into ``target`` atomically (temp file + os.replace)."""
     target.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="spinid_nmpc_") as tmp:
         src = Path(tmp) / "spinid_nmpc.c"
         src.write_text(code)
         out = Path(tmp) / target.name
-        subprocess.run([cc, *COMPILER_FLAGS, str(src), "-o", str(out), "-lm"], check=True,
+        subprocess.run([cc, *flags, str(src), "-o", str(out), "-lm"], check=True,
                        capture_output=True)
         tmp_target = target.with_suffix(f".{os.getpid()}.tmp")
         shutil.copyfile(out, tmp_target)
