@@ -107,3 +107,32 @@ def test_load_run_from_ply_with_trajectory(tmp_path):
     assert run.voxels.size == 50 and run.duration_s == pytest.approx(12.5)
     assert run.path_xy_m.shape == (6, 2)
     assert math.isclose(coverage_metrics([run]).runs[0].c3d_pct, 100.0)
+
+
+def test_simulated_inspection_spinning_mount_covers_most():
+    """Ray-cast scans of a walled room with pillars along one straight pass, by the three
+    mounts of Sec. VI-A: the spinning tilted LiDAR maps the most voxels; C_3m depends on the
+    path only (same path, same C_3m), as defined."""
+    from spinid.model.airframe import load_airframe
+    from spinid.model.rotations import quat_from_axis_angle
+    from spinid.perception.capture import reference_mounts
+    from spinid.perception.scene import Box, Scene, scan
+
+    walls = (Box((-0.2, -0.2, 0.0), (12.2, 0.0, 3.0)), Box((-0.2, 8.0, 0.0), (12.2, 8.2, 3.0)),
+             Box((-0.2, 0.0, 0.0), (0.0, 8.0, 3.0)), Box((12.0, 0.0, 0.0), (12.2, 8.0, 3.0)))
+    pillars = tuple(Box((x, y, 0.0), (x + 0.4, y + 0.4, 3.0))
+                    for x, y in ((3.0, 2.0), (3.0, 5.6), (8.0, 2.0), (8.0, 5.6)))
+    scene = Scene(walls + pillars)
+    t = np.arange(0.0, 8.0 + 1e-9, 0.1)
+    pos = np.column_stack([1.0 + t, np.full(t.size, 4.0), np.full(t.size, 1.2)])
+    runs = []
+    for m in reference_mounts(load_airframe("II"), 8.20):
+        q = quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), m.spin_rate_radps * t)
+        traj = Trajectory(t, pos, q)
+        pts = np.vstack([p for _, p, _ in scan(scene, traj, m.lidar, m.lidar.ray_grid(3, 3))])
+        runs.append(Run(m.name, voxel_keys(pts, V), pos[:, :2], traj.duration_s))
+    rep = coverage_metrics(runs, voxel_m=V, radius_m=3.0)
+    spin, horiz, tilted = rep.runs
+    assert spin.c3d_pct > max(horiz.c3d_pct, tilted.c3d_pct) + 5.0
+    assert spin.c3m_pct == horiz.c3m_pct == tilted.c3m_pct
+    assert spin.c3d_rate_pct_per_s == pytest.approx(spin.c3d_pct / 8.0)
