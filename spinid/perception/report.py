@@ -216,33 +216,47 @@ def fov_report(res: FovAnalysis, af: Airframe, inputs: Sequence[str | Path] = ()
 # ------------------------------------------------------------------------------ coverage
 
 
+_MAP_COLOURS = ("#ffffff", "#d5dbe1", "#b9e3d2", "#0072B2", "#005a4e")
+_MAP_LABELS = ("", "reference, not seen by the run", "reference within radius, not seen",
+               "seen by the run", "seen by the run, within radius")
+
+
 def _coverage_maps(rep: CoverageReport, runs: Sequence[Run]) -> Figure:
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
     ref = np.unique(np.concatenate([r.voxels for r in runs]))
     cells = projected_cells(ref)
     centres = (cells + 0.5) * rep.voxel_m
+    lo = cells.min(axis=0)
+    shape = tuple(cells.max(axis=0) - lo + 1)
+    extent = (lo[0] * rep.voxel_m, (lo[0] + shape[0]) * rep.voxel_m,
+              lo[1] * rep.voxel_m, (lo[1] + shape[1]) * rep.voxel_m)
     n = len(runs)
     with matplotlib.rc_context(plots.STYLE):
-        fig = _figure(min(4.2 * n, 12.6), 4.0)
+        fig = _figure(min(4.2 * n, 12.6), 4.4)
         axes = np.atleast_1d(fig.subplots(1, n, sharex=True, sharey=True))
         for ax, run in zip(axes, runs, strict=True):
-            own = projected_cells(run.voxels)
-            ax.scatter(centres[:, 0], centres[:, 1], s=0.4, color="#d5dbe1", marker="s",
-                       rasterized=True, label="reference map")
-            oc = (own + 0.5) * rep.voxel_m
-            ax.scatter(oc[:, 0], oc[:, 1], s=0.4, color=plots.PALETTE[0], marker="s",
-                       rasterized=True, label="run's cells")
+            own = {tuple(c) for c in projected_cells(run.voxels)}
+            seen = np.array([tuple(c) in own for c in cells])
+            near = (np.zeros(len(cells), bool) if run.path_xy_m is None
+                    else within_distance_of_path(centres, run.path_xy_m, rep.radius_m))
+            img = np.zeros(shape, dtype=int)
+            img[cells[:, 0] - lo[0], cells[:, 1] - lo[1]] = 1 + near + 2 * seen
+            ax.imshow(img.T, origin="lower", extent=extent, interpolation="nearest",
+                      cmap=ListedColormap(_MAP_COLOURS), vmin=0, vmax=4)
             if run.path_xy_m is not None:
-                near = within_distance_of_path(centres, run.path_xy_m, rep.radius_m)
-                ax.scatter(centres[near, 0], centres[near, 1], s=0.4, color=plots.PALETTE[2],
-                           marker="s", alpha=0.35, rasterized=True,
-                           label=f"reference within {rep.radius_m:g} m")
                 ax.plot(run.path_xy_m[:, 0], run.path_xy_m[:, 1], color=plots.PALETTE[1],
-                        lw=1.2, label="trajectory")
+                        lw=1.4)
             ax.set_title(run.name, fontsize=10)
-            ax.set_aspect("equal")
             ax.set_xlabel("x [m]")
+            ax.grid(False)
         axes[0].set_ylabel("y [m]")
-        axes[-1].legend(loc="upper right", markerscale=8, fontsize=8)
+        handles = [Patch(facecolor=c, edgecolor="#999999", label=lab)
+                   for c, lab in zip(_MAP_COLOURS[1:], _MAP_LABELS[1:], strict=True)]
+        handles.append(matplotlib.lines.Line2D([], [], color=plots.PALETTE[1],
+                                               label="trajectory"))
+        fig.legend(handles=handles, loc="outside lower center", ncols=3, fontsize=8)
     return fig
 
 
@@ -267,8 +281,12 @@ def coverage_report(rep: CoverageReport, runs: Sequence[Run],
                         "C_3D rate [%/s]": r.c3d_rate_pct_per_s,
                         "C_3m rate [%/s]": r.c3m_rate_pct_per_s} for r in rep.runs],
                       index=pd.Index([r.name for r in rep.runs], name="run")).astype(float)
-    out.table(df, caption="Relative coverage per run", float_fmt="{:.3f}",
+    out.table(df, caption="Relative coverage per run",
+              float_fmt={"voxels": "{:.0f}", "C_3D [%]": "{:.1f}",
+                         f"C_{rep.radius_m:g}m [%]": "{:.1f}", "duration [s]": "{:.1f}",
+                         "C_3D rate [%/s]": "{:.3f}", "C_3m rate [%/s]": "{:.3f}"},
               highlight_max=["C_3D [%]"])
-    out.figure(_coverage_maps(rep, runs), caption="Projected reference map, each run's cells, "
-               "and the reference cells near its trajectory")
+    out.figure(_coverage_maps(rep, runs), caption="Projected reference map C_ref per run: "
+               f"cells the run saw, and cells within {rep.radius_m:g} m of its trajectory "
+               "(the C_3m numerator)")
     return out
