@@ -1,9 +1,99 @@
-"""CLI commands: spinid sweep-alpha (issue 6)."""
+"""``spinid sweep-alpha``: the rear-arm parameter sweep and prototype selection (issue 6)."""
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import typer
+
+from spinid.errors import DesignError
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the root app (commands land with their issue)."""
+    """Add ``sweep-alpha`` to the root app."""
+    app.command("sweep-alpha")(sweep_alpha)
+
+
+def sweep_alpha(
+    alpha: str = typer.Option(None, "--alpha", help="Comma-separated alphas in (0, 1) "
+                              "[default: the prototypes' 0.5,0.65,0.75]."),
+    alpha_range: str = typer.Option(None, "--alpha-range", metavar="START:STOP:STEP",
+                                    help="Alpha grid, stop included (e.g. 0.40:0.90:0.05)."),
+    speeds: str = typer.Option("2,3,4,5", "--speeds", help="Reference speeds [m/s]."),
+    seeds: int = typer.Option(1, "--seeds", help="Seeds per (alpha, speed) and hovers per "
+                              "alpha."),
+    jobs: int = typer.Option(None, "--jobs", help="Worker processes [default: CPU count]."),
+    airframe: str = typer.Option("II", "--airframe", help="Base tricopter TOML (or I/II/III) "
+                                 "whose alpha is varied."),
+    output: str = typer.Option(None, "-o", "--output", help="Sweep table CSV to write "
+                                "(required)."),
+    report: str = typer.Option(None, "--report", help="Also write an HTML report."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+    executor: str = typer.Option("process", "--executor", help="process or dask."),
+    scheduler: str = typer.Option(None, "--scheduler", help="Dask scheduler address "
+                                  "[default: a local Dask cluster of --jobs workers]."),
+    rule: str = typer.Option("margin", "--rule", help="Selection rule: margin or pareto."),
+    e_rmse_margin: float = typer.Option(0.10, "--e-rmse-margin", help="margin rule: allowed "
+                                        "e_RMSE above the best, relative."),
+    u95_margin: float = typer.Option(0.05, "--u95-margin", help="margin rule: allowed U95 "
+                                     "above the best, absolute."),
+    spin_calibration: str = typer.Option("II", "--spin-calibration", help="Prototype(s) of "
+                                         "the paper's measured hover table the simulator's "
+                                         "yaw damping is fitted to (e.g. II, or all)."),
+    spin_law: str = typer.Option("auto", "--spin-law", help="Yaw-damping law of the spin-rate "
+                                 "model (auto = smallest leave-one-out error)."),
+    duration: float = typer.Option(None, "--duration", help="Lemniscate/gate run length [s] "
+                                   "[default: the simulator's]."),
+    hover_duration: float = typer.Option(20.0, "--hover-duration", help="Hover run length [s]."),
+    base_seed: int = typer.Option(0, "--base-seed", help="Folded into every run's seed."),
+    gates: bool = typer.Option(True, "--gates/--no-gates", help="Fly the gate task at the "
+                               "selected alpha."),
+    progress: bool = typer.Option(None, "--progress/--no-progress", help="Progress bar on "
+                                  "stderr [default: when stderr is a terminal]."),
+) -> None:
+    """Sweep the rear-arm parameter alpha and select it (paper Sec. VI-B, Table II)."""
+    from spinid.design.executor import ExecutorConfig
+    from spinid.design.grid import parse_alpha_list, parse_alpha_range, parse_speeds
+    from spinid.design.plan import SweepPlan
+    from spinid.design.selection import SelectionRule
+    from spinid.design.spin_model import check_spin_law, parse_calibration
+    from spinid.model.airframe import PROTOTYPES, load_airframe
+    from spinid.report.atomic import atomic_write_bytes
+
+    if alpha is not None and alpha_range is not None:
+        raise DesignError("--alpha and --alpha-range are mutually exclusive")
+    if alpha is not None:
+        alphas = parse_alpha_list(alpha)
+    elif alpha_range is not None:
+        alphas = parse_alpha_range(alpha_range)
+    else:
+        alphas = tuple(load_airframe(p).alpha for p in PROTOTYPES)
+    if output is None:
+        raise DesignError("-o: missing; give the path of the sweep table CSV to write")
+    output = Path(output)
+    if output.is_dir():
+        raise DesignError(f"-o: {output} is a directory, expected a CSV file path")
+    plan = SweepPlan(load_airframe(airframe), alphas, parse_speeds(speeds), n_seeds=seeds,
+                     base_seed=base_seed, hover_duration_s=hover_duration,
+                     flight_duration_s=duration)
+    config = ExecutorConfig(kind=executor, jobs=jobs, scheduler=scheduler, progress=progress)
+    sel_rule = SelectionRule(kind=rule, e_rmse_margin=e_rmse_margin, u95_margin=u95_margin)
+    calibration = parse_calibration(spin_calibration)
+    check_spin_law(spin_law)
+    from spinid.design.sweep import run_sweep  # imports the simulator: after validation
+
+    result = run_sweep(plan, sel_rule, config, gates=gates, spin_law=spin_law,
+                       calibration=calibration)
+
+    output.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(output, result.table.to_csv(index=False).encode())
+    if report is not None:
+        from spinid.design.report import sweep_report
+
+        sweep_report(result).write(report)
+    if as_json:
+        typer.echo(json.dumps(result.to_json()))
+    else:
+        typer.echo(result.text())
+        typer.echo(f"wrote {output}" + (f" and {report}" if report else ""))

@@ -15,6 +15,7 @@ import numpy as np
 from spinid.design.grid import airframes_for
 from spinid.errors import DesignError
 from spinid.model.airframe import Airframe
+from spinid.model.yaw_damping import YawDampingLaw
 
 HOVER = "hover"
 LEMNISCATE = "lemniscate"
@@ -57,6 +58,7 @@ class RunTask:
     duration_s: float | None
     seed: int
     spin_window_s: float
+    yaw_law: YawDampingLaw | None = None
 
 
 @dataclass(frozen=True)
@@ -81,6 +83,8 @@ class SweepPlan:
         Length of each lemniscate/gate run [s]; None = the simulator's default for the task.
     spin_window_s : float
         Steady-hover window of the spin-rate estimator (paper: 12 s).
+    yaw_law : YawDampingLaw or None
+        The truth plant's yaw damping (None: the simulator's default calibration).
     """
 
     base: Airframe = field(repr=False)
@@ -91,6 +95,7 @@ class SweepPlan:
     hover_duration_s: float = 20.0
     flight_duration_s: float | None = None
     spin_window_s: float = 12.0
+    yaw_law: YawDampingLaw | None = None
 
     def __post_init__(self) -> None:
         if not self.speeds_mps:
@@ -118,7 +123,7 @@ class SweepPlan:
               duration: float | None) -> RunTask:
         key = RunKey(task, alpha, speed, index)
         return RunTask(key, self.airframe(alpha), duration, derive_seed(key, self.base_seed),
-                       self.spin_window_s)
+                       self.spin_window_s, self.yaw_law)
 
     def survey_tasks(self) -> list[RunTask]:
         """A hover per (alpha, seed index) and a lemniscate per (alpha, speed, seed index)."""
