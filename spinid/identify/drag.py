@@ -1,0 +1,120 @@
+"""Translational drag ``D/m`` from the acceleration residual of eq. (10).
+
+    eta_D = R^T (F/m R e3 - g e3 - p_ddot) = (D/m) v_B,       F = sum_i k_t varpi_i^2,
+
+fitted by linear least squares between ``eta_D`` and ``v_B = R^T v`` (paper Sec. IV-B):
+diagonal ``D/m`` by default (each body axis its own regression, as in the paper), or the
+full 3 x 3 matrix; optionally with non-negative diagonal entries (drag opposes motion),
+solved with cvxpy. Standard errors and 95 % intervals are HAC (Newey-West) or block
+bootstrap (:mod:`spinid.identify.regression`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from spinid.identify.allocation import AllocationModel
+from spinid.identify.base import Estimator, GroupEstimate
+from spinid.identify.identifiability import GroupSpec, assess_groups
+from spinid.identify.regression import fit_linear
+from spinid.model import dynamics as dyn
+from spinid.model.airframe import Airframe
+
+AXES = "xyz"
+
+
+class DragEstimator(Estimator):
+    """``D/m`` of eq. (5) from eq. (10).
+
+    Parameters
+    ----------
+    airframe : Airframe
+        Mass; geometry and ``k_t`` unless ``allocation`` is given.
+    allocation : AllocationModel, optional
+        Identified allocation (e.g. :class:`~spinid.identify.allocation.AllocationEstimator`).
+    structure : {"diagonal", "full"}
+    nonnegative : bool
+        Constrain the diagonal of ``D/m`` to be >= 0 (cvxpy).
+    loss : {"ols", "huber"}
+    uncertainty : {"hac", "bootstrap"}
+    min_velocity_mps : float
+        Identifiability threshold on the RMS body-velocity excitation per direction.
+
+    Attributes (after fit)
+    ----------------------
+    drag_ : GroupEstimate
+        ``D/m`` (3 x 3) [1/s] or ``None`` with a reason.
+    fit_ : LinearFit or None
+    """
+
+    def __init__(self, airframe: Airframe, allocation: AllocationModel | None = None, *,
+                 structure: str = "diagonal", nonnegative: bool = False, loss: str = "ols",
+                 uncertainty: str = "hac", min_velocity_mps: float = 0.3, seed: int = 0):
+        super().__init__(airframe)
+        if structure not in ("diagonal", "full"):
+            raise ValueError(f"structure must be 'diagonal' or 'full' (got {structure!r})")
+        self.allocation = allocation
+        self.structure, self.nonnegative = structure, nonnegative
+        self.loss, self.uncertainty, self.seed = loss, uncertainty, seed
+        self.min_velocity_mps = min_velocity_mps
+
+    def _alloc(self) -> AllocationModel:
+        return self.allocation or AllocationModel.from_airframe(self.airframe)
+
+    def target(self, data) -> np.ndarray:
+        """``eta_D`` of eq. (10) [m/s^2], body frame."""
+        data = self._data(data)
+        acc = data.require("acc_world", "eta_D of eq. (10)")
+        F, _ = self._alloc().wrench(self._alloc().thrusts(data.rotor_speed))
+        return dyn.drag_residual(data.q, acc, F, self.airframe.mass_kg)
+
+    def predict(self, data) -> np.ndarray:
+        """``(D/m) v_B`` [m/s^2] (zeros for an unidentified ``D/m``)."""
+        self._check_fitted()
+        data = self._data(data)
+        D = self.drag_.value if self.drag_.identified else np.zeros((3, 3))
+        return data.v_body @ D.T
+
+    def fit(self, data, mask: np.ndarray | None = None) -> DragEstimator:
+        """Fit ``D/m`` on the rows of ``data`` selected by ``mask``."""
+        data = self._data(data)
+        eta = self.target(data)
+        ok = np.ones(data.n, bool) if mask is None else mask.copy()
+        ok &= np.all(np.isfinite(eta), 1) & np.all(np.isfinite(data.v_body), 1)
+        X, Y, seg = data.v_body[ok], eta[ok], data.segment[ok]
+        self.fit_ = None
+        if X.shape[0] < 10:
+            self.drag_ = GroupEstimate.missing("D_over_m", f"only {X.shape[0]} usable samples")
+            return self
+        if self.structure == "diagonal":
+            specs = [GroupSpec(f"D_over_m[{a}]", (i,), self.min_velocity_mps, "m/s",
+                               (f"v_B{a}",)) for i, a in enumerate(AXES)]
+            diags = [assess_groups(X[:, [i]], [GroupSpec(s.name, (0,), s.threshold, s.unit,
+                                                         s.labels)])[0][s.name]
+                     for i, s in enumerate(specs)]
+        else:
+            spec = GroupSpec("D_over_m", (0, 1, 2), self.min_velocity_mps, "m/s",
+                             ("v_Bx", "v_By", "v_Bz"))
+            diags = [assess_groups(X, [spec])[0][spec.name]]
+        failed = [d.reason for d in diags if not d.identifiable]
+        if failed:
+            self.drag_ = GroupEstimate.missing("D_over_m", "; ".join(failed), diags)
+            return self
+        if self.structure == "diagonal":
+            value, stderr = np.zeros((3, 3)), np.zeros((3, 3))
+            for i in range(3):
+                lo = np.array([[0.0]]) if self.nonnegative else None
+                f = fit_linear(X[:, [i]], Y[:, i], segments=seg, loss=self.loss,
+                               uncertainty=self.uncertainty, lower=lo, seed=self.seed)
+                value[i, i], stderr[i, i] = f.coef[0, 0], f.stderr[0, 0]
+            self.fit_ = f
+            how, crit = f.uncertainty, f.critical_value
+        else:
+            lower = np.where(np.eye(3, dtype=bool), 0.0, -np.inf) if self.nonnegative else None
+            f = fit_linear(X, Y, segments=seg, loss=self.loss, uncertainty=self.uncertainty,
+                           lower=lower, seed=self.seed)
+            value, stderr, how, crit = f.coef.T, f.stderr.T, f.uncertainty, f.critical_value
+            self.fit_ = f
+        self.drag_ = GroupEstimate("D_over_m", value, stderr, value - crit * stderr,
+                                   value + crit * stderr, tuple(diags), None, how)
+        return self

@@ -1,0 +1,221 @@
+"""``spinid fit logs``: every identification of Sec. IV-B from canonical flight tables.
+
+:func:`fit_logs` runs, in order: sample selection (airborne, excited; :mod:`.excitation`),
+the allocation (airframe, or identified ``k_t`` / moment map; :mod:`.allocation`), the
+translational drag ``D/m`` (eq. 10; :mod:`.drag`), the rotational residual ``c, A_v,
+B_omega`` (eqs. 8, 11; :mod:`.residual`) and the steady spin rate (:mod:`.spin`). Groups the
+logs cannot determine come back as ``None`` with a reason. :class:`FitReport` renders the
+``--json`` object and the params TOML (:mod:`.params`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from spinid.errors import IdentificationError
+from spinid.identify.allocation import AllocationEstimator, AllocationFit, AllocationModel
+from spinid.identify.base import GroupEstimate
+from spinid.identify.data import FlightData, table_source
+from spinid.identify.drag import DragEstimator
+from spinid.identify.excitation import Selection, select_excited, usable_mask
+from spinid.identify.regression import fit_linear
+from spinid.identify.residual import RotationalResidualEstimator
+from spinid.identify.spin import SpinRateResult, estimate_spin_rate
+from spinid.logs import schema as S
+from spinid.model.airframe import AeroCoefficients, Airframe
+
+#: shortest airborne record a fit accepts [s]
+MIN_DURATION_S = 3.0
+
+
+@dataclass(frozen=True)
+class FitOptions:
+    """Choices of ``spinid fit logs`` (defaults follow the paper)."""
+
+    drag_structure: str = "diagonal"       #: "diagonal" (paper) or "full"
+    nonnegative_drag: bool = False         #: diagonal of D/m >= 0 (cvxpy)
+    loss: str = "ols"                      #: "ols" or "huber"
+    uncertainty: str = "hac"               #: "hac" (Newey-West) or "bootstrap" (moving block)
+    allocation: str = "auto"               #: "auto", "airframe", "thrust" or "full"
+    select: str = "excited"                #: "excited" blocks or "all" usable samples
+    window: tuple[float, float] | None = None   #: explicit spin window [s] in the first log
+    window_s: float = 12.0                 #: automatic spin window length (paper: 12 s)
+    min_velocity_mps: float = 0.3          #: identifiability threshold, velocity groups
+    min_rate_radps: float = 0.3            #: identifiability threshold, rate groups
+    seed: int = 0                          #: bootstrap seed
+
+
+@dataclass
+class FitReport:
+    """Everything :func:`fit_logs` found; see :meth:`to_json` for the ``--json`` face."""
+
+    logs: list[str]
+    airframe: Airframe
+    options: FitOptions
+    data: FlightData
+    selection: Selection
+    allocation: AllocationModel
+    allocation_fit: AllocationFit | None
+    drag: GroupEstimate
+    residual: dict[str, GroupEstimate]
+    spin: SpinRateResult | None
+    spin_stderr: dict | None
+    spin_reason: str | None
+    spin_log: str | None
+    notes: list[str] = field(default_factory=list)
+    scores: dict[str, float] = field(default_factory=dict)
+    drag_estimator: DragEstimator | None = None
+    residual_estimator: RotationalResidualEstimator | None = None
+
+    @property
+    def groups(self) -> dict[str, GroupEstimate]:
+        """``D_over_m``, ``c``, ``A_v``, ``B_omega`` in that order."""
+        return {"D_over_m": self.drag, **self.residual}
+
+    def aero(self) -> AeroCoefficients:
+        """The identified coefficients (``None`` where not identifiable)."""
+        g = self.groups
+        return AeroCoefficients(g["D_over_m"].value, g["c"].value, g["A_v"].value,
+                                g["B_omega"].value)
+
+    def uncertainty(self) -> str:
+        """The covariance method actually used (same for every flight group)."""
+        for g in self.groups.values():
+            if g.uncertainty:
+                return g.uncertainty
+        return self.options.uncertainty
+
+    def to_json(self) -> dict:
+        """The ``spinid fit logs --json`` object (see the CLI help for the keys)."""
+        out: dict = {}
+        for name, g in self.groups.items():
+            diag_only = name == "D_over_m" and self.options.drag_structure == "diagonal"
+
+            def shape(a, diag_only=diag_only):
+                if a is None:
+                    return None
+                return np.diag(a).tolist() if diag_only else np.asarray(a).tolist()
+
+            out[name] = shape(g.value)
+            out[f"{name}_stderr"] = shape(g.stderr)
+            out[f"{name}_ci95"] = (None if g.value is None
+                                   else [shape(g.ci95_low), shape(g.ci95_high)])
+            out[f"{name}_reason"] = g.reason
+        out["spin"] = None if self.spin is None else {**self.spin.as_dict(), "log": self.spin_log}
+        out["spin_stderr"] = self.spin_stderr
+        out["spin_reason"] = self.spin_reason
+        out["uncertainty"] = self.uncertainty()
+        out["identifiability"] = {d.name: d.as_dict() for g in self.groups.values()
+                                  for d in g.diagnostics}
+        out["allocation"] = {**self.allocation.as_dict(),
+                             **(self.allocation_fit.as_dict() if self.allocation_fit else {})}
+        out["selection"] = {"note": self.selection.note, "n_selected": self.selection.n_selected,
+                            "n_usable": self.selection.n_usable}
+        out["input"] = "rotor_speed"
+        out["scores_r2"] = self.scores
+        out["notes"] = self.notes
+        out["logs"] = self.logs
+        out["airframe"] = self.airframe.source
+        return out
+
+
+def _spin(tables: Sequence[pd.DataFrame], options: FitOptions):
+    """Best steady-hover spin estimate over the logs (result, log index, reason if none)."""
+    if options.window is not None:
+        return estimate_spin_rate(tables[0], options.window, options.window_s), 0, None
+    best, reasons = None, []
+    for k, tab in enumerate(tables):
+        try:
+            res = estimate_spin_rate(tab, None, options.window_s)
+        except IdentificationError as exc:
+            reasons.append(str(exc))
+            continue
+        if best is None or res.omega_z_std_radps < best[0].omega_z_std_radps:
+            best = (res, k)
+    if best is None:
+        return None, None, "; ".join(reasons)
+    return best[0], best[1], None
+
+
+def _spin_stderr(table: pd.DataFrame, res: SpinRateResult, uncertainty: str) -> dict:
+    """HAC (or block-bootstrap) standard error of the window mean and of ``T_s``."""
+    t = table[S.TIME].to_numpy(dtype=float)
+    wz = table[S.ANGULAR_RATE[2]].to_numpy(dtype=float)
+    rows = (t >= res.window[0]) & (t <= res.window[1]) & np.isfinite(wz)
+    f = fit_linear(np.ones((int(rows.sum()), 1)), wz[rows], uncertainty=uncertainty)
+    se = float(f.stderr[0, 0])
+    om = abs(res.omega_z_mean_radps)
+    return {"omega_z_mean": se, "T_s": 2.0 * math.pi * se / om**2 if om > 0 else None}
+
+
+def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
+             options: FitOptions = FitOptions()) -> FitReport:
+    """Identify ``D/m``, ``c``, ``A_v``, ``B_omega`` and the spin rate from canonical tables.
+
+    Raises
+    ------
+    LogError
+        A log lacks rotor speeds or another required column.
+    IdentificationError
+        Too little airborne data, or an explicit spin window that is not in the log.
+    """
+    tables = [tables] if isinstance(tables, pd.DataFrame) else list(tables)
+    data = FlightData.from_tables(tables, airframe.n_rotors, need_rotors=True)
+    data.require("acc_world", "eta_D of eq. (10)")
+    data.require("omega_dot", "eta_omega of eq. (11)")
+    usable = usable_mask(data)
+    dt = float(np.median(np.diff(data.t))) if data.n > 1 else 0.0
+    if usable.sum() * dt < MIN_DURATION_S:
+        raise IdentificationError(
+            f"{data.source}: too short: {usable.sum() * dt:.2f} s of usable airborne samples, "
+            f"need at least {MIN_DURATION_S:g} s")
+    if options.select == "excited":
+        selection = select_excited(data, usable)
+    else:
+        selection = Selection(usable.copy(), int(usable.sum()), (),
+                              f"all {int(usable.sum())} usable samples")
+
+    mode = options.allocation
+    if mode == "auto":
+        mode = "airframe" if airframe.thrust_coefficient_n_s2 is not None else "full"
+    alloc_fit = None
+    if mode == "airframe":
+        alloc = AllocationModel.from_airframe(airframe)
+    elif mode in ("thrust", "full"):
+        alloc_fit = AllocationEstimator(airframe, mode, options.uncertainty,
+                                        options.seed).fit(data, usable)
+        alloc = alloc_fit.model
+    else:
+        raise IdentificationError(f"allocation must be auto, airframe, thrust or full "
+                                  f"(got {options.allocation!r})")
+    notes = [f"selection: {selection.note}"]
+    if alloc.rotor_inertia is None:
+        notes.append("tau_ip omitted: rotor inertia unknown (rotors.rotor_inertia_kg_m2)")
+    elif data.rotor_accel is None:
+        notes.append("tau_ip without spin-up term: log has no rotor accelerations")
+
+    kw = dict(loss=options.loss, uncertainty=options.uncertainty, seed=options.seed,
+              min_velocity_mps=options.min_velocity_mps)
+    drag = DragEstimator(airframe, alloc, structure=options.drag_structure,
+                         nonnegative=options.nonnegative_drag, **kw).fit(data, selection.mask)
+    resid = RotationalResidualEstimator(airframe, alloc, min_rate_radps=options.min_rate_radps,
+                                        **kw).fit(data, selection.mask)
+    sel = data.subset(selection.mask)
+    scores = {"drag": drag.score(sel), "residual": resid.score(sel)}
+
+    spin, spin_idx, spin_reason = _spin(tables, options)
+    spin_se = spin_log = None
+    if spin is not None:
+        spin_log = table_source(tables[spin_idx], spin_idx)
+        spin_se = _spin_stderr(tables[spin_idx], spin, options.uncertainty)
+    return FitReport(
+        logs=[table_source(t, k) for k, t in enumerate(tables)], airframe=airframe,
+        options=options, data=data, selection=selection, allocation=alloc,
+        allocation_fit=alloc_fit, drag=drag.drag_, residual=resid.groups_, spin=spin,
+        spin_stderr=spin_se, spin_reason=spin_reason, spin_log=spin_log, notes=notes,
+        scores=scores, drag_estimator=drag, residual_estimator=resid)

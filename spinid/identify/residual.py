@@ -1,0 +1,125 @@
+"""Lumped rotational residual ``c, A_v, B_omega`` of eq. (8) from eq. (11).
+
+    eta_omega = tau + tau_ip - J omega_dot - omega x J omega  ~  c + A_v v_B + B_omega omega
+
+with ``tau`` from the rotor speeds through ``M`` (``f_i = k_t varpi_i^2``, eq. 1) and
+``tau_ip`` from the rotor inertia and rotor accelerations (eq. 7). Each row (roll, pitch, yaw)
+is a linear regression on ``[1, v_B, omega]``. The bias ``c`` is always fitted; ``A_v`` and
+``B_omega`` only when the selected samples excite body velocity / body rate beyond the
+thresholds of :mod:`spinid.identify.identifiability` (given the other regressors). A group
+the data cannot determine is left out of the fit and reported with its reason: with a
+steady spin rate, ``B_omega``'s ``omega_z`` column is indistinguishable from ``c``, and a
+hover log cannot determine ``A_v`` at all.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from spinid.identify.allocation import AllocationModel
+from spinid.identify.base import Estimator, GroupEstimate
+from spinid.identify.identifiability import GroupSpec, assess_groups
+from spinid.identify.regression import fit_linear
+from spinid.model import dynamics as dyn
+from spinid.model.airframe import Airframe
+
+GROUPS = {"c": (0,), "A_v": (1, 2, 3), "B_omega": (4, 5, 6)}
+
+
+class RotationalResidualEstimator(Estimator):
+    """``c`` [N m], ``A_v`` [N s], ``B_omega`` [N m s] of eq. (8) from eq. (11).
+
+    Parameters
+    ----------
+    airframe : Airframe
+        Inertia ``J``; ``M``, ``k_t``, ``I_r`` unless ``allocation`` is given.
+    allocation : AllocationModel, optional
+    loss, uncertainty, seed
+        As :func:`~spinid.identify.regression.fit_linear`.
+    min_velocity_mps, min_rate_radps : float
+        Identifiability thresholds for ``A_v`` and ``B_omega``.
+
+    Attributes (after fit)
+    ----------------------
+    groups_ : dict name -> GroupEstimate for ``c``, ``A_v``, ``B_omega``
+    fit_ : LinearFit or None
+    """
+
+    def __init__(self, airframe: Airframe, allocation: AllocationModel | None = None, *,
+                 loss: str = "ols", uncertainty: str = "hac", min_velocity_mps: float = 0.3,
+                 min_rate_radps: float = 0.3, seed: int = 0):
+        super().__init__(airframe)
+        self.allocation = allocation
+        self.loss, self.uncertainty, self.seed = loss, uncertainty, seed
+        self.min_velocity_mps, self.min_rate_radps = min_velocity_mps, min_rate_radps
+
+    def _alloc(self) -> AllocationModel:
+        return self.allocation or AllocationModel.from_airframe(self.airframe)
+
+    @staticmethod
+    def regressors(data) -> np.ndarray:
+        """``[1, v_B, omega]`` (n, 7)."""
+        return np.column_stack([np.ones(data.n), data.v_body, data.omega])
+
+    def target(self, data) -> np.ndarray:
+        """``eta_omega`` of eq. (11) [N m], body frame."""
+        data = self._data(data)
+        wd = data.require("omega_dot", "eta_omega of eq. (11)")
+        alloc = self._alloc()
+        _, tau = alloc.wrench(alloc.thrusts(data.rotor_speed))
+        tau_ip = alloc.tau_ip(data.omega, data.rotor_speed, data.rotor_accel)
+        return dyn.rotational_residual(data.omega, wd, tau, tau_ip, self.airframe.inertia_kg_m2)
+
+    def coefficients(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(c, A_v, B_omega)`` with unidentified groups as zeros (for prediction)."""
+        self._check_fitted()
+        g = self.groups_
+        return (g["c"].value if g["c"].identified else np.zeros(3),
+                g["A_v"].value if g["A_v"].identified else np.zeros((3, 3)),
+                g["B_omega"].value if g["B_omega"].identified else np.zeros((3, 3)))
+
+    def predict(self, data) -> np.ndarray:
+        """``tau_aero = c + A_v v_B + B_omega omega`` [N m] (eq. 8)."""
+        data = self._data(data)
+        c, A, B = self.coefficients()
+        return dyn.aero_residual_moment(data.v_body, data.omega, c, A, B)
+
+    def fit(self, data, mask: np.ndarray | None = None) -> RotationalResidualEstimator:
+        """Fit on the rows of ``data`` selected by ``mask``."""
+        data = self._data(data)
+        eta = self.target(data)
+        X = self.regressors(data)
+        ok = np.ones(data.n, bool) if mask is None else mask.copy()
+        ok &= np.all(np.isfinite(eta), 1) & np.all(np.isfinite(X), 1)
+        X, Y, seg = X[ok], eta[ok], data.segment[ok]
+        self.fit_ = None
+        if X.shape[0] < 20:
+            why = f"only {X.shape[0]} usable samples"
+            self.groups_ = {k: GroupEstimate.missing(k, why) for k in GROUPS}
+            return self
+        specs = [GroupSpec("A_v", GROUPS["A_v"], self.min_velocity_mps, "m/s",
+                           ("v_Bx", "v_By", "v_Bz")),
+                 GroupSpec("B_omega", GROUPS["B_omega"], self.min_rate_radps, "rad/s",
+                           ("omega_x", "omega_y", "omega_z"))]
+        diags, cols = assess_groups(X, specs, always=GROUPS["c"])
+        f = fit_linear(X[:, cols], Y, segments=seg, loss=self.loss,
+                       uncertainty=self.uncertainty, seed=self.seed)
+        self.fit_ = f
+        self.columns_ = cols
+        coef = np.full((7, 3), np.nan)
+        se = np.full((7, 3), np.nan)
+        coef[cols], se[cols] = f.coef, f.stderr
+        self.groups_ = {}
+        for name, gcols in GROUPS.items():
+            d = (diags[name],) if name in diags else ()
+            if name in diags and not diags[name].identifiable:
+                self.groups_[name] = GroupEstimate.missing(name, diags[name].reason, d,
+                                                           f.uncertainty)
+                continue
+            val, err = coef[list(gcols)].T, se[list(gcols)].T
+            if name == "c":
+                val, err = val[:, 0], err[:, 0]
+            self.groups_[name] = GroupEstimate(name, val, err, val - f.critical_value * err,
+                                               val + f.critical_value * err,
+                                               d, None, f.uncertainty)
+        return self

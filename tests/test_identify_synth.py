@@ -1,0 +1,273 @@
+"""Synthetic canonical flight tables from known parameters (test helper + its own checks).
+
+:func:`simulate` flies a batch of airframes in closed loop (position PD, tilt PD, optional yaw-
+rate loop for N >= 4 rotors; the tricopter spins passively) through the model of
+:mod:`spinid.model.dynamics`: eqs. (5)-(8) with first-order motor lag (eq. 13), rotor inertia,
+Ornstein-Uhlenbeck gust forces/moments as process noise. The logged signals get realistic
+sensor noise (position, velocity, attitude, gyro, rotor speeds) and the derivatives are
+computed from the NOISY logged signals by a centred Savitzky-Golay differentiator, as an
+ingester would. Batched over seeds: B flights cost about as much as one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from scipy.signal import savgol_filter
+
+from spinid.logs import schema as S
+from spinid.model import dynamics as dyn
+from spinid.model.airframe import AeroCoefficients, Airframe, load_airframe
+from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix
+from spinid.model.rotations import (
+    E3,
+    quat_multiply,
+    quat_to_rotmat,
+)
+
+PAPER_II = load_airframe("II")
+
+
+@dataclass(frozen=True)
+class Noise:
+    """Sensor noise (white, 1 sigma) and process-noise (gust) levels."""
+
+    pos_m: float = 0.002
+    vel_mps: float = 0.005
+    att_rad: float = 0.002
+    gyro_radps: float = 0.005
+    accel_mps2: float = 0.05
+    rotor_radps: float = 2.0
+    gust_force_n: float = 0.05
+    gust_moment_n_m: float = 5e-4
+    gust_tau_s: float = 0.4
+
+
+def savgol_derivative(x: np.ndarray, dt: float, window_s: float = 0.06,
+                      polyorder: int = 3) -> np.ndarray:
+    """Centred (zero-delay) Savitzky-Golay first derivative along axis 0."""
+    n = int(round(window_s / dt)) | 1
+    return savgol_filter(x, max(n, polyorder + 2 | 1), polyorder, deriv=1, delta=dt, axis=0)
+
+
+def quad_airframe(arm_m: float = 0.15) -> Airframe:
+    """Prototype-II body and rotors on an X-quad layout (yaw is controllable)."""
+    a = arm_m / np.sqrt(2.0)
+    pos = np.array([[a, -a, 0.0], [-a, -a, 0.0], [-a, a, 0.0], [a, a, 0.0]])
+    return dataclasses.replace(PAPER_II, name="synthetic-quad", rotor_positions_m=pos,
+                               rotor_spin_directions=np.array([1.0, -1.0, 1.0, -1.0]),
+                               alpha=None, front_arm_m=None)
+
+
+def random_aero(rng: np.random.Generator, af: Airframe, spin_radps: float = 7.0,
+                scale: float = 1.0) -> AeroCoefficients:
+    """Random coefficients of prototype-II magnitude; yaw-stable (B_zz > 0) for a tricopter,
+    with ``c_z`` placing the hover spin equilibrium at ``spin_radps`` (eq. 3 balance)."""
+    from spinid.model.allocation import residual_yaw_torque
+
+    D = np.diag(rng.uniform(0.1, 0.5, 3))
+    A = rng.normal(0.0, 8e-3, (3, 3)) * scale
+    B = rng.normal(0.0, 3e-3, (3, 3)) * scale
+    B[2, 2] = rng.uniform(1.5e-3, 3e-3)
+    c = rng.normal(0.0, 15e-3, 3) * scale
+    c[2] = residual_yaw_torque(af) - B[2, 2] * spin_radps
+    return AeroCoefficients(drag_over_mass=D, residual_bias=c, residual_velocity=A,
+                            residual_rate=B)
+
+
+def _cross(a, b):
+    return np.column_stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
+                            a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                            a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]])
+
+
+def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 100.0,
+             dt_s: float = 0.005, speed_mps: float = 3.0, hover: bool = False,
+             yaw_rate_radps: float = 7.0, noise: Noise = Noise(), aeros=None,
+             log_thrust_command: bool = True, settle_s: float = 3.0) -> list[pd.DataFrame]:
+    """Fly ``len(seeds)`` closed-loop flights of ``af`` (its ``aero`` unless ``aeros`` gives one
+    per seed) and return one canonical table per seed.
+
+    ``hover=True`` holds a fixed point (steady hover); otherwise a lemniscate at about
+    ``speed_mps`` with a vertical oscillation and a per-seed random phase/size. The first
+    ``settle_s`` seconds (take-off transient from the hover state) are not logged.
+    """
+    seeds = list(seeds)
+    B = len(seeds)
+    rngs = [np.random.default_rng(s) for s in seeds]
+    aeros = aeros or [af.aero] * B
+    D = np.stack([a.drag_or_zero() for a in aeros])
+    C = np.stack([a.residual_or_zero()[0] for a in aeros])
+    AV = np.stack([a.residual_or_zero()[1] for a in aeros])
+    BW = np.stack([a.residual_or_zero()[2] for a in aeros])
+    m, J, N = af.mass_kg, af.inertia_kg_m2, af.n_rotors
+    Jd = np.diag(J)
+    M = allocation_matrix(af)
+    Minv = np.linalg.pinv(M if N >= 4 else M[:3])
+    kt, Ir, dirs = af.thrust_coefficient_n_s2, af.rotor_inertia_kg_m2 or 0.0, \
+        af.rotor_spin_directions
+    g = GRAVITY_MPS2
+
+    # reference trajectory parameters per seed
+    amp = np.array([r.uniform(3.0, 5.0) for r in rngs])
+    w_ref = speed_mps / amp
+    phase = np.array([r.uniform(0, 2 * np.pi) for r in rngs])
+    z_amp = np.array([r.uniform(0.6, 1.0) for r in rngs])
+    w_z = np.array([r.uniform(0.5, 0.9) for r in rngs])
+
+    def reference(t):
+        if hover:
+            z = np.zeros((B, 3))
+            z[:, 2] = 2.0
+            return z, np.zeros((B, 3)), np.zeros((B, 3))
+        s, ws = w_ref * t + phase, w_ref
+        p = np.stack([amp * np.sin(s), 0.5 * amp * np.sin(2 * s),
+                      2.0 + z_amp * np.sin(w_z * t)], axis=1)
+        v = np.stack([amp * ws * np.cos(s), amp * ws * np.cos(2 * s),
+                      z_amp * w_z * np.cos(w_z * t)], axis=1)
+        a = np.stack([-amp * ws**2 * np.sin(s), -2 * amp * ws**2 * np.sin(2 * s),
+                      -z_amp * w_z**2 * np.sin(w_z * t)], axis=1)
+        return p, v, a
+
+    p, v, _ = reference(0.0)
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (B, 1))
+    spin0 = yaw_rate_radps if N >= 4 else 0.0
+    w = np.tile([0.0, 0.0, spin0], (B, 1))
+    f = np.tile(np.linalg.lstsq(M[:3], [m * g, 0, 0], rcond=None)[0], (B, 1))
+    gust_f = np.zeros((B, 3))
+    gust_m = np.zeros((B, 3))
+    kp, kd = 4.0, 3.0
+    wn, zeta = 22.0, 0.8
+
+    lag_half = np.exp(-0.5 * dt_s / af.motor_time_constant_s)
+    lag_full = lag_half * lag_half
+
+    def f_dot_of(f, u):
+        return dyn.motor_lag_derivative(f, u, af.motor_time_constant_s)
+
+    def plant(v, q, w, f, u, f_dot, gust_f, gust_m):
+        """Translational (eq. 5) and rotational (eq. 7) accelerations; rotor speeds."""
+        R = quat_to_rotmat(q)
+        rs = np.sqrt(f / kt)
+        F, tau = dyn.body_wrench(M, f)
+        tau_ip = dyn.rotor_inertia_moment(w, rs, f_dot / (2.0 * kt * rs), dirs, Ir)
+        v_b = np.einsum("bji,bj->bi", R, v)
+        tau_aero = C + np.einsum("bij,bj->bi", AV, v_b) + np.einsum("bij,bj->bi", BW, w)
+        w_dot = dyn.angular_acceleration(w, tau + gust_m, tau_ip, tau_aero, J)
+        acc_b = F[:, None] / m * E3 - np.einsum("bij,bj->bi", D, v_b)
+        v_dot = np.einsum("bij,bj->bi", R, acc_b) - g * E3 + gust_f / m
+        return v_dot, w_dot, rs, R
+
+    steps = int(round((duration_s + settle_s) / dt_s))
+    # process noise drawn per seed up front, so a flight does not depend on its batch mates
+    shocks = np.stack([np.random.default_rng([s, 1]).standard_normal((steps, 6))
+                       for s in seeds], axis=1)
+    a_ou = np.exp(-dt_s / noise.gust_tau_s)
+    b_ou = np.sqrt(1.0 - a_ou * a_ou)
+    every = int(round(1.0 / (rate_hz * dt_s)))
+    rec = {k: [] for k in ("t", "p", "v", "q", "w", "rs", "u", "sf")}
+    for k in range(steps):
+        t = k * dt_s
+        pr, vr, ar = reference(t)
+        a_des = ar + kp * (pr - p) + kd * (vr - v) + g * E3
+        R = quat_to_rotmat(q)
+        zb = R[:, :, 2]
+        F_des = np.einsum("bi,bi->b", a_des, zb) * m
+        z_des = a_des / np.linalg.norm(a_des, axis=1, keepdims=True)
+        e_b = np.einsum("bji,bj->bi", R, _cross(zb, z_des))
+        tau_des = Jd * (wn**2 * e_b - 2 * zeta * wn * w) + _cross(w, w @ J.T)
+        if N >= 4:
+            tau_des[:, 2] = Jd[2] * 8.0 * (yaw_rate_radps - w[:, 2])
+            u = np.column_stack([F_des, tau_des]) @ Minv.T
+        else:
+            u = np.column_stack([F_des, tau_des[:, :2]]) @ Minv.T
+        u = np.clip(u, af.thrust_min_n, af.thrust_max_n)
+        # explicit midpoint (RK2) step of the plant with u and gusts held over the step;
+        # the first-order motor lag (eq. 13) is integrated exactly
+        v_dot, w_dot, rs, R_k = plant(v, q, w, f, u, f_dot_of(f, u), gust_f, gust_m)
+        if k % every == 0 and t >= settle_s - 1e-9:
+            rec["t"].append(t - settle_s)
+            rec["p"].append(p.copy())
+            rec["v"].append(v.copy())
+            rec["q"].append(q.copy())
+            rec["w"].append(w.copy())
+            rec["rs"].append(rs.copy())
+            rec["u"].append(u.copy())
+            rec["sf"].append(np.einsum("bji,bj->bi", R_k, v_dot + g * E3))
+        h = 0.5 * dt_s
+        f_mid = u + (f - u) * lag_half
+        v_mid, w_mid = v + h * v_dot, w + h * w_dot
+        q_mid = dyn.quaternion_step(q, w, h)
+        v_dot2, w_dot2, _, _ = plant(v_mid, q_mid, w_mid, f_mid, u, f_dot_of(f_mid, u),
+                                     gust_f, gust_m)
+        p = p + dt_s * v_mid
+        v = v + dt_s * v_dot2
+        q = dyn.quaternion_step(q, w_mid, dt_s)
+        w = w + dt_s * w_dot2
+        f = u + (f - u) * lag_full
+        gust_f = a_ou * gust_f + b_ou * noise.gust_force_n * shocks[k, :, :3]
+        gust_m = a_ou * gust_m + b_ou * noise.gust_moment_n_m * shocks[k, :, 3:]
+
+    arr = {k: np.stack(val, axis=1) if k != "t" else np.asarray(val) for k, val in rec.items()}
+    tables = []
+    for b, rng in enumerate(rngs):
+        tables.append(_log_table(arr, b, rng, noise, N, log_thrust_command, seeds[b]))
+    return tables
+
+
+def _log_table(arr, b, rng, noise: Noise, N: int, log_cmd: bool, seed) -> pd.DataFrame:
+    t = arr["t"]
+    n = t.size
+    dt = float(t[1] - t[0])
+
+    def noisy(x, s):
+        return x + s * rng.standard_normal(x.shape)
+
+    p = noisy(arr["p"][b], noise.pos_m)
+    v = noisy(arr["v"][b], noise.vel_mps)
+    w = noisy(arr["w"][b], noise.gyro_radps)
+    dtheta = noise.att_rad * rng.standard_normal((n, 3))
+    dq = np.column_stack([np.ones(n), 0.5 * dtheta])
+    q = quat_multiply(arr["q"][b], dq / np.linalg.norm(dq, axis=1, keepdims=True))
+    q = q * np.sign(q[:, :1])
+    rs = noisy(arr["rs"][b], noise.rotor_radps)
+    sf = noisy(arr["sf"][b], noise.accel_mps2)
+    cols = {S.TIME: t, S.SEGMENT: np.zeros(n, dtype=np.int64)}
+    for names, data in ((S.POSITION, p), (S.VELOCITY, v), (S.QUATERNION, q),
+                        (S.ANGULAR_RATE, w), (S.SPECIFIC_FORCE, sf),
+                        (S.ACCELERATION, savgol_derivative(v, dt)),
+                        (S.ANGULAR_ACCELERATION, savgol_derivative(w, dt)),
+                        (S.rotor_speed(N), rs), (S.rotor_accel(N), savgol_derivative(rs, dt))):
+        cols.update(dict(zip(names, data.T, strict=True)))
+    if log_cmd:
+        cols.update(dict(zip(S.thrust_command(N), arr["u"][b].T, strict=True)))
+    df = pd.DataFrame(cols)
+    df.attrs["spinid"] = {"sources": [{"path": f"<synthetic seed={seed}>"}]}
+    return df
+
+
+# ------------------------------------------------------------------ checks of the generator
+
+
+def test_generator_is_consistent_with_the_model():
+    """The noise-free part of the logged derivatives obeys eqs. (5) and (7) to filter accuracy."""
+    quiet = Noise(0, 0, 0, 0, 0, 0, 0.0, 0.0)
+    (df,) = simulate(PAPER_II, seeds=[1], duration_s=6.0, noise=quiet)
+    qc = df[S.QUATERNION].to_numpy()
+    v_w = df[S.VELOCITY].to_numpy()
+    F = PAPER_II.thrust_coefficient_n_s2 * (df[S.rotor_speed(3)].to_numpy() ** 2).sum(1)
+    pred = dyn.translational_acceleration(qc, v_w, F, PAPER_II.mass_kg,
+                                          PAPER_II.aero.drag_over_mass)
+    err = pred - df[S.ACCELERATION].to_numpy()
+    assert np.sqrt(np.mean(err[20:-20] ** 2)) < 0.03
+    assert abs(df[S.ANGULAR_RATE[2]].iloc[-1]) > 1.0     # the tricopter spins passively
+
+
+def test_seeds_are_deterministic_and_distinct():
+    a = simulate(PAPER_II, seeds=[3, 4], duration_s=2.0)
+    b = simulate(PAPER_II, seeds=[3], duration_s=2.0)
+    pd.testing.assert_frame_equal(a[0], b[0], check_exact=False, rtol=1e-9)
+    assert not np.allclose(a[0][S.VELOCITY].to_numpy(), a[1][S.VELOCITY].to_numpy())
