@@ -1,7 +1,7 @@
 """NMPC (paper Sec. V-A) on its own: model, condensed QP, references, closed loop.
 
 The closed-loop tests fly the NMPC against a minimal truth written here with
-:mod:`spinid.model.dynamics` (RK4 at 2 ms, piecewise-constant commands, rotor lag, tau_ip),
+:mod:`spinid.model.dynamics` (RK4 at 5 ms, piecewise-constant commands, rotor lag, tau_ip),
 i.e. the same nominal model integrated independently of the casadi code, plus a linear yaw
 damping torque chosen so that the passive spin settles at 8 rad/s.
 """
@@ -12,8 +12,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from spinid.errors import SpinidError
 from spinid.model import dynamics as dyn
-from spinid.model.airframe import AeroCoefficients, load_airframe
+from spinid.model.airframe import AeroCoefficients, airframe_from_dict, load_airframe
 from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix, hover_thrusts
 from spinid.model.rotations import quat_from_axis_angle, rotate_world_to_body
 from spinid.sim import nmpc_codegen as cg
@@ -21,7 +22,7 @@ from spinid.sim.nmpc import NMPC, NMPCConfig, _shift_matrix
 
 SPIN_RADPS = 8.0
 CONTROL_DT = 0.01
-PLANT_DT = 0.002
+PLANT_DT = 0.005
 
 
 def _test_airframe():
@@ -81,7 +82,7 @@ class Plant:
 
 
 def hover_state(af, p=(0.0, 0.0, 1.0), spin=SPIN_RADPS):
-    x = np.zeros(16)
+    x = np.zeros(13 + af.n_rotors)
     x[0:3] = p
     x[3] = 1.0
     x[12] = spin
@@ -317,3 +318,41 @@ def test_same_inputs_give_identical_commands():
                               for k, x in enumerate(states)]))
     np.testing.assert_array_equal(outs[0], outs[1])
     assert np.ptp(outs[0], axis=0).max() > 0.1  # the commands do respond to the states
+
+
+def test_bad_inputs_raise_one_line_errors():
+    af = _test_airframe()
+    ctrl = NMPC(af)
+    p, v, a = hold([0.0, 0.0, 1.0])(np.zeros(21))
+    with pytest.raises(SpinidError, match=r"p_ref has shape \(3,\)"):
+        ctrl.step(hover_state(af), p[0], v, a)
+    bad = hover_state(af)
+    bad[4] = np.nan
+    with pytest.raises(SpinidError, match="not finite"):
+        ctrl.step(bad, p, v, a)
+    with pytest.raises(SpinidError, match="step"):
+        ctrl.predicted_states()
+    with pytest.raises(SpinidError, match="r_u"):
+        NMPC(af, NMPCConfig(r_u=0.0))
+
+
+def test_quadrotor_with_two_substeps_in_casadi_vm_hovers():
+    """N = 4 rotors (custom layout), RK4 sub-stepping and the no-compiler evaluation path."""
+    doc = {"name": "quad", "body": {"mass_kg": 1.0, "inertia_kg_m2": [6e-3, 6e-3, 1e-2]},
+           "rotors": {"layout": "custom", "positions_m": [[0.12, 0.12, 0], [-0.12, 0.12, 0],
+                                                           [-0.12, -0.12, 0], [0.12, -0.12, 0]],
+                      "spin_directions": [1, -1, 1, -1], "torque_coefficient_m": 0.012,
+                      "motor_time_constant_s": 0.02, "thrust_min_n": 0.05,
+                      "thrust_max_n": 6.0, "thrust_coefficient_n_s2": 1.5e-6,
+                      "rotor_inertia_kg_m2": 2e-5}}
+    af = airframe_from_dict(doc)
+    cfg = NMPCConfig(substeps=2)
+    ctrl = NMPC(af, cfg, compiled=False)
+    plant = Plant(af, hover_state(af, p=(0.2, -0.1, 1.0), spin=0.0))
+    p, v, a = hold([0.0, 0.0, 1.0])(np.zeros(21))
+    for _ in range(150):
+        u = ctrl.step(plant.x, p, v, a)
+        assert u.shape == (4,) and np.all(u >= 0.05) and np.all(u <= 6.0)
+        plant.advance(u, CONTROL_DT)
+    assert np.linalg.norm(plant.x[:3] - [0.0, 0.0, 1.0]) < 0.03
+    assert ctrl.predicted_states().shape == (21, 17)

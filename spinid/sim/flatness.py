@@ -101,7 +101,7 @@ def node_reference(state, p_ref, v_ref, axis, axis_prev, axis_next, span_s, omeg
 
     Parameters
     ----------
-    state : (16,) casadi vector
+    state : (13 + N_rotors,) casadi vector
         The node's state on the linearisation trajectory (attitude and rotor thrusts).
     p_ref, v_ref : (3,) casadi vectors
         Reference position [m] and velocity [m/s] in W.
@@ -133,7 +133,7 @@ def node_references(states, p_ref, v_ref, a_ref, omega_z, dt_s, prm, *, axis_fn=
 
     Parameters
     ----------
-    states : (16, N+1) casadi matrix
+    states : (13 + N_rotors, N+1) casadi matrix
         Linearisation trajectory ``[p, q, v, omega, f]``.
     p_ref, v_ref, a_ref : (3, N+1) casadi matrices
         Reference position [m], velocity [m/s], acceleration [m/s^2] in W.

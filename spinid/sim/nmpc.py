@@ -120,9 +120,9 @@ class NMPC:
 
         Parameters
         ----------
-        x : (16,) array
+        x : (13 + N_rotors,) array
             Current state estimate ``[p (m, W), q (Hamilton w-first, B->W), v (m/s, W),
-            omega (rad/s, B), f (N, rotor thrusts)]``.
+            omega (rad/s, B), f (N, rotor thrusts)]``; 16 values for the tricopter.
         p_ref, v_ref, a_ref : (N+1, 3) arrays
             Reference position [m], velocity [m/s], acceleration [m/s^2] in W at
             ``t + i Delta t``, ``i = 0..N``.
@@ -133,10 +133,14 @@ class NMPC:
             First thrust command of the optimised sequence, within the airframe bounds.
         """
         start = time.perf_counter()
-        np.copyto(self._x0, x)
-        np.copyto(self._p_ref, p_ref)
-        np.copyto(self._v_ref, v_ref)
-        np.copyto(self._a_ref, a_ref)
+        for name, value, buf in (("x", x, self._x0), ("p_ref", p_ref, self._p_ref),
+                                 ("v_ref", v_ref, self._v_ref), ("a_ref", a_ref, self._a_ref)):
+            if np.shape(value) != buf.shape:
+                raise SpinidError(f"NMPC.step: {name} has shape {np.shape(value)}, expected "
+                                  f"{buf.shape}")
+            np.copyto(buf, value)
+        if not np.isfinite(self._x0).all():
+            raise SpinidError(f"NMPC.step: state estimate x is not finite ({self._x0})")
         if self._u_plan is None:
             lift = np.linalg.norm(self._a_ref[:-1] + [0.0, 0.0, GRAVITY_MPS2], axis=1)
             np.copyto(self._u_bar, np.outer(lift / GRAVITY_MPS2, hover_thrusts(self.airframe)))
@@ -166,8 +170,8 @@ class NMPC:
         return np.asarray(self._times_ms)
 
     def predicted_states(self) -> np.ndarray:
-        """``(N+1, 16)`` prediction of the last step: the nominal model from the measured state
-        under the optimised input sequence."""
+        """``(N+1, 13 + N_rotors)`` prediction of the last step: the nominal model from the
+        measured state under the optimised input sequence."""
         if self._u_plan is None:
             raise SpinidError("NMPC.predicted_states: step() has not been called yet")
         x0, u, par = self._rollout.inputs

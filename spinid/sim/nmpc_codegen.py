@@ -16,7 +16,8 @@ The result is the QP ``min 1/2 du^T H du + g^T du`` over the input correction ``
 input weight makes ``H`` positive definite (the state-space Gauss-Newton Hessian is singular
 along yaw and ``|q|``, the condensed one is not).
 
-Prediction model (state ``x = [p, q, v, omega, f]``, 16 values; input ``u`` rotor-thrust
+Prediction model (state ``x = [p, q, v, omega, f]``, 13 + N_rotors values, 16 for the
+tricopter; input ``u`` rotor-thrust
 commands): eqs. (5)-(8) with the rotor thrusts ``f`` of eq. (13), nominal coefficients, and
 ``tau_ip`` of eq. (7) in full (gyroscopic ``-omega x h_r`` and spin-up reaction ``-h_r_dot``)
 when the airframe gives ``k_t`` and ``I_r`` (zero otherwise). Rotor lag ``tau_m`` is shorter
@@ -36,6 +37,7 @@ compiler command; without a working C compiler casadi evaluates the same functio
 from __future__ import annotations
 
 import ctypes
+import fcntl
 import functools
 import hashlib
 import os
@@ -60,7 +62,11 @@ from spinid.sim.flatness import (
     thrust_axis,
 )
 
-N_STATES = 16
+
+def state_size(n_rotors: int) -> int:
+    """Length of ``x = [p, q, v, omega, f]``: 13 rigid-body values plus one thrust per rotor."""
+    return 13 + n_rotors
+
 COMPILER_FLAGS = ("-O2", "-shared", "-fPIC")
 NATIVE_FLAG = "-march=native"  # tried first (FMA etc., ~35 % faster); dropped if unsupported
 QP_NAME = "spinid_nmpc_qp"
@@ -232,7 +238,8 @@ class QPFunctions:
 @functools.lru_cache(maxsize=8)
 def build_functions(n_rotors: int, horizon: int, substeps: int) -> QPFunctions:
     """Build the casadi graph of the condensed-QP builder and the rollout."""
-    nx, nu, nz, n_par = N_STATES, n_rotors, error_size(n_rotors), parameter_size(n_rotors)
+    nx, nu, nz = state_size(n_rotors), n_rotors, error_size(n_rotors)
+    n_par = parameter_size(n_rotors)
     x, u, par = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("p", n_par)
     prm = unpack_parameters(par, nu)
     x_next = interval_map(x, u, prm, substeps)
@@ -342,12 +349,12 @@ def _block_offsets(n_rotors: int) -> dict[str, tuple[int, int]]:
 
 @functools.lru_cache(maxsize=8)
 def reference_function(n_nodes: int, n_rotors: int) -> ca.Function:
-    """Numeric Function ``(X (16, n), p_ref, v_ref, a_ref (3, n), params) -> refs``.
+    """Numeric Function ``(X (13 + N_rotors, n), p_ref, v_ref, a_ref (3, n), params) -> refs``.
 
     The flatness references of :func:`spinid.sim.flatness.node_references` with the spin rate
     taken from ``X[12, 0]`` (rows ``[p_ref, b3_ref, v_ref, omega_xy_ref, f_ref]``).
     """
-    xs = ca.SX.sym("X", N_STATES, n_nodes)
+    xs = ca.SX.sym("X", state_size(n_rotors), n_nodes)
     refs = [ca.SX.sym(name, 3, n_nodes) for name in ("pr", "vr", "ar")]
     par = ca.SX.sym("p", parameter_size(n_rotors))
     prm = unpack_parameters(par, n_rotors)
@@ -456,12 +463,11 @@ def _load_library(n_rotors: int, horizon: int, substeps: int) -> ctypes.CDLL | N
         host = _host_signature() if NATIVE_FLAG in flags else ""
         key = hashlib.sha256("\n".join([code, cc, *flags, host]).encode()).hexdigest()[:20]
         target = cache_dir() / f"nmpc_{key}.so"
-        if not target.is_file():
-            try:
-                _compile(code, cc, flags, target)
-            except (OSError, subprocess.CalledProcessError) as exc:
-                failure = str(getattr(exc, "stderr", b"") or exc)[:200]
-                continue
+        try:
+            _compile_once(code, cc, flags, target)
+        except (OSError, subprocess.CalledProcessError) as exc:
+            failure = str(getattr(exc, "stderr", b"") or exc)[:200]
+            continue
         return ctypes.CDLL(str(target))
     warnings.warn(f"compiling the NMPC QP builder with {cc} failed ({failure}); falling back "
                   "to casadi's in-memory evaluation", stacklevel=3)
@@ -478,9 +484,20 @@ def _host_signature() -> str:
     return "\n".join(sorted(set(keep))) or platform.platform()
 
 
-def _compile(code: str, cc: str, flags: tuple[str, ...], target: Path) -> None:
-    """Compile ``code`` into ``target`` atomically (temp file + os.replace)."""
+def _compile_once(code: str, cc: str, flags: tuple[str, ...], target: Path) -> None:
+    """Compile ``code`` into ``target`` unless present; concurrent processes wait on a lock
+    file instead of compiling the same library twice. The library appears atomically (temp
+    file + os.replace)."""
+    if target.is_file():
+        return
     target.parent.mkdir(parents=True, exist_ok=True)
+    with open(target.with_suffix(".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not target.is_file():
+            _compile(code, cc, flags, target)
+
+
+def _compile(code: str, cc: str, flags: tuple[str, ...], target: Path) -> None:
     with tempfile.TemporaryDirectory(prefix="spinid_nmpc_") as tmp:
         src = Path(tmp) / "spinid_nmpc.c"
         src.write_text(code)
