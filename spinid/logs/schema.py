@@ -52,6 +52,12 @@ def nmpc_command(n: int) -> list[str]:
     return [f"nmpc_cmd_{i}_n" for i in range(1, n + 1)]
 
 
+def motor_command(n: int) -> list[str]:
+    """Normalised motor commands [-] as logged by the autopilot (e.g. PX4 actuator_motors,
+    range [-1, 1] with 1 = full thrust), zero-order held; present when the log has them."""
+    return [f"motor_cmd_{i}_norm" for i in range(1, n + 1)]
+
+
 def count_rotors(columns, prefix: str = "rotor_speed_") -> int:
     """Number of consecutive numbered rotor columns with ``prefix`` present."""
     cols = set(columns)

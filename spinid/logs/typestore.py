@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from pathlib import Path
 
+from rosbags.interfaces import Nodetype
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
@@ -52,3 +53,42 @@ def make_typestore(msg_dirs: Iterable[str | Path] = (), *, ros1: bool = False) -
             raise LogError(f"{name}: cannot parse message definition ({exc})") from None
     store.register(types)
     return store
+
+
+def referenced_types(fields) -> list[str]:
+    """Message types a definition's fields refer to."""
+    out = []
+    for _, (node, detail) in fields:
+        if node == Nodetype.NAME:
+            out.append(detail)
+        elif node in (Nodetype.ARRAY, Nodetype.SEQUENCE) and detail[0][0] == Nodetype.NAME:
+            out.append(detail[0][1])
+    return out
+
+
+def completed_typestore(embedded: dict, needed: Iterable[str], msg_dirs: Iterable[str | Path] = (),
+                        *, ros1: bool = False) -> tuple[Typestore, set[str]]:
+    """A typestore for decoding ``needed`` types of one log.
+
+    Definitions embedded in the log (``embedded``, name -> rosbags parse tree) win; types
+    they do not cover come from :func:`make_typestore` (user ``msg_dirs``, then spinid's
+    shipped ones, then the ROS base distribution). Returns the store and the set of type
+    names (``needed`` or referenced by them) that no source defines.
+    """
+    base = make_typestore(msg_dirs, ros1=ros1)
+    chosen: dict = {}
+    missing: set[str] = set()
+    todo = list(needed)
+    while todo:
+        name = todo.pop()
+        if name in chosen or name in missing:
+            continue
+        definition = embedded.get(name) or base.fielddefs.get(name)
+        if definition is None:
+            missing.add(name)
+            continue
+        chosen[name] = definition
+        todo.extend(referenced_types(definition[1]))
+    store = get_typestore(Stores.EMPTY)
+    store.register(chosen)
+    return store, missing

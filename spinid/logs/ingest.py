@@ -1,0 +1,234 @@
+"""Log -> canonical flight table: resolve, read, clean, align, differentiate, describe."""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from spinid import __version__
+from spinid.errors import LogError
+from spinid.logs import schema
+from spinid.logs.canonical import SIGNALS
+from spinid.logs.derivatives import make_differentiator
+from spinid.logs.resample import INTERPOLATORS, coverage, grid, intersect, total
+from spinid.logs.resolve import Plan, choose_plan
+from spinid.logs.signals import EmptySignal, Stream, build_stream, clean_stream, velocity_to_world
+from spinid.logs.sources import Source, TopicData, open_source
+
+_KINEMATIC = ("position", "velocity", "quaternion", "angular_rate", "specific_force")
+_ZERO_SUSPECT = ("position", "velocity", "angular_rate", "specific_force", "rotor_speed")
+
+
+def sha256_of(path: Path) -> list[dict]:
+    """``[{path, bytes, sha256}]`` of a file, or of every file in a bag directory."""
+    files = sorted(p for p in path.iterdir() if p.is_file()) if path.is_dir() else [path]
+    out = []
+    for f in files:
+        h = hashlib.sha256()
+        with f.open("rb") as fh:
+            for block in iter(lambda fh=fh: fh.read(1 << 22), b""):
+                h.update(block)
+        out.append({"path": str(f.resolve()), "bytes": f.stat().st_size, "sha256": h.hexdigest()})
+    return out
+
+
+def _label(src: Source, choice) -> str:
+    where = f"topic {choice.topic}" if choice.topic else "columns"
+    return f"{src.path}: {where} ({choice.signal})"
+
+
+def load_streams(src: Source, plan: Plan, *, progress: bool = False, vectorised: bool = True,
+                 extra_topics: Iterable[str] = ()
+                 ) -> tuple[dict[str, Stream], list[str], dict[str, TopicData]]:
+    """Read and clean every chosen signal; returns ``(streams, warnings, raw topic data)``.
+
+    Optional signals that turn out empty are dropped with a warning; required ones raise.
+    ``extra_topics`` are read too (receive times only), for :func:`spinid.logs.inspect_log`.
+    """
+    requests: dict[str, list[str]] = {t: [] for t in extra_topics}
+    for ch in plan.chosen.values():
+        requests.setdefault(ch.topic, [])
+        requests[ch.topic] = list(dict.fromkeys(requests[ch.topic] + ch.paths))
+    data = src.read(requests, progress=progress, vectorised=vectorised)
+    warns = list(src.warnings)
+    built: dict[str, Stream] = {}
+    for sig, ch in plan.chosen.items():
+        try:
+            built[sig] = build_stream(ch.spec, ch.topic, ch.time, data[ch.topic],
+                                      _label(src, ch))
+        except EmptySignal as exc:
+            _drop_optional(ch, exc, warns)
+    firsts = [int(s.t_ns[0]) for s in built.values() if s.t_ns.size]
+    ref = min(firsts) if firsts else 0
+    streams: dict[str, Stream] = {}
+    for sig, s in built.items():
+        ch = plan.chosen[sig]
+        label = _label(src, ch)
+        try:
+            s = clean_stream(s, label, ref, plan.profile.options["clock_jump_s"])
+        except EmptySignal as exc:
+            _drop_optional(ch, exc, warns)
+            continue
+        warns.extend(s.warnings)
+        if sig in _ZERO_SUSPECT and not s.values.any():
+            warns.append(f"{label}: values are identically zero (field probably not filled "
+                         "by this stack); map another source with --topics")
+        streams[sig] = s
+    vel = streams.get("velocity")
+    if vel is not None and vel.body_frame:
+        if "quaternion" not in streams:
+            raise LogError(f"{src.path}: velocity is body-frame but the log has no attitude "
+                           "to rotate it to the world frame")
+        streams["velocity"] = velocity_to_world(vel, streams["quaternion"])
+    return streams, warns, data
+
+
+def _drop_optional(choice, exc: EmptySignal, warns: list[str]) -> None:
+    """Required signals re-raise; optional ones are omitted with a warning."""
+    if choice.spec.required:
+        raise exc
+    warns.append(f"{exc}; optional signal {choice.signal} omitted")
+
+
+def _default_rate(streams: dict[str, Stream]) -> float:
+    rates = [streams[s].native_rate_hz for s in _KINEMATIC if s in streams]
+    rates = [r for r in rates if np.isfinite(r)] or [s.native_rate_hz for s in streams.values()]
+    return float(max(1, round(max(rates))))
+
+
+def build_table(src: Source, plan: Plan, *, rate_hz: float | None = None,
+                progress: bool = False, vectorised: bool = True) -> pd.DataFrame:
+    """The canonical table of one opened log under a resolved plan."""
+    opts = plan.profile.options
+    streams, warns, _ = load_streams(src, plan, progress=progress, vectorised=vectorised)
+    if not streams:
+        raise LogError(f"{src.path}: none of the profile's signals has usable samples")
+    t0 = min(int(s.t_ns[0]) for s in streams.values())
+    rel = {k: (s.t_ns - t0) * 1e-9 for k, s in streams.items()}
+    covers, gaps = {}, []
+    for k, t in rel.items():
+        covers[k], g = coverage(t, opts["max_gap_factor"], opts["min_gap_s"])
+        gaps += [{"signal": k, "start_s": round(a, 6), "end_s": round(b, 6),
+                  "duration_s": round(b - a, 6)} for a, b in g]
+    required = [k for k in streams if plan.chosen[k].spec.required] or list(streams)
+    span = [(-np.inf, np.inf)]
+    for k in required:
+        span = intersect(span, covers[k])
+    if total(span) <= 0:
+        raise LogError(f"{src.path}: the required signals ({', '.join(required)}) never "
+                       "overlap in time")
+    for k in [k for k in streams if k not in required]:
+        joint = intersect(span, covers[k])
+        share = total(joint) / total(span)
+        if share < opts["min_optional_coverage"]:
+            warns.append(f"{src.path}: optional signal {k} ({streams[k].topic}) covers only "
+                         f"{100 * share:.0f}% of the flight; omitted")
+            del streams[k]
+            continue
+        span = joint
+    rate = float(rate_hz) if rate_hz else _default_rate(streams)
+    if rate <= 0 or not np.isfinite(rate):
+        raise LogError(f"--rate must be a positive number of Hz, got {rate_hz}")
+    t, seg = grid(span, rate)
+    cols: dict[str, np.ndarray] = {}
+    n_rotors = 0
+    for k in SIGNALS:
+        if k not in streams:
+            continue
+        s, kind = streams[k], SIGNALS[k]
+        names = kind.columns(s.values.shape[1])
+        if kind.size is None:
+            n_rotors = max(n_rotors, s.values.shape[1])
+        vals = INTERPOLATORS[kind.interpolation](rel[k], s.values, t)
+        cols.update(zip(names, vals.T, strict=True))
+
+    derivs, diffs = {}, {}
+    if "velocity" in streams:
+        diffs["acc_w"] = ("velocity", schema.ACCELERATION, 1, schema.VELOCITY)
+    elif "position" in streams:
+        diffs["acc_w"] = ("position", schema.ACCELERATION, 2, schema.POSITION)
+    if "angular_rate" in streams:
+        diffs["omega_dot_b"] = ("angular_rate", schema.ANGULAR_ACCELERATION, 1,
+                                schema.ANGULAR_RATE)
+    if "rotor_speed" in streams:
+        n = streams["rotor_speed"].values.shape[1]
+        diffs["rotor_accel"] = ("rotor_speed", schema.rotor_accel(n), 1, schema.rotor_speed(n))
+    filters = {name: make_differentiator(opts["derivative_window_s"],
+                                         int(opts["derivative_polyorder"]), rate,
+                                         streams[src_sig].native_rate_hz)
+               for name, (src_sig, *_rest) in diffs.items()}
+    min_rows = max((f.window for f in filters.values()), default=1)
+    counts = np.bincount(seg, minlength=len(span)) if seg.size else np.zeros(len(span), int)
+    keep_seg = counts >= min_rows
+    if not keep_seg.all():
+        short = int((~keep_seg).sum())
+        warns.append(f"{src.path}: {short} gap-free stretch(es) shorter than the "
+                     f"{min_rows}-sample derivative window dropped")
+    if not keep_seg.any():
+        raise LogError(f"{src.path}: no gap-free stretch is long enough ({min_rows} samples at "
+                       f"{rate:g} Hz) for the derivatives; gaps: {len(gaps)}")
+    rows = keep_seg[seg]
+    new_id = np.cumsum(keep_seg) - 1
+    table = {schema.TIME: t[rows], schema.SEGMENT: new_id[seg[rows]].astype(np.int64)}
+    table.update({c: v[rows] for c, v in cols.items()})
+    seg_ids = table[schema.SEGMENT]
+    bounds = np.flatnonzero(np.diff(seg_ids)) + 1
+    for name, (_sig, out_cols, order, in_cols) in diffs.items():
+        x = np.column_stack([table[c] for c in in_cols])
+        d = np.vstack([filters[name].apply(part, order) for part in np.split(x, bounds)])
+        table.update(zip(out_cols, d.T, strict=True))
+        derivs[name] = {"columns": out_cols, "from": in_cols, **filters[name].describe(order)}
+    df = pd.DataFrame(table)
+    segments = [{"id": int(i), "start_s": float(part[0]), "end_s": float(part[-1]),
+                 "rows": int(part.size)} for i, part in enumerate(np.split(df[schema.TIME]
+                                                                            .to_numpy(), bounds))]
+    df.attrs["spinid"] = {
+        "spinid_version": __version__,
+        "sources": [{**f, "format": src.format} for f in sha256_of(src.path)],
+        "log": str(src.path),
+        "profile": plan.profile.name,
+        "profile_file": plan.profile.origin,
+        "rotor_order": plan.profile.rotor_order,
+        "rotors": n_rotors,
+        "start_time_ns": t0,
+        "rate_hz": rate,
+        "rows": len(df),
+        "signals": {k: _signal_meta(plan, k, s) for k, s in streams.items()},
+        "unavailable": dict(plan.unavailable),
+        "gaps": gaps,
+        "segments": segments,
+        "derivatives": derivs,
+        "warnings": warns,
+        "options": dict(opts),
+    }
+    return df
+
+
+def _signal_meta(plan: Plan, k: str, s: Stream) -> dict:
+    spec = plan.chosen[k].spec
+    return {"topic": s.topic, "type": plan.chosen[k].msgtype, "fields": list(spec.fields),
+            "time": s.time_source, "frame": spec.frame, "unit": spec.unit,
+            "scale": spec.factor, "native_rate_hz": round(s.native_rate_hz, 3),
+            "samples": int(s.t_ns.size), "interpolation": SIGNALS[k].interpolation,
+            "columns": SIGNALS[k].columns(s.values.shape[1]), "conversions": s.notes}
+
+
+def read_log(path: str | Path, *, profile: str | Path | None = None,
+             topic_map: str | Path | None = None, msg_dirs: Iterable[str | Path] = (),
+             rate_hz: float | None = None, progress: bool = False) -> pd.DataFrame:
+    """Read one flight log into the canonical flight table (see :mod:`spinid.logs`)."""
+    src = open_source(path, msg_dirs)
+    try:
+        plan = choose_plan(src, profile, topic_map)
+        return build_table(src, plan, rate_hz=rate_hz, progress=progress)
+    finally:
+        src.close()
+
+
+def read_logs(paths: Iterable[str | Path], **kwargs) -> list[pd.DataFrame]:
+    """:func:`read_log` for each path (same keyword arguments)."""
+    return [read_log(p, **kwargs) for p in paths]

@@ -1,0 +1,107 @@
+"""ROS 1 ``.bag``, ROS 2 bag directories and ``.db3``/``.mcap`` files, read with rosbags.
+
+Messages are taken raw from rosbags' :class:`~rosbags.highlevel.AnyReader` and decoded in
+batches by :mod:`spinid.logs.rawdecode` (rosbags' own deserializer is the fallback and the
+reference). The typestore prefers definitions embedded in the bag, then ``--msg-dir``,
+then spinid's shipped ones, then the ROS base distribution.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.interfaces import MessageDefinitionFormat
+from tqdm import tqdm
+
+from spinid.logs.sources.base import RosMessageSource, TopicData, TopicMeta, ros_type
+from spinid.logs.typestore import completed_typestore, make_typestore
+
+
+def _explain(path: Path, exc: Exception) -> str:
+    """One line for a rosbags open failure."""
+    text = str(exc.args[0]) if exc.args else str(exc)
+    if "not indexed" in text:
+        return (f"{path}: ROS 1 bag is not indexed (recording interrupted?); run "
+                f"`rosbag reindex {path.name}` and ingest the reindexed bag")
+    if "seems to be empty" in text:
+        return f"{path}: file is empty (0 messages, no bag header)"
+    if "magic is invalid" in text or "Unexpected record" in text or "Header" in text:
+        return f"{path}: not a valid bag file or corrupted header ({text})"
+    return f"{path}: cannot open bag ({text})"
+
+
+class RosbagSource(RosMessageSource):
+    """A ROS 1 or ROS 2 recording opened through rosbags."""
+
+    def __init__(self, path: Path, msg_dirs=()) -> None:
+        super().__init__(path)
+        self.ros1 = path.suffix == ".bag"
+        if path.is_dir():
+            storage = next((p.suffix for p in sorted(path.iterdir())
+                            if p.suffix in (".mcap", ".db3")), "")
+            self.format = f"ros2-dir{storage.replace('.', '-')}"
+        else:
+            self.format = "ros1-bag" if self.ros1 else f"ros2-{path.suffix.lstrip('.')}"
+        try:
+            self.reader = AnyReader([path], default_typestore=make_typestore(msg_dirs,
+                                                                             ros1=self.ros1))
+            self.reader.open()
+        except (AnyReaderError, OSError) as exc:
+            raise self.fail(_explain(path, exc).split(": ", 1)[1]) from None
+        except Exception as exc:  # storage backends raise their own (sqlite, yaml, ...)
+            raise self.fail(f"cannot open bag ({type(exc).__name__}: {exc})") from None
+        conns = self.reader.connections
+        embedded = any(c.msgdef.format != MessageDefinitionFormat.NONE for c in conns)
+        needed = {ros_type(c.msgtype) for c in conns}
+        self.store, self.missing_types = completed_typestore(
+            dict(self.reader.typestore.fielddefs) if embedded else {}, needed, msg_dirs,
+            ros1=self.ros1)
+        self._conns: dict[str, list] = {}
+        for c in conns:
+            self._conns.setdefault(c.topic, []).append(c)
+        for topic, cs in self._conns.items():
+            types = {ros_type(c.msgtype) for c in cs}
+            if len(types) > 1:
+                self.warnings.append(f"{path}: topic {topic} has several types "
+                                     f"({', '.join(sorted(types))}); using {sorted(types)[0]}")
+            msgtype = sorted(types)[0]
+            self.topics[topic] = TopicMeta(topic, msgtype, sum(c.msgcount for c in cs),
+                                           self.defined(msgtype))
+        self.start_ns = self.reader.start_time if self.reader.message_count else None
+
+    def read(self, requests: dict[str, list[str]], *, progress: bool = False,
+             vectorised: bool = True) -> dict[str, TopicData]:
+        deser = self.store.deserialize_ros1 if self.ros1 else self.store.deserialize_cdr
+        decoders = {}
+        conns = []
+        for topic, paths in requests.items():
+            msgtype = self.topics[topic].type
+            dec = self.decoder(topic, paths, lambda raw, t=msgtype: deser(raw, t), vectorised)
+            for c in self._conns[topic]:
+                if ros_type(c.msgtype) == msgtype:
+                    decoders[c.id] = dec
+                    conns.append(c)
+        total = sum(c.msgcount for c in conns)
+        bar = tqdm(total=total, unit="msg", unit_scale=True, desc=self.path.name,
+                   disable=not self.show_progress(progress), leave=False)
+        n = 0
+        try:
+            for conn, stamp, raw in self.reader.messages(connections=conns):
+                decoders[conn.id].add(raw, stamp)
+                n += 1
+                if n % 65536 == 0:
+                    bar.update(65536)
+        except Exception as exc:  # storage backends raise assorted errors on corruption
+            raise self.fail(f"corrupted after {n} messages ({type(exc).__name__}: {exc})"
+                            ) from None
+        finally:
+            bar.close()
+        out = {}
+        for topic in requests:
+            dec = next(d for c, d in decoders.items() if d.topic == topic)
+            out[topic] = dec.finish()
+        return out
+
+    def close(self) -> None:
+        self.reader.close()

@@ -1,0 +1,92 @@
+"""Canonical flight tables on disk (Parquet, metadata preserved) and their concatenation."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from spinid.errors import LogError
+from spinid.logs import schema
+
+META_KEY = b"spinid"   #: Parquet key-value metadata entry holding ``df.attrs["spinid"]``
+
+
+def write_table(df: pd.DataFrame, path: str | Path) -> Path:
+    """Write ``df`` (a canonical table) to Parquet atomically, with ``df.attrs["spinid"]``."""
+    path = Path(path)
+    if schema.TIME not in df.columns or schema.SEGMENT not in df.columns:
+        raise LogError(f"{path}: refusing to write a table without {schema.TIME!r} and "
+                       f"{schema.SEGMENT!r} columns")
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    meta = dict(table.schema.metadata or {})
+    meta.pop(b"pandas", None)
+    meta[META_KEY] = json.dumps(df.attrs.get("spinid", {})).encode()
+    table = table.replace_schema_metadata(meta)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        pq.write_table(table, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_table(path: str | Path) -> pd.DataFrame:
+    """Read a table written by :func:`write_table` (``attrs["spinid"]`` restored)."""
+    path = Path(path)
+    try:
+        table = pq.read_table(path)
+    except FileNotFoundError:
+        raise LogError(f"{path}: no such file") from None
+    except (pa.ArrowInvalid, OSError) as exc:
+        raise LogError(f"{path}: not a Parquet file ({exc})") from None
+    meta = table.schema.metadata or {}
+    if META_KEY not in meta:
+        raise LogError(f"{path}: Parquet file is not a spinid flight table (no spinid "
+                       "metadata); create it with `spinid ingest`")
+    df = table.to_pandas()
+    df.attrs["spinid"] = json.loads(meta[META_KEY])
+    return df
+
+
+def concat_tables(tables: list[pd.DataFrame]) -> pd.DataFrame:
+    """Stack tables of several logs into one; segment ids are renumbered so they stay
+    unique, ``t_s`` keeps each log's own time base, and ``attrs["spinid"]["logs"]`` lists
+    every log's metadata with the segment ids it now owns."""
+    if len(tables) == 1:
+        return tables[0]
+    if not tables:
+        raise LogError("no tables to concatenate")
+    cols = set(tables[0].columns)
+    for t in tables[1:]:
+        if set(t.columns) != cols:
+            a = tables[0].attrs.get("spinid", {}).get("sources", [{}])[0].get("path", "log 1")
+            b = t.attrs.get("spinid", {}).get("sources", [{}])[0].get("path", "another log")
+            diff = sorted(cols.symmetric_difference(t.columns))
+            raise LogError(f"{b}: its table has different columns from {a} "
+                           f"({', '.join(diff[:6])}); ingest these logs separately")
+    parts, logs, offset = [], [], 0
+    for t in tables:
+        part = t.copy()
+        part[schema.SEGMENT] = part[schema.SEGMENT] + offset
+        segs = sorted(int(s) for s in part[schema.SEGMENT].unique())
+        meta = dict(t.attrs.get("spinid", {}))
+        meta["table_segments"] = segs
+        logs.append(meta)
+        offset = (segs[-1] + 1) if segs else offset
+        parts.append(part)
+    out = pd.concat(parts, ignore_index=True)
+    out.attrs = {"spinid": {"logs": logs,
+                            "sources": [s for m in logs for s in m.get("sources", [])],
+                            "rate_hz": sorted({m.get("rate_hz") for m in logs}),
+                            "warnings": [w for m in logs for w in m.get("warnings", [])]}}
+    return out
