@@ -263,7 +263,7 @@ def test_hover_holds_position_while_spinning():
     t, x, u, _, ctrl = fly(af, hover_state(af), hold([0.0, 0.0, 1.0]), 5.0)
     late = t >= 2.0
     err = np.linalg.norm(x[late, :3] - [0.0, 0.0, 1.0], axis=1)
-    assert err.max() < 0.03, err.max()
+    assert err.max() < 0.005, err.max()  # measured 0.7 mm
     assert np.mean(x[late, 12]) == pytest.approx(SPIN_RADPS, abs=0.5)
     assert np.all(u >= af.thrust_min_n) and np.all(u <= af.thrust_max_n)
     assert ctrl.qp_failures == 0
@@ -271,7 +271,7 @@ def test_hover_holds_position_while_spinning():
     pred = ctrl.predicted_states()
     assert pred.shape == (21, 16)
     np.testing.assert_allclose(pred[0], x[-1])
-    assert np.linalg.norm(pred[-1, :3] - [0, 0, 1]) < 0.05
+    assert np.linalg.norm(pred[-1, :3] - [0, 0, 1]) < 0.01
 
 
 def test_converges_from_half_metre_offset():
@@ -280,7 +280,7 @@ def test_converges_from_half_metre_offset():
     t, x, u, _, _ = fly(af, x0, hold([0.0, 0.0, 1.0]), 4.0)
     err = np.linalg.norm(x[:, :3] - [0.0, 0.0, 1.0], axis=1)
     assert err[0] == pytest.approx(0.5)
-    assert err[t >= 2.5].max() < 0.05, err[t >= 2.5].max()
+    assert err[t >= 1.0].max() < 0.1 and err[t >= 2.5].max() < 0.01, err[t >= 2.5].max()
     assert np.all(u >= af.thrust_min_n) and np.all(u <= af.thrust_max_n)
 
 
@@ -291,8 +291,8 @@ def test_tracks_circle_at_2mps_with_bounded_error():
     t, x, u, p_ref, ctrl = fly(af, hover_state(af, p=p0[0]), ref, 7.0)
     err = np.linalg.norm(x[:, :3] - p_ref, axis=1)
     steady = t >= 2.5
-    assert err[steady].max() < 0.15, err[steady].max()
-    assert np.sqrt(np.mean(err[steady] ** 2)) < 0.08
+    assert err[steady].max() < 0.015, err[steady].max()  # measured 3 mm
+    assert np.sqrt(np.mean(err[steady] ** 2)) < 0.01
     assert np.all(u >= af.thrust_min_n) and np.all(u <= af.thrust_max_n)
     assert np.abs(x[:, 12]).max() > 4.0  # still spinning while tracking
     assert ctrl.qp_failures == 0
@@ -356,3 +356,20 @@ def test_quadrotor_with_two_substeps_in_casadi_vm_hovers():
         plant.advance(u, CONTROL_DT)
     assert np.linalg.norm(plant.x[:3] - [0.0, 0.0, 1.0]) < 0.03
     assert ctrl.predicted_states().shape == (21, 17)
+
+
+def test_without_a_compiler_it_warns_and_evaluates_in_memory(monkeypatch, tmp_path):
+    monkeypatch.setenv("SPINID_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(cg, "_compiler", lambda: None)
+    with pytest.warns(UserWarning, match="no C compiler"):
+        qp, rollout = cg.evaluators(3, 5, 1)  # a size no other test loads
+    assert isinstance(qp, cg.InMemoryEvaluator) and isinstance(rollout, cg.InMemoryEvaluator)
+
+
+def test_failing_compiler_warns_and_falls_back(monkeypatch, tmp_path):
+    monkeypatch.setenv("SPINID_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("CC", "false")  # exists, always fails
+    with pytest.warns(UserWarning, match="compiling the NMPC QP builder with .*false"):
+        qp, _ = cg.evaluators(3, 4, 1)
+    assert isinstance(qp, cg.InMemoryEvaluator)
+    assert not list(tmp_path.glob("*.so"))

@@ -141,6 +141,7 @@ class NMPC:
             np.copyto(buf, value)
         if not np.isfinite(self._x0).all():
             raise SpinidError(f"NMPC.step: state estimate x is not finite ({self._x0})")
+        self._x0[3:7] /= np.linalg.norm(self._x0[3:7])
         if self._u_plan is None:
             lift = np.linalg.norm(self._a_ref[:-1] + [0.0, 0.0, GRAVITY_MPS2], axis=1)
             np.copyto(self._u_bar, np.outer(lift / GRAVITY_MPS2, hover_thrusts(self.airframe)))
