@@ -17,8 +17,8 @@ input weight makes ``H`` positive definite (the state-space Gauss-Newton Hessian
 along yaw and ``|q|``, the condensed one is not).
 
 Prediction model (state ``x = [p, q, v, omega, f]``, 13 + N_rotors values, 16 for the
-tricopter; input ``u`` rotor-thrust
-commands): eqs. (5)-(8) with the rotor thrusts ``f`` of eq. (13), nominal coefficients, and
+tricopter; input ``u`` the rotor-thrust commands): eqs. (5)-(8) with the rotor thrusts ``f``
+of eq. (13), nominal coefficients, and
 ``tau_ip`` of eq. (7) in full (gyroscopic ``-omega x h_r`` and spin-up reaction ``-h_r_dot``)
 when the airframe gives ``k_t`` and ``I_r`` (zero otherwise). Rotor lag ``tau_m`` is shorter
 than the node spacing, so inside each interval the linear lag (13) is integrated exactly,
@@ -29,9 +29,12 @@ after every sub-step. Sign convention of eq. (7) as printed (``tau_aero`` subtra
 
 All model coefficients and weights are a runtime parameter vector
 (:func:`pack_parameters`), so one compiled library serves every airframe with the same rotor
-count, horizon and sub-step count. Libraries are cached under ``$SPINID_CACHE_DIR`` (default
-``$XDG_CACHE_HOME/spinid`` or ``~/.cache/spinid``) keyed by a hash of the generated code and
-compiler command; without a working C compiler casadi evaluates the same functions in memory.
+count, horizon and sub-step count. The C is compiled with ``gcc -O2 -march=native`` (plain
+``-O2`` if the compiler refuses) into a library cached under ``$SPINID_CACHE_DIR`` (default
+``$XDG_CACHE_HOME/spinid`` or ``~/.cache/spinid``), keyed by a hash of the generated code, the
+compiler command and, for native builds, the CPU model and flags; concurrent processes compile
+it once (file lock). Without a working C compiler casadi evaluates the same functions in its
+virtual machine, with a warning.
 """
 
 from __future__ import annotations
