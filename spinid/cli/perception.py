@@ -163,8 +163,8 @@ def coverage(
     if as_json:
         from dataclasses import asdict
 
-        from spinid.perception.analysis import _json_safe
-        typer.echo(json.dumps(_json_safe(asdict(rep))))
+        from spinid.perception.analysis import json_safe
+        typer.echo(json.dumps(json_safe(asdict(rep))))
         return
     lines = [f"reference  {rep.n_ref_voxels} voxels of {voxel:g} m (union of {len(runs)} runs), "
              f"{rep.n_ref_cells} projected cells",

@@ -59,15 +59,13 @@ class MountFigures:
 def mount_figures(mount: Mount, fractions: tuple[float, ...]) -> MountFigures:
     """Closed-form figures of ``mount`` (spinning or fixed) and its times to ``fractions``."""
     li, w = mount.lidar, mount.spin_rate_radps
-    lo, hi = fov.envelope_deg(li, mount.spinning)
+    lo, hi = fov.envelope_deg(li)
+    omega = fov.swept_solid_angle_sr(li) if mount.spinning else fov.native_solid_angle_sr(li)
     return MountFigures(
         name=mount.name, tilt_deg=li.tilt_deg, spin_rate_radps=w, lowest_deg=lo,
         highest_deg=hi, omni_band_deg=fov.omni_band_deg(li, mount.spinning),
         swept_vfov_deg=fov.swept_vfov_deg(li, mount.spinning),
-        omega_eff_sr=(fov.swept_solid_angle_sr(li) if mount.spinning
-                      else fov.native_solid_angle_sr(li)),
-        s_fov=(fov.swept_solid_angle_sr(li) if mount.spinning
-               else fov.native_solid_angle_sr(li)) / fov.FULL_SPHERE_SR,
+        omega_eff_sr=omega, s_fov=omega / fov.FULL_SPHERE_SR,
         refresh_period_s=2.0 * math.pi / abs(w) if mount.spinning else math.inf,
         time_to_fraction_s={f"{f:g}": fov.time_to_fraction_s(li, w, f) for f in fractions})
 
@@ -113,14 +111,15 @@ class FovAnalysis:
 
     def to_dict(self) -> dict:
         """JSON-ready dict (infinities become ``None``)."""
-        return _json_safe(asdict(self))
+        return json_safe(asdict(self))
 
 
-def _json_safe(x):
+def json_safe(x):
+    """``x`` with dataclass dumps, tuples and numpy scalars made JSON-ready; inf/NaN -> None."""
     if isinstance(x, dict):
-        return {str(k): _json_safe(v) for k, v in x.items()}
+        return {str(k): json_safe(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
-        return [_json_safe(v) for v in x]
+        return [json_safe(v) for v in x]
     if isinstance(x, float | np.floating):
         return float(x) if math.isfinite(x) else None
     if isinstance(x, np.integer):

@@ -52,14 +52,13 @@ FULL_SPHERE_SR = 4.0 * math.pi
 # ----------------------------------------------------------------- closed forms (level hover)
 
 
-def envelope_deg(lidar: LidarModel, spinning: bool) -> tuple[float, float]:
-    """Lowest and highest world elevation [deg] seen at *some* azimuth by a level body.
+def envelope_deg(lidar: LidarModel) -> tuple[float, float]:
+    """Lowest and highest world elevation [deg] seen at *some* azimuth by a level body:
+    ``theta_l - beta`` and ``theta_u + beta``, clipped at the poles.
 
-    A spinning body eventually sees each of them at every azimuth; a fixed one only in a
-    sector (its lowest ray looks forward, its highest rearward for ``beta > 0``). The value
-    is the same for both; ``spinning`` is accepted for symmetry with :func:`omni_band_deg`.
+    A spinning body sees each of them at every azimuth after one turn; a fixed one only in
+    a sector (its lowest ray looks forward, its highest rearward for ``beta > 0``).
     """
-    del spinning  # the extreme elevations do not depend on yaw motion
     b = abs(lidar.tilt_deg)
     return max(lidar.lower_deg - b, -90.0), min(lidar.upper_deg + b, 90.0)
 
@@ -68,7 +67,7 @@ def omni_band_deg(lidar: LidarModel, spinning: bool) -> tuple[float, float] | No
     """Elevation band [deg] seen at *every* azimuth: after one turn when spinning, at one
     instant otherwise. ``None`` when no elevation is seen all around."""
     if spinning:
-        return envelope_deg(lidar, spinning=True)
+        return envelope_deg(lidar)
     b = abs(lidar.tilt_deg)
     lo, hi = lidar.lower_deg + b, lidar.upper_deg - b
     return (lo, hi) if lo <= hi else None
@@ -79,7 +78,7 @@ def swept_vfov_deg(lidar: LidarModel, spinning: bool = True) -> float:
     the poles; the native ``theta_u - theta_l`` for a body that does not turn."""
     if not spinning:
         return lidar.native_vfov_deg
-    lo, hi = envelope_deg(lidar, spinning=True)
+    lo, hi = envelope_deg(lidar)
     return hi - lo
 
 
@@ -91,7 +90,7 @@ def native_solid_angle_sr(lidar: LidarModel) -> float:
 
 def swept_solid_angle_sr(lidar: LidarModel) -> float:
     """``Omega_eff`` after one full rotation [sr], closed form (module docstring)."""
-    lo, hi = envelope_deg(lidar, spinning=True)
+    lo, hi = envelope_deg(lidar)
     return 2.0 * math.pi * (math.sin(math.radians(hi)) - math.sin(math.radians(lo)))
 
 

@@ -42,7 +42,7 @@ def perception_metrics(airframe: Airframe, spin_rate_radps: float) -> dict:
     if not math.isfinite(w):
         raise ValueError(f"spin rate must be finite (got {spin_rate_radps})")
     spinning = w > 0.0
-    lo, hi = fov.envelope_deg(lidar, spinning) if spinning else (lidar.lower_deg,
+    lo, hi = fov.envelope_deg(lidar) if spinning else (lidar.lower_deg,
                                                                  lidar.upper_deg)
     omega_eff = fov.swept_solid_angle_sr(lidar) if spinning else fov.native_solid_angle_sr(lidar)
     period = 2.0 * math.pi / w if spinning else math.inf
