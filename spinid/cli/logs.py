@@ -1,9 +1,74 @@
-"""CLI commands: spinid inspect, spinid ingest (issue 3)."""
+"""CLI commands: ``spinid inspect LOG`` and ``spinid ingest LOG... -o table.parquet``."""
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+from typing import Annotated
+
 import typer
+
+from spinid.errors import LogError
+
+MSG_DIR_HELP = "Directory of extra .msg definitions laid out as <pkg>/msg/<Name>.msg."
+
+
+def _warn(lines: list[str]) -> None:
+    for line in lines:
+        typer.echo(f"spinid: warning: {line}", err=True)
+
+
+MsgDirs = Annotated[list[Path] | None, typer.Option("--msg-dir", help=MSG_DIR_HELP)]
+
+
+def inspect(
+    log: Annotated[Path, typer.Argument(help="Log file or ROS 2 bag directory.")],
+    msg_dir: MsgDirs = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
+) -> None:
+    """Show topics, types, counts, rates, duration, the detected profile, the canonical
+    signals available and problems found."""
+    from spinid.logs.inspect import inspect_log
+
+    report = inspect_log(log, msg_dirs=msg_dir or ())
+    typer.echo(json.dumps(report.to_dict(), indent=2) if as_json else report.to_text())
+
+
+def ingest(
+    logs: Annotated[list[Path], typer.Argument(help="Log files or ROS 2 bag directories.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Parquet table to write.")],
+    profile: Annotated[str | None, typer.Option(
+        "--profile", help="Topic profile name or .toml (default: detect).")] = None,
+    topics: Annotated[Path | None, typer.Option(
+        "--topics", help="Topic-map TOML overriding the profile's topics, fields, units, "
+        "frames.")] = None,
+    msg_dir: MsgDirs = None,
+    rate: Annotated[float | None, typer.Option(
+        "--rate", help="Table rate [Hz] (default: the fastest native rate of the state "
+        "signals).")] = None,
+) -> None:
+    """Read logs into one canonical flight table (Parquet, metadata in the file)."""
+    from spinid.logs import concat_tables, read_log, write_table
+
+    resolved = {p.resolve() for p in logs}
+    if output.resolve() in resolved:
+        raise LogError(f"{output}: output would overwrite an input log")
+    tables = []
+    for log in logs:
+        df = read_log(log, profile=profile, topic_map=topics, msg_dirs=msg_dir or (), rate_hz=rate,
+                      progress=True)
+        _warn(df.attrs["spinid"]["warnings"])
+        tables.append(df)
+    table = concat_tables(tables)
+    write_table(table, output)
+    meta = tables[0].attrs["spinid"]
+    profiles = sorted({t.attrs["spinid"]["profile"] for t in tables})
+    typer.echo(f"wrote {output}: {len(table)} rows, {table['segment'].nunique()} segment(s), "
+               f"{len(table.columns)} columns at {meta['rate_hz']:g} Hz from {len(tables)} "
+               f"log(s) (profile {', '.join(profiles)})")
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the root app (commands land with their issue)."""
+    """Add ``inspect`` and ``ingest`` to the root app."""
+    app.command("inspect")(inspect)
+    app.command("ingest")(ingest)

@@ -101,10 +101,15 @@ def _default_rate(streams: dict[str, Stream]) -> float:
 
 
 def build_table(src: Source, plan: Plan, *, rate_hz: float | None = None,
-                progress: bool = False, vectorised: bool = True) -> pd.DataFrame:
-    """The canonical table of one opened log under a resolved plan."""
+                progress: bool = False, vectorised: bool = True,
+                loaded: tuple[dict[str, Stream], list[str]] | None = None) -> pd.DataFrame:
+    """The canonical table of one opened log under a resolved plan (``loaded``: the
+    ``(streams, warnings)`` of an earlier :func:`load_streams`, consumed)."""
     opts = plan.profile.options
-    streams, warns, _ = load_streams(src, plan, progress=progress, vectorised=vectorised)
+    if loaded is None:
+        streams, warns, _ = load_streams(src, plan, progress=progress, vectorised=vectorised)
+    else:
+        streams, warns = loaded
     if not streams:
         raise LogError(f"{src.path}: none of the profile's signals has usable samples")
     t0 = min(int(s.t_ns[0]) for s in streams.values())

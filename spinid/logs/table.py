@@ -69,8 +69,8 @@ def concat_tables(tables: list[pd.DataFrame]) -> pd.DataFrame:
     cols = set(tables[0].columns)
     for t in tables[1:]:
         if set(t.columns) != cols:
-            a = tables[0].attrs.get("spinid", {}).get("sources", [{}])[0].get("path", "log 1")
-            b = t.attrs.get("spinid", {}).get("sources", [{}])[0].get("path", "another log")
+            a = tables[0].attrs.get("spinid", {}).get("log", "the first log")
+            b = t.attrs.get("spinid", {}).get("log", "a later log")
             diff = sorted(cols.symmetric_difference(t.columns))
             raise LogError(f"{b}: its table has different columns from {a} "
                            f"({', '.join(diff[:6])}); ingest these logs separately")
