@@ -1,9 +1,111 @@
-"""CLI commands: spinid simulate (issue 5)."""
+"""``spinid simulate``: fly one closed-loop scenario, print its metrics, write the flight log."""
 
 from __future__ import annotations
 
+import json
+import math
+from pathlib import Path
+from typing import Annotated
+
 import typer
+
+from spinid.errors import SpinidError
+from spinid.model.airframe import PROTOTYPE_DIR, PROTOTYPES, load_airframe
+from spinid.sim.disturbances import PRESETS, preset
+from spinid.sim.logwriter import write_log
+from spinid.sim.models import has_aero, truth_airframe
+from spinid.sim.runner import ScenarioSpec, run_scenario
+from spinid.sim.trajectories import TRAJECTORIES
+
+_SUFFIX_FORMAT = {".mcap": "mcap", ".db3": "db3", ".bag": "ros1"}
+_FORMAT_ALIASES = {"mcap": "mcap", "db3": "db3", "bag": "ros1", "ros1": "ros1"}
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the root app (commands land with their issue)."""
+    """Add ``simulate`` to the root app."""
+    app.command("simulate")(simulate)
+
+
+def _params_path(params: str | None) -> str | None:
+    if params in PROTOTYPES:
+        return str(PROTOTYPE_DIR / PROTOTYPES[params])
+    return params
+
+
+def _log_format(fmt: str | None, output: Path) -> str:
+    if fmt is None:
+        return _SUFFIX_FORMAT.get(output.suffix.lower(), "mcap")
+    if fmt not in _FORMAT_ALIASES:
+        raise SpinidError(f"--format must be mcap, db3 or bag (got {fmt!r})")
+    return _FORMAT_ALIASES[fmt]
+
+
+def simulate(
+    airframe: Annotated[str, typer.Option(
+        "--airframe", help="Airframe TOML or prototype I/II/III (the truth; without [aero] it "
+        "flies prototype II's identified coefficients).")],
+    params: Annotated[str | None, typer.Option(
+        "--params", help="Fitted parameter TOML (or a prototype name) whose [aero] is merged "
+        "into the airframe.")] = None,
+    trajectory: Annotated[str, typer.Option(
+        "--trajectory", help=f"One of {', '.join(TRAJECTORIES)}.")] = "lemniscate",
+    speed: Annotated[float, typer.Option("--speed", help="Reference (peak) speed [m/s].")] = 2.0,
+    duration: Annotated[float | None, typer.Option(
+        "--duration", help="Flight time [s] (default: the trajectory's, e.g. ramp + one "
+        "lap).")] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of every random draw.")] = 0,
+    disturbance: Annotated[list[str] | None, typer.Option(
+        "--disturbance", help=f"Add a disturbance: {', '.join(PRESETS)} (repeatable).")] = None,
+    disturbance_at: Annotated[float, typer.Option(
+        "--disturbance-at", help="Start time of the disturbances [s].")] = 5.0,
+    no_indi: Annotated[bool, typer.Option(
+        "--no-indi", help="Send the NMPC command to the rotors directly.")] = False,
+    fmt: Annotated[str | None, typer.Option(
+        "--format", help="Log format mcap, db3 or bag (default from the output suffix, else "
+        "mcap).")] = None,
+    output: Annotated[Path | None, typer.Option(
+        "-o", "--output", help="Flight log to write.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Simulate a closed-loop flight (truth plant, sensors, NMPC + INDI) and print its metrics."""
+    base = load_airframe(airframe, _params_path(params))
+    truth = truth_airframe(base)
+    log_fmt = _log_format(fmt, output) if output is not None else None
+    if output is not None and output.exists() and output.is_dir():
+        raise SpinidError(f"{output}: is a directory; give the log file to write")
+    spec = ScenarioSpec(truth, trajectory=trajectory, speed_mps=speed, duration_s=duration,
+                        seed=seed, use_indi=not no_indi,
+                        disturbances=tuple(preset(d, disturbance_at) for d in disturbance or ()))
+    result = run_scenario(spec)
+    if output is not None:
+        write_log(result, output, fmt=log_fmt)
+    m = result.metrics
+    if as_json:
+        typer.echo(json.dumps({
+            "airframe": truth.name, "trajectory": trajectory, "speed_mps": speed, "seed": seed,
+            "aero": "file" if has_aero(base) else "prototype-II",
+            "disturbances": list(disturbance or ()), "indi": not no_indi,
+            "metrics": {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                        for k, v in m.items()},
+            "log": None if output is None else str(output), "format": log_fmt,
+        }))
+        return
+    lines = [f"airframe     {truth.name}"
+             + ("" if has_aero(base) else "  (aero: prototype-II identified coefficients)"),
+             f"trajectory   {trajectory}" + ("" if trajectory == "hover" else f" at {speed:g} m/s")
+             + f", {m['duration_s']:.2f} s, seed {seed}"
+             + ("" if not disturbance else f", disturbances {', '.join(disturbance)}")
+             + (", NMPC only" if no_indi else ", NMPC + INDI")]
+    if m["diverged"]:
+        lines.append("DIVERGED     the vehicle left the reference by more than 20 m")
+    for key, unit in (("e_rmse_m", "m"), ("df_rms_n", "N"), ("u95", ""),
+                      ("omega_z_mean_radps", "rad/s"), ("omega_z_std_radps", "rad/s"),
+                      ("recovery_time_s", "s"), ("max_displacement_m", "m"),
+                      ("passage_mean_dev_m", "m"), ("passage_max_dev_m", "m"),
+                      ("solver_ms_median", "ms"), ("solver_ms_p95", "ms"),
+                      ("solver_ms_max", "ms")):
+        if key in m:
+            lines.append(f"{key:<22} {m[key]:10.4f} {unit}")
+    if output is not None:
+        lines.append(f"log          {output} ({log_fmt})")
+    typer.echo("\n".join(lines))

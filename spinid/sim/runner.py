@@ -27,7 +27,7 @@ from scipy.spatial.transform import Rotation, Slerp
 from spinid.errors import SpinidError
 from spinid.logs import schema
 from spinid.model.airframe import Airframe
-from spinid.model.allocation import hover_thrusts
+from spinid.model.allocation import hover_thrusts, require_hoverable
 from spinid.model.rotations import quat_multiply, rotate_body_to_world, rotate_world_to_body
 from spinid.model.yaw_damping import YawDampingLaw, calibrated_yaw_law
 from spinid.sim import metrics as met
@@ -40,6 +40,7 @@ from spinid.sim.indi import (
 )
 from spinid.sim.inner import InnerLoop, LoopRates, tick_input_layout, tick_output_layout
 from spinid.sim.models import nominal_airframe, passive_rate
+from spinid.sim.nmpc import NMPC, NMPCConfig
 from spinid.sim.plant import hover_state, model_parameters, state_size, truth_parameters
 from spinid.sim.sensors import (
     SensorConfig,
@@ -128,13 +129,10 @@ class SimResult:
     spec: ScenarioSpec
 
 
-def default_controller(nominal: Airframe) -> OuterLoop:
-    """The paper's NMPC (:mod:`spinid.sim.nmpc`) on the nominal airframe."""
-    try:
-        from spinid.sim.nmpc import NMPC
-    except ImportError as exc:
-        raise SpinidError(f"the NMPC is not available ({exc})") from None
-    return NMPC(nominal)
+def default_controller(nominal: Airframe, rates: LoopRates) -> OuterLoop:
+    """The paper's NMPC (:mod:`spinid.sim.nmpc`, Table I settings) on the nominal airframe,
+    warm-started for the runner's control period."""
+    return NMPC(nominal, NMPCConfig(control_period_s=1.0 / rates.nmpc_hz))
 
 
 def _check(spec: ScenarioSpec) -> None:
@@ -143,6 +141,7 @@ def _check(spec: ScenarioSpec) -> None:
         raise SpinidError(f"{af.source}: rotors.thrust_coefficient_n_s2 is needed to simulate "
                           "rotor speeds")
     spec.rates.validate()
+    require_hoverable(af)
     if spec.seed < 0:
         raise SpinidError(f"seed must be >= 0 (got {spec.seed})")
 
@@ -150,7 +149,7 @@ def _check(spec: ScenarioSpec) -> None:
 def run_scenario(spec: ScenarioSpec) -> SimResult:
     """Simulate ``spec`` with the NMPC + INDI stack (picklable entry point)."""
     _check(spec)
-    return simulate(spec, default_controller(spec.resolved_nominal()))
+    return simulate(spec, default_controller(spec.resolved_nominal(), spec.rates))
 
 
 def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
@@ -291,7 +290,7 @@ def _streams(t_k, t_tick, odo, u_nmpc, p_ref, v_ref, a_ref, tout, lo, n, spec,
 
 def _table(streams: dict[str, pd.DataFrame], traj, n: int) -> pd.DataFrame:
     """The canonical table on the inner-loop grid, as an ingester would build it from the log:
-    odometry interpolated (quaternions by slerp), commands zero-order held."""
+    odometry and reference interpolated (quaternions by slerp), commands zero-order held."""
     odo, imu = streams["odometry"], streams["imu"]
     t_o = odo["t_s"].to_numpy()
     t = imu["t_s"].to_numpy()
@@ -305,7 +304,7 @@ def _table(streams: dict[str, pd.DataFrame], traj, n: int) -> pd.DataFrame:
     v_w = np.column_stack([np.interp(t, t_o, v_odo[:, i]) for i in range(3)])
     hold = np.searchsorted(t_o, t, side="right") - 1
     m = len(t)
-    ref = traj.sample(t)
+    ref = streams["reference"]
     cols: dict[str, np.ndarray] = {schema.TIME: t, schema.SEGMENT: np.zeros(m, dtype=np.int64)}
 
     def put(names, arr):
@@ -320,8 +319,9 @@ def _table(streams: dict[str, pd.DataFrame], traj, n: int) -> pd.DataFrame:
     put(schema.rotor_speed(n), streams["rotor_speeds"][rotor].to_numpy()[:m])
     put(schema.thrust_command(n), streams["thrust_command"][rotor].to_numpy()[:m])
     put(schema.nmpc_command(n), streams["nmpc_command"][rotor].to_numpy()[hold])
-    put(schema.REFERENCE_POSITION, ref.position)
-    put(schema.REFERENCE_VELOCITY, ref.velocity)
+    for names, src in ((schema.REFERENCE_POSITION, _cols("pos", "m")),
+                       (schema.REFERENCE_VELOCITY, _cols("vel", "mps"))):
+        put(names, np.column_stack([np.interp(t, t_o, ref[c]) for c in src]))
     put(schema.ANGULAR_ACCELERATION_LOGGED,
         streams["angular_acceleration"][_cols("omega_dot", "radps2")].to_numpy()[:m])
     table = pd.DataFrame(cols)

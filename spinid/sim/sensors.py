@@ -7,8 +7,9 @@ inside the compiled loop (IMU, rotor speeds) or at each NMPC tick (odometry):
 * **gyro / accelerometer** (inner-loop rate): white noise plus a bias = constant offset drawn
   once + a random walk;
 * **rotor speeds** (inner-loop rate): white noise [rad/s];
-* **odometry** (NMPC rate, like FAST-LIVO2 + EKF): the truth delayed by ``odom_latency_s``
-  plus white noise on position, velocity, attitude (small rotation vector) and body rate, and a
+* **odometry** (NMPC rate, like FAST-LIVO2 + EKF, IMU-propagated so only a processing step
+  behind): the truth delayed by ``odom_latency_s`` (default 4 ms) plus white noise on
+  position, velocity, attitude (small rotation vector) and body rate, and a
   first-order Gauss-Markov position error (the slow drift of a LiDAR-inertial estimate).
 
 Defaults are typical of a BMI088-class IMU, ESC telemetry and a LiDAR-inertial estimator;
@@ -38,7 +39,7 @@ class SensorConfig:
     accel_bias_mps2: float = 0.03
     accel_bias_walk_mps2_sqrt_s: float = 1e-3
     rotor_speed_noise_radps: float = 4.0
-    odom_latency_s: float = 0.008
+    odom_latency_s: float = 0.004
     odom_position_noise_m: float = 0.002
     odom_position_drift_m: float = 0.004
     odom_position_drift_time_s: float = 2.0
