@@ -92,8 +92,10 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
     per seed) and return one canonical table per seed.
 
     ``hover=True`` holds a fixed point (steady hover); otherwise a lemniscate at about
-    ``speed_mps`` with a vertical oscillation and a per-seed random phase/size. The first
-    ``settle_s`` seconds (take-off transient from the hover state) are not logged.
+    ``speed_mps`` (one value, or one per seed) with a vertical oscillation and a per-seed
+    random phase/size. With N >= 4 rotors the yaw loop tracks a spin rate that varies
+    +-25 % around ``yaw_rate_radps`` (the tricopter spins passively). The first ``settle_s``
+    seconds (take-off transient from the hover state) are not logged.
     """
     seeds = list(seeds)
     B = len(seeds)
@@ -113,7 +115,8 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
 
     # reference trajectory parameters per seed
     amp = np.array([r.uniform(3.0, 5.0) for r in rngs])
-    w_ref = speed_mps / amp
+    w_ref = np.broadcast_to(np.asarray(speed_mps, dtype=float), (B,)) / amp
+    yaw_phase = np.array([r.uniform(0, 2 * np.pi) for r in rngs])
     phase = np.array([r.uniform(0, 2 * np.pi) for r in rngs])
     z_amp = np.array([r.uniform(0.6, 1.0) for r in rngs])
     w_z = np.array([r.uniform(0.5, 0.9) for r in rngs])
@@ -134,8 +137,7 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
 
     p, v, _ = reference(0.0)
     q = np.tile([1.0, 0.0, 0.0, 0.0], (B, 1))
-    spin0 = yaw_rate_radps if N >= 4 else 0.0
-    w = np.tile([0.0, 0.0, spin0], (B, 1))
+    w = np.tile([0.0, 0.0, yaw_rate_radps], (B, 1))      # start near the spin equilibrium
     f = np.tile(np.linalg.lstsq(M[:3], [m * g, 0, 0], rcond=None)[0], (B, 1))
     gust_f = np.zeros((B, 3))
     gust_m = np.zeros((B, 3))
@@ -180,7 +182,8 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
         e_b = np.einsum("bji,bj->bi", R, _cross(zb, z_des))
         tau_des = Jd * (wn**2 * e_b - 2 * zeta * wn * w) + _cross(w, w @ J.T)
         if N >= 4:
-            tau_des[:, 2] = Jd[2] * 8.0 * (yaw_rate_radps - w[:, 2])
+            yaw_ref = yaw_rate_radps * (1.0 + 0.25 * np.sin(0.35 * t + yaw_phase))
+            tau_des[:, 2] = Jd[2] * 8.0 * (yaw_ref - w[:, 2])
             u = np.column_stack([F_des, tau_des]) @ Minv.T
         else:
             u = np.column_stack([F_des, tau_des[:, :2]]) @ Minv.T
@@ -263,7 +266,7 @@ def test_generator_is_consistent_with_the_model():
                                           PAPER_II.aero.drag_over_mass)
     err = pred - df[S.ACCELERATION].to_numpy()
     assert np.sqrt(np.mean(err[20:-20] ** 2)) < 0.03
-    assert abs(df[S.ANGULAR_RATE[2]].iloc[-1]) > 1.0     # the tricopter spins passively
+    assert abs(df[S.ANGULAR_RATE[2]].iloc[-1]) > 1.0     # the tricopter keeps spinning
 
 
 def test_seeds_are_deterministic_and_distinct():

@@ -24,6 +24,7 @@ class GroupEstimate:
     """One parameter group (``D_over_m``, ``c``, ``A_v``, ``B_omega``) with its uncertainty.
 
     ``value`` is ``None`` when the data cannot determine the group; ``reason`` says why.
+    ``note`` qualifies an estimated value (e.g. fitted without a non-excited group).
     """
 
     name: str
@@ -34,6 +35,7 @@ class GroupEstimate:
     diagnostics: tuple[GroupDiagnostics, ...]
     reason: str | None
     uncertainty: str
+    note: str | None = None
 
     @property
     def identified(self) -> bool:

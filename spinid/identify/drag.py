@@ -49,7 +49,7 @@ class DragEstimator(Estimator):
 
     def __init__(self, airframe: Airframe, allocation: AllocationModel | None = None, *,
                  structure: str = "diagonal", nonnegative: bool = False, loss: str = "ols",
-                 uncertainty: str = "hac", min_velocity_mps: float = 0.3, seed: int = 0):
+                 uncertainty: str = "hac", min_velocity_mps: float = 0.2, seed: int = 0):
         super().__init__(airframe)
         if structure not in ("diagonal", "full"):
             raise ValueError(f"structure must be 'diagonal' or 'full' (got {structure!r})")

@@ -45,8 +45,8 @@ class FitOptions:
     select: str = "excited"                #: "excited" blocks or "all" usable samples
     window: tuple[float, float] | None = None   #: explicit spin window [s] in the first log
     window_s: float = 12.0                 #: automatic spin window length (paper: 12 s)
-    min_velocity_mps: float = 0.3          #: identifiability threshold, velocity groups
-    min_rate_radps: float = 0.3            #: identifiability threshold, rate groups
+    min_velocity_mps: float = 0.2          #: identifiability threshold, velocity groups
+    min_rate_radps: float = 0.1            #: identifiability threshold, rate groups
     seed: int = 0                          #: bootstrap seed
 
 
@@ -106,6 +106,8 @@ class FitReport:
             out[f"{name}_ci95"] = (None if g.value is None
                                    else [shape(g.ci95_low), shape(g.ci95_high)])
             out[f"{name}_reason"] = g.reason
+            if g.note:
+                out[f"{name}_note"] = g.note
         out["spin"] = None if self.spin is None else {**self.spin.as_dict(), "log": self.spin_log}
         out["spin_stderr"] = self.spin_stderr
         out["spin_reason"] = self.spin_reason

@@ -97,15 +97,24 @@ def segment_lags(slices: list[slice], fraction: float) -> list[int]:
 
 
 def hac_meat(scores: np.ndarray, slices: list[slice], lags: list[int]) -> np.ndarray:
-    """Bartlett-kernel long-run covariance ``sum_l w_l (G_l + G_l')`` of the score rows,
-    summed over segments (segment ``k`` truncated at ``lags[k]``)."""
-    meat = np.zeros((scores.shape[1], scores.shape[1]))
+    """Bartlett-kernel long-run covariance ``G_0 + sum_l w_l (G_l + G_l')`` of the score rows,
+    ``w_l = 1 - l / (L + 1)``, summed over segments (segment ``k`` truncated at ``lags[k]``).
+    The lagged cross-covariances come from one FFT per segment."""
+    p = scores.shape[1]
+    meat = np.zeros((p, p))
     for sl, L in zip(slices, lags, strict=True):
         u = scores[sl]
-        meat += u.T @ u
-        for lag in range(1, min(L, u.shape[0] - 1) + 1):
-            g = u[lag:].T @ u[:-lag]
-            meat += (1.0 - lag / (L + 1.0)) * (g + g.T)
+        m = u.shape[0]
+        L = min(L, m - 1)
+        if L < 1:
+            meat += u.T @ u
+            continue
+        U = np.fft.rfft(u, 2 * m, axis=0)
+        # G_l[a, b] = sum_t u[t + l, a] u[t, b]
+        cross = np.fft.irfft(U[:, :, None] * np.conj(U[:, None, :]), 2 * m, axis=0)[: L + 1]
+        w = 1.0 - np.arange(1, L + 1) / (L + 1.0)
+        lagged = np.tensordot(w, cross[1:], axes=(0, 0))
+        meat += cross[0] + lagged + lagged.T
     return meat
 
 

@@ -46,8 +46,8 @@ class RotationalResidualEstimator(Estimator):
     """
 
     def __init__(self, airframe: Airframe, allocation: AllocationModel | None = None, *,
-                 loss: str = "ols", uncertainty: str = "hac", min_velocity_mps: float = 0.3,
-                 min_rate_radps: float = 0.3, seed: int = 0):
+                 loss: str = "ols", uncertainty: str = "hac", min_velocity_mps: float = 0.2,
+                 min_rate_radps: float = 0.1, seed: int = 0):
         super().__init__(airframe)
         self.allocation = allocation
         self.loss, self.uncertainty, self.seed = loss, uncertainty, seed
@@ -109,6 +109,9 @@ class RotationalResidualEstimator(Estimator):
         coef = np.full((7, 3), np.nan)
         se = np.full((7, 3), np.nan)
         coef[cols], se[cols] = f.coef, f.stderr
+        left_out = [n for n, gc in GROUPS.items() if not set(gc) <= set(cols)]
+        note = (f"fitted without {' and '.join(left_out)} (not excited in these data); its "
+                "effect on them is absorbed here" if left_out else None)
         self.groups_ = {}
         for name, gcols in GROUPS.items():
             d = (diags[name],) if name in diags else ()
@@ -121,5 +124,5 @@ class RotationalResidualEstimator(Estimator):
                 val, err = val[:, 0], err[:, 0]
             self.groups_[name] = GroupEstimate(name, val, err, val - f.critical_value * err,
                                                val + f.critical_value * err,
-                                               d, None, f.uncertainty)
+                                               d, None, f.uncertainty, note)
         return self

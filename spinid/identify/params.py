@@ -1,0 +1,108 @@
+"""The fitted-parameter TOML written by ``spinid fit logs`` and read by ``--params``.
+
+Layout (``load_airframe(af, params=path)`` merges ``[aero]`` only; the other tables are
+ignored by it and read by :func:`read_allocation` / humans)::
+
+    [aero]                       # identified groups only; unidentifiable ones are absent
+    drag_over_mass_per_s = [..]  # D/m: 3 values (diagonal) or 3 x 3   [1/s]
+    residual_bias_n_m = [..]     # c                                     [N m]
+    residual_velocity_n_s = [[..]]   # A_v                               [N s]
+    residual_rate_n_m_s = [[..]]     # B_omega                           [N m s]
+
+    [stderr]                     # same keys: standard errors
+    [ci95_low] / [ci95_high]     # same keys: 95 % interval bounds
+    [spin]                       # omega_z_mean_radps, omega_z_std_radps, T_s_s, window_s,
+                                 # omega_z_mean_stderr_radps, T_s_stderr_s, log
+    [allocation]                 # only when identified: k_t, M (4 x N), spin directions, I_r
+    [diagnostics]                # uncertainty method, selection, notes, not_identified
+                                 # (group -> reason), identifiability (group -> numbers)
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import tomli_w
+
+from spinid.identify.allocation import AllocationModel
+from spinid.identify.pipeline import FitReport
+from spinid.model.airframe import read_toml
+
+#: group name -> [aero] key
+AERO_KEYS = {"D_over_m": "drag_over_mass_per_s", "c": "residual_bias_n_m",
+             "A_v": "residual_velocity_n_s", "B_omega": "residual_rate_n_m_s"}
+
+
+def _tolist(a, diagonal: bool) -> list:
+    a = np.asarray(a, dtype=float)
+    return np.diag(a).tolist() if diagonal else a.tolist()
+
+
+def params_document(report: FitReport) -> dict:
+    """The params TOML of a fit as a dictionary."""
+    doc: dict = {"aero": {}, "stderr": {}, "ci95_low": {}, "ci95_high": {}}
+    not_identified = {}
+    for name, g in report.groups.items():
+        key = AERO_KEYS[name]
+        if not g.identified:
+            not_identified[name] = g.reason or "not identifiable"
+            continue
+        diag = name == "D_over_m" and report.options.drag_structure == "diagonal"
+        doc["aero"][key] = _tolist(g.value, diag)
+        doc["stderr"][key] = _tolist(g.stderr, diag)
+        doc["ci95_low"][key] = _tolist(g.ci95_low, diag)
+        doc["ci95_high"][key] = _tolist(g.ci95_high, diag)
+    if report.spin is not None:
+        s = report.spin
+        doc["spin"] = {"omega_z_mean_radps": s.omega_z_mean_radps,
+                       "omega_z_std_radps": s.omega_z_std_radps, "T_s_s": s.T_s_s,
+                       "window_s": list(s.window), "log": report.spin_log}
+        doc["spin"]["omega_z_mean_stderr_radps"] = report.spin_stderr["omega_z_mean"]
+        if report.spin_stderr["T_s"] is not None:
+            doc["spin"]["T_s_stderr_s"] = report.spin_stderr["T_s"]
+    if report.allocation.source != "airframe":
+        doc["allocation"] = report.allocation.as_dict()
+        if report.allocation_fit is not None:
+            doc["allocation"]["fit"] = report.allocation_fit.as_dict()
+    diag = {"uncertainty": report.uncertainty(), "selection": report.selection.note,
+            "notes": report.notes, "logs": report.logs, "airframe": report.airframe.source,
+            "input": "rotor_speed"}
+    if report.spin_reason:
+        diag["spin_reason"] = report.spin_reason
+    if not_identified:
+        diag["not_identified"] = not_identified
+    diag["identifiability"] = {d.name: d.as_dict() for g in report.groups.values()
+                               for d in g.diagnostics}
+    doc["diagnostics"] = diag
+    return {k: v for k, v in doc.items() if v != {}}
+
+
+def write_atomic(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` via a temporary file in the same folder and ``os.replace``."""
+    p = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=p.parent or Path("."))
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, p)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_params(report: FitReport, path: str | Path) -> None:
+    """Write the params TOML of ``report`` to ``path`` (atomically)."""
+    header = ("# Fitted by `spinid fit logs` (paper Sec. IV-B). [aero] is merged by "
+              "--params;\n# the other tables are diagnostics and are ignored when merging.\n")
+    write_atomic(path, header + tomli_w.dumps(params_document(report)))
+
+
+def read_allocation(path: str | Path) -> AllocationModel | None:
+    """The identified allocation stored in a params file, or ``None`` when it has none."""
+    doc = read_toml(path)
+    if "allocation" not in doc:
+        return None
+    return AllocationModel.from_dict(doc["allocation"], where=f"{path}: [allocation]")

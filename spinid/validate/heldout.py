@@ -1,0 +1,167 @@
+"""Held-out prediction validation: the paper's Table III (Sec. VI-C).
+
+For logs *not* used in the fit, three nested models predict the body-frame translational
+acceleration ``a_B`` and the angular acceleration ``omega_dot``:
+
+* ``rigid_body``: eqs. (5), (7) with ``D = 0`` and ``tau_aero = 0``;
+* ``drag``: + the translational drag ``D/m`` (changes ``a_B`` only);
+* ``drag_residual``: + the rotational residual ``c + A_v v_B + B_omega omega`` (eq. 8).
+
+Labels, as in the paper: ``a_B = R^T p_ddot`` from the logged state derivative (``acc_w_*``),
+and ``omega_dot`` the controller-filtered angular acceleration recorded by the source
+(``omega_dot_log_b_*``) when the log has it, else the ingest differentiator's
+(``omega_dot_b_*``). Model input: the rotor-thrust command after INDI (``thrust_cmd_*``)
+when logged, else thrusts from the measured rotor speeds, ``f = k_t varpi^2``; ``tau_ip``
+uses the measured rotor speeds/accelerations. The result says which input/label was used.
+
+RMSE per axis, and the pooled vector RMSE ``sqrt(mean |e|^2)`` over all samples.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from spinid.errors import LogError
+from spinid.identify.allocation import AllocationModel
+from spinid.identify.data import FlightData, table_source
+from spinid.identify.excitation import usable_mask
+from spinid.model import dynamics as dyn
+from spinid.model.airframe import Airframe
+from spinid.model.allocation import GRAVITY_MPS2
+from spinid.model.rotations import E3, rotate_world_to_body
+
+TIERS = ("rigid_body", "drag", "drag_residual")
+TIER_LABELS = {"rigid_body": "Rigid body", "drag": "+ translational drag",
+               "drag_residual": "+ drag + rotational residual"}
+QUANTITIES = ("translational", "angular")
+
+
+def rmse_table(err: np.ndarray) -> dict[str, float]:
+    """Per-axis RMSE and the pooled vector RMSE of ``(n, 3)`` errors."""
+    per_axis = np.sqrt(np.mean(err**2, axis=0))
+    return {"x": float(per_axis[0]), "y": float(per_axis[1]), "z": float(per_axis[2]),
+            "vector": float(np.sqrt(np.mean(np.sum(err**2, axis=1))))}
+
+
+@dataclass
+class HeldOutResult:
+    """RMSE tables plus the series behind them (for plots)."""
+
+    translational: dict[str, dict[str, float]]
+    angular: dict[str, dict[str, float]]
+    input_source: str
+    label_source: str
+    n_samples: int
+    logs: list[str]
+    notes: list[str] = field(default_factory=list)
+    t: np.ndarray | None = None
+    measured: dict[str, np.ndarray] = field(default_factory=dict)
+    predicted: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        """``{translational|angular: {tier: {x, y, z, vector}}, input, ...}``."""
+        return {"translational": self.translational, "angular": self.angular,
+                "input": self.input_source, "omega_dot_label": self.label_source,
+                "n_samples": self.n_samples, "logs": self.logs, "notes": self.notes,
+                "units": {"translational": "m/s^2", "angular": "rad/s^2"}}
+
+    def to_frame(self) -> pd.DataFrame:
+        """One row per (quantity, model): columns quantity, model, x, y, z, vector."""
+        rows = [{"quantity": q, "model": tier, **getattr(self, q)[tier]}
+                for q in QUANTITIES for tier in TIERS]
+        return pd.DataFrame(rows, columns=["quantity", "model", "x", "y", "z", "vector"])
+
+    def to_text(self) -> str:
+        """The table in the paper's layout."""
+        lines = []
+        for q, title, unit in (("translational", "Translational acceleration RMSE a_B", "m/s^2"),
+                               ("angular", "Angular-acceleration RMSE omega_dot", "rad/s^2")):
+            lines.append(f"{title} [{unit}]")
+            lines.append(f"  {'Model':<30}{'x':>8}{'y':>8}{'z':>8}{'Vec.':>8}")
+            for tier in TIERS:
+                r = getattr(self, q)[tier]
+                lines.append(f"  {TIER_LABELS[tier]:<30}" + "".join(
+                    f"{r[k]:>8.3f}" for k in ("x", "y", "z", "vector")))
+        lines.append(f"model input: {self.input_source}; omega_dot label: {self.label_source};"
+                     f" {self.n_samples} samples from {len(self.logs)} log(s)")
+        return "\n".join(lines + [f"note: {n}" for n in self.notes])
+
+    def write_csv(self, path: str | Path) -> None:
+        """The table as CSV (written atomically)."""
+        from spinid.identify.params import write_atomic
+
+        write_atomic(path, self.to_frame().to_csv(index=False, float_format="%.6g"))
+
+
+def held_out(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
+             allocation: AllocationModel | None = None) -> HeldOutResult:
+    """The held-out table for ``airframe`` (its ``aero`` coefficients) on ``tables``.
+
+    ``allocation`` overrides the airframe's (e.g. the identified one of a params file).
+    """
+    tables = [tables] if isinstance(tables, pd.DataFrame) else list(tables)
+    data = FlightData.from_tables(tables, airframe.n_rotors, need_rotors=False)
+    acc = data.require("acc_world", "the a_B labels")
+    notes = []
+    if data.omega_dot_logged is not None:
+        wd_meas, label = data.omega_dot_logged, "logged (source's filtered omega_dot)"
+    else:
+        wd_meas = data.require("omega_dot", "the omega_dot labels")
+        label = "differentiated on ingest (omega_dot_b)"
+    alloc = allocation or AllocationModel.from_airframe(airframe)
+    if data.thrust_cmd is not None:
+        thrusts, source = data.thrust_cmd, "thrust_command (rotor-thrust command after INDI)"
+    elif data.rotor_speed is not None:
+        thrusts = alloc.thrusts(data.rotor_speed)
+        source = "rotor_speed (f = k_t varpi^2 of the measured rotor speeds)"
+    else:
+        raise LogError(f"{data.source}: has neither thrust_cmd_<i>_n nor rotor_speed_<i>_radps "
+                       "columns: no model input")
+    F, tau = alloc.wrench(thrusts)
+    tau_ip = alloc.tau_ip(data.omega, data.rotor_speed, data.rotor_accel)
+    if alloc.rotor_inertia is None or data.rotor_accel is None:
+        notes.append("tau_ip omitted (rotor inertia or rotor accelerations unknown)")
+
+    aero = airframe.aero
+    if aero.drag_over_mass is None:
+        notes.append("params have no D/m: the drag tier equals the rigid body")
+    if aero.residual_bias is None and aero.residual_velocity is None \
+            and aero.residual_rate is None:
+        notes.append("params have no rotational residual: that tier equals the drag tier")
+    c, A_v, B_w = aero.residual_or_zero()
+    m, J = airframe.mass_kg, airframe.inertia_kg_m2
+    a_meas = rotate_world_to_body(data.q, acc)
+    g_body = rotate_world_to_body(data.q, np.broadcast_to(GRAVITY_MPS2 * E3, acc.shape))
+
+    def a_body(D):
+        return dyn.specific_force_body(data.v_body, F, m, D) - g_body
+
+    a_pred = {"rigid_body": a_body(np.zeros((3, 3))), "drag": a_body(aero.drag_or_zero())}
+    a_pred["drag_residual"] = a_pred["drag"]
+    no_aero = np.zeros_like(data.omega)
+    wd_rigid = dyn.angular_acceleration(data.omega, tau, tau_ip, no_aero, J)
+    tau_aero = dyn.aero_residual_moment(data.v_body, data.omega, c, A_v, B_w)
+    wd_pred = {"rigid_body": wd_rigid, "drag": wd_rigid,
+               "drag_residual": dyn.angular_acceleration(data.omega, tau, tau_ip, tau_aero, J)}
+
+    ok = usable_mask(data)
+    for arr in (a_meas, wd_meas, F[:, None], tau, tau_ip, a_pred["drag"],
+                wd_pred["drag_residual"]):
+        ok &= np.all(np.isfinite(arr), axis=1)
+    if ok.sum() < 10:
+        raise LogError(f"{data.source}: only {int(ok.sum())} usable airborne samples to "
+                       "validate on")
+    trans = {tier: rmse_table((a_pred[tier] - a_meas)[ok]) for tier in TIERS}
+    ang = {tier: rmse_table((wd_pred[tier] - wd_meas)[ok]) for tier in TIERS}
+    return HeldOutResult(
+        translational=trans, angular=ang, input_source=source, label_source=label,
+        n_samples=int(ok.sum()), logs=[table_source(t, k) for k, t in enumerate(tables)],
+        notes=notes, t=data.t[ok],
+        measured={"a_B": a_meas[ok], "omega_dot": wd_meas[ok]},
+        predicted={"a_B": {k: v[ok] for k, v in a_pred.items()},
+                   "omega_dot": {k: v[ok] for k, v in wd_pred.items()}})
