@@ -242,8 +242,8 @@ def write_ros1_mcap(path: Path, messages: dict, store) -> Path:
         ros1_name = ros_type(typename).replace("/msg/", "/")
         cls = dynamic.generate_dynamic(ros1_name, text)[ros1_name]
         for ns, msg in items:
-            records.append((int(ns), topic, cls().deserialize(store.serialize_ros1(msg,
-                                                                                  typename))))
+            records.append((int(ns), topic, cls().deserialize(bytes(store.serialize_ros1(msg,
+                                                                                  typename)))))
     records.sort(key=lambda r: (r[0], r[1]))
     with path.open("wb") as fh:
         writer = Writer(fh)

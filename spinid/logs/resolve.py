@@ -143,7 +143,12 @@ def choose_plan(src: Source, profile: str | Path | None = None,
         if tmap is None:
             candidates.append(base)
         elif base is None:
-            candidates.append(apply_topic_map(None, {"format": src.family, **tmap}, origin))
+            try:
+                candidates.append(apply_topic_map(None, {"format": src.family, **tmap},
+                                                  origin))
+            except LogError:
+                if forced == "none":
+                    raise       # else: a partial map, meant to overlay a shipped profile
         else:
             candidates.append(apply_topic_map(base, tmap, origin))
     plans = [resolve_profile(src, c) for c in candidates]
