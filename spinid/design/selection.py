@@ -108,8 +108,9 @@ def _margin(table: pd.DataFrame, rule: SelectionRule, speed: str) -> Selection:
                   f"the qualified, with e_RMSE {e[i]:.3f} m and U95 {u[i]:.3f} at {speed} m/s.")
         return Selection(float(alpha[i]), reason, tuple(float(a) for a in alpha[ok]), rule)
     i = _first((alpha, e), np.ones_like(ok))
-    reason = (head + f"No alpha meets both margins (excluded: {out}); falling back to the "
-              f"lowest e_RMSE: alpha = {alpha[i]:g} (e_RMSE {e[i]:.3f} m, T_s {ts[i]:.2f} s).")
+    reason = (head + f"No alpha meets both margins (excluded: {out}). Selected alpha = "
+              f"{alpha[i]:g} by the fallback, the lowest e_RMSE ({e[i]:.3f} m, T_s "
+              f"{ts[i]:.2f} s).")
     return Selection(float(alpha[i]), reason, (), rule)
 
 

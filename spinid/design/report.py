@@ -1,0 +1,138 @@
+"""The HTML report of an alpha sweep (``spinid sweep-alpha --report FILE.html``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from spinid.design.compare import PAPER_TABLE
+from spinid.design.grid import speed_label
+from spinid.design.plan import GATES, HOVER, LEMNISCATE
+from spinid.design.spin_model import held_out_check
+from spinid.design.sweep import SweepResult
+from spinid.design.table import criterion_label
+from spinid.model.yaw_damping import CALIBRATION_TABLE
+from spinid.report import Report, plots
+
+
+def _label(task: str, alpha: float) -> str:
+    return f"{task} α={alpha:g}"
+
+
+def _indexed(table: pd.DataFrame) -> pd.DataFrame:
+    out = table.copy()
+    out.index = pd.Index([_label(t, a) for t, a in zip(out["task"], out["alpha"], strict=True)],
+                         name="run")
+    return out.drop(columns=["task"])
+
+
+def _traces(result: SweepResult, task: str, alpha: float, speed: float) -> list[dict]:
+    return [o.trace for k, o in result.outcomes.items()
+            if k.task == task and k.alpha == alpha and k.speed_mps == speed]
+
+
+def sweep_report(result: SweepResult, command: list[str] | None = None) -> Report:
+    """Assemble the sweep's :class:`spinid.report.Report` (summary, tables, plots, seeds)."""
+    plan, sel, table = result.plan, result.selection, result.table
+    top = criterion_label(plan)
+    lem = table[table["task"] == LEMNISCATE]
+    chosen = lem[lem["alpha"] == sel.alpha].iloc[0]
+    rep = Report("spinid sweep-alpha: rear-arm parameter selection", command=command,
+                 seeds={k.label(): o.seed for k, o in result.outcomes.items()})
+    rep.summary(
+        f"Swept alpha over {', '.join(f'{a:g}' for a in plan.alphas)} at "
+        f"{', '.join(speed_label(v) for v in plan.speeds_mps)} m/s with {plan.n_seeds} "
+        f"seed(s). **Selected alpha = {sel.alpha:g}.** {sel.reason}",
+        {"selected alpha": f"{sel.alpha:g}", "T_s": f"{chosen['T_s_s']:.2f} s",
+         f"e_RMSE at {top} m/s": f"{chosen[f'e_rmse_{top}_m']:.3f} m",
+         f"U95 at {top} m/s": f"{chosen[f'u95_{top}']:.3f}",
+         "runs": f"{len(result.outcomes)} in {result.elapsed_s:.0f} s "
+                 f"(efficiency {result.efficiency:.0%})"})
+    inputs = [PAPER_TABLE, CALIBRATION_TABLE]
+    if Path(plan.base.source).is_file():
+        inputs.insert(0, Path(plan.base.source))
+    rep.inputs(inputs)
+
+    rep.section("Sweep table", "Simulated closed-loop runs in the layout of the paper's Table "
+                "II. The hover spin rate is measured by the spin-rate estimator on a "
+                f"{plan.spin_window_s:g} s steady window of each simulated hover; "
+                "`omega_z_model_radps` is the spin-rate model's prediction; the perception "
+                "columns are the swept-FoV figures at the measured spin rate.")
+    e_cols = [f"e_rmse_{speed_label(v)}_m" for v in plan.speeds_mps]
+    rep.table(_indexed(table), caption="Sweep table (best values highlighted, selected row "
+              "marked).", float_fmt="{:.3f}",
+              highlight_min=[f"df_rms_{top}_n", f"u95_{top}", "T_s_s", *e_cols],
+              highlight_rows=[_label(LEMNISCATE, sel.alpha)])
+
+    rep.section("Selection", sel.reason + " " + result.sensitivity())
+    labels = [f"α={a:g}" for a in lem["alpha"]]
+    rep.figure(plots.tradeoff(lem["T_s_s"], lem[f"e_rmse_{top}_m"], labels,
+                              selected=f"α={sel.alpha:g}"),
+               caption=f"Self-rotation period vs lemniscate e_RMSE at {top} m/s.")
+
+    rep.section("Tracking")
+    errors = {(f"α={k.alpha:g}", k.speed_mps): o.trace["error_m"]
+              for k, o in result.outcomes.items() if k.task == LEMNISCATE}
+    rep.figure(plots.tracking_error_distributions(errors),
+               caption="Lemniscate position-error distributions per speed and alpha.")
+    vmax = max(plan.speeds_mps)
+    flown = {f"α={a:g}": tr[0]["pos_m"] for a in plan.alphas
+             if (tr := _traces(result, LEMNISCATE, a, vmax))}
+    ref_tr = _traces(result, LEMNISCATE, sel.alpha, vmax)[0]
+    rep.figure(plots.trajectories(ref_tr["ref_pos_m"], flown),
+               caption=f"Lemniscate at {vmax:g} m/s: reference vs flown, every alpha (seed 0).")
+    gate_tr = _traces(result, GATES, sel.alpha, vmax)
+    if gate_tr:
+        rep.figure(plots.trajectories(gate_tr[0]["ref_pos_m"],
+                                      {f"α={sel.alpha:g}": gate_tr[0]["pos_m"]},
+                                      t=gate_tr[0]["t_s"]),
+                   caption=f"Gate task at {vmax:g} m/s for the selected alpha.")
+
+    rep.section("Spin rate", "Steady spin rate against alpha: eq. (3) balanced by the "
+                "identified yaw-damping law. Simulator truth: "
+                + result.truth_spin_model.describe() + ". All measured rates: "
+                + result.paper_spin_model.describe() + ". Simulated hovers: "
+                + result.sim_spin_model.describe() + ".")
+    hover = next(o for k, o in result.outcomes.items()
+                 if k.task == HOVER and k.alpha == sel.alpha)
+    rep.figure(plots.spin_window(hover.trace["t_s"], hover.trace["omega_z_radps"],
+                                 hover.spin["window"], mean=hover.spin["omega_z_mean_radps"],
+                                 std=hover.spin["omega_z_std_radps"]),
+               caption=f"Simulated hover at α={sel.alpha:g} with the estimator's window.")
+    rep.table(held_out_check(result.truth_spin_model), caption="Simulator truth law at every "
+              "measured prototype (rows not used for its calibration are held out).",
+              float_fmt="{:.3f}")
+    for model in (result.paper_spin_model, result.sim_spin_model):
+        rep.table(model.loo_table(), caption=f"Leave-one-out check, {model.source}.",
+                  float_fmt="{:.4g}")
+
+    rep.section("Perception", "Swept vertical envelope of the tilted LiDAR (eq. 4) and how "
+                "often it is refreshed, at each alpha's simulated spin rate.")
+    cols = ["alpha", "omega_z_mean_radps", "swept_vfov_deg", "s_fov", "refresh_period_s",
+            "coverage_rate_sr_per_s", "t90_s"]
+    rep.table(lem[cols].set_index("alpha"), caption="Perception figures per alpha.",
+              float_fmt="{:.3f}", highlight_min=["refresh_period_s", "t90_s"],
+              highlight_max=["coverage_rate_sr_per_s"])
+    rep.figure(plots.fov_envelope({"native (not spinning)": (plan.base.lidar.vfov_lower_deg,
+                                                             plan.base.lidar.vfov_upper_deg),
+                                   "swept, self-rotating": (float(chosen["envelope_lower_deg"]),
+                                                            float(chosen["envelope_upper_deg"]))}),
+               caption="Native vs swept vertical field of view.")
+
+    rep.section("Comparison with the paper", "The paper's Table II holds real-flight "
+                "MEASUREMENTS; it is shown for comparison only and is never an input to the "
+                "simulation. ratio = simulated / paper. " + result.calibration_statement())
+    comp = result.comparison.copy()
+    rep.table(comp, caption="Simulated vs measured, with how each simulated value came about.",
+              float_fmt="{:.3f}")
+
+    rep.section("Runs")
+    runs = pd.DataFrame([{"run": k.label(), "seed": o.seed,
+                          **{m: o.metrics.get(m, np.nan) for m in ("e_rmse_m", "df_rms_n", "u95")},
+                          **({"omega_z_mean_radps": o.spin["omega_z_mean_radps"]}
+                             if o.spin else {})}
+                         for k, o in result.outcomes.items()]).set_index("run")
+    rep.table(runs, caption="Every simulated run with its derived seed.", float_fmt="{:.4g}")
+    return rep

@@ -1,0 +1,56 @@
+"""One sweep run in a worker: simulate the scenario, measure it, keep only what the table needs.
+
+Hover runs are measured exactly as a real log would be: the spin rate comes from
+:func:`spinid.identify.spin.estimate_spin_rate` applied to the simulated canonical flight
+table over a ``spin_window_s`` steady-hover window (paper: 12 s), not from the simulator's
+own metric. Flight runs keep the simulator's closed-loop metrics (e_RMSE, df_RMS, U95).
+The truth airframe is the task's, given the identified prototype-II aerodynamic coefficients
+when it has none (:func:`spinid.sim.models.truth_airframe`); the controller's nominal model
+is the simulator's documented mismatch of it (:func:`spinid.sim.models.nominal_airframe`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from spinid.design.plan import HOVER, RunOutcome, RunTask
+from spinid.identify.spin import estimate_spin_rate
+from spinid.logs import schema
+from spinid.sim.models import truth_airframe
+from spinid.sim.runner import ScenarioSpec, run_scenario
+
+#: rate of the downsampled traces kept for plots [Hz]
+TRACE_RATE_HZ = 25.0
+
+
+def _every(t: np.ndarray) -> int:
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    return max(1, int(round(1.0 / (TRACE_RATE_HZ * dt))))
+
+
+def _trace(table, task: RunTask) -> dict[str, np.ndarray]:
+    t = table[schema.TIME].to_numpy()
+    step = _every(t)
+    if task.key.task == HOVER:
+        return {"t_s": t[::step], "omega_z_radps": table[schema.ANGULAR_RATE[2]].to_numpy()[::step]}
+    pos = table[schema.POSITION].to_numpy()
+    ref = table[schema.REFERENCE_POSITION].to_numpy()
+    return {"t_s": t[::step], "pos_m": pos[::step], "ref_pos_m": ref[::step],
+            "error_m": np.linalg.norm(pos - ref, axis=1)[::step]}
+
+
+def run_task(task: RunTask) -> RunOutcome:
+    """Simulate one run of the sweep plan and return its :class:`RunOutcome`."""
+    spec = ScenarioSpec(airframe=truth_airframe(task.airframe), trajectory=task.key.task,
+                        speed_mps=task.key.speed_mps, duration_s=task.duration_s,
+                        seed=task.seed, yaw_law=task.yaw_law)
+    result = run_scenario(spec)
+    metrics = {k: float(v) for k, v in result.metrics.items()
+               if isinstance(v, int | float | np.floating | np.integer)}
+    spin = None
+    if task.key.task == HOVER:
+        est = estimate_spin_rate(result.table, window_s=task.spin_window_s)
+        spin = {"omega_z_mean_radps": float(est.omega_z_mean_radps),
+                "omega_z_std_radps": float(est.omega_z_std_radps), "T_s_s": float(est.T_s_s),
+                "window": tuple(float(x) for x in est.window)}
+    return RunOutcome(task.key, task.seed, metrics, spin, _trace(result.table, task))

@@ -1,0 +1,221 @@
+"""The alpha sweep end to end: survey runs, table, selection, gate task, paper comparison.
+
+1. Survey (parallel): a steady hover per (alpha, seed index) -- the spin rate measured by the
+   spin-rate estimator on a 12 s window -- and a closed-loop lemniscate per (alpha, speed,
+   seed index).
+2. Table (Table II layout) plus the perception figures at each alpha's measured spin rate and
+   the spin-rate model's prediction.
+3. Selection by the explicit rule (:mod:`spinid.design.selection`) on the lemniscate rows.
+4. The gate task at the selected alpha (parallel), added as a ``gates`` row.
+5. Comparison with the paper's measured Table II, each cell labelled with how the simulator
+   came to it: the truth yaw damping is fitted to ONE prototype's measured hover rate by
+   default (:data:`DEFAULT_CALIBRATION`), so the other prototypes' spin rates are
+   out-of-sample (:meth:`SweepResult.calibration_statement`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from spinid.design.compare import compare_with_paper, format_comparison, load_paper_table
+from spinid.design.executor import Execution, ExecutorConfig, execute
+from spinid.design.plan import GATES, LEMNISCATE, RunKey, RunOutcome, SweepPlan
+from spinid.design.runs import run_task
+from spinid.design.selection import RULES, Selection, SelectionRule, select_alpha
+from spinid.design.spin_model import (
+    SpinRateModel,
+    check_spin_law,
+    fit_spin_rate_model,
+    held_out_check,
+    paper_prototypes,
+    spin_model_from_paper,
+)
+from spinid.design.table import criterion_label, spin_statistics, sweep_table, table_json
+from spinid.perception.metrics import perception_metrics
+
+#: perception columns added per alpha (from :func:`spinid.perception.metrics.perception_metrics`)
+PERCEPTION_COLUMNS = ("swept_vfov_deg", "envelope_lower_deg", "envelope_upper_deg", "s_fov",
+                      "refresh_period_s", "coverage_rate_sr_per_s", "t90_s")
+
+#: the paper's rows used to calibrate the truth yaw damping by default: one prototype only
+DEFAULT_CALIBRATION = ("II",)
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """Everything a sweep produced (tables, choice, models, timing)."""
+
+    plan: SweepPlan = field(repr=False)
+    table: pd.DataFrame
+    selection: Selection
+    alternatives: dict[str, float]
+    comparison: pd.DataFrame
+    calibration: tuple[str, ...]
+    truth_spin_model: SpinRateModel
+    paper_spin_model: SpinRateModel
+    sim_spin_model: SpinRateModel
+    outcomes: dict[RunKey, RunOutcome] = field(repr=False)
+    executions: tuple[Execution, ...] = field(repr=False)
+
+    @property
+    def elapsed_s(self) -> float:
+        """Wall time of all simulation batches [s]."""
+        return sum(e.elapsed_s for e in self.executions)
+
+    @property
+    def efficiency(self) -> float:
+        """Parallel efficiency over all batches: busy time / (workers x wall time)."""
+        busy = sum(e.busy_s for e in self.executions)
+        avail = sum(e.workers * e.elapsed_s for e in self.executions)
+        return busy / avail if avail > 0 else 1.0
+
+    def to_json(self) -> dict:
+        """The CLI's ``--json`` document."""
+        lem = self.table[self.table["task"] == LEMNISCATE]
+        gates = self.table[self.table["task"] == GATES]
+        return {
+            "rows": table_json(lem, self.plan),
+            "gates": table_json(gates, self.plan),
+            "selected_alpha": self.selection.alpha,
+            "reason": self.selection.reason,
+            "alternatives": self.alternatives,
+            "rule": {"kind": self.selection.rule.kind,
+                     "e_rmse_margin": self.selection.rule.e_rmse_margin,
+                     "u95_margin": self.selection.rule.u95_margin,
+                     "speed_mps": max(self.plan.speeds_mps)},
+            "spin_model": {name: {"law": m.law.describe(), "source": m.source,
+                                  "loo_rmse_radps": _finite_or_none(m.loo_rmse_radps)}
+                           for name, m in (("truth", self.truth_spin_model),
+                                           ("paper", self.paper_spin_model),
+                                           ("simulated", self.sim_spin_model))},
+            "spin_calibration": list(self.calibration),
+            "calibration_statement": self.calibration_statement(),
+            "comparison": self.comparison.to_dict(orient="records"),
+            "seeds": {k.label(): o.seed for k, o in self.outcomes.items()},
+            "timing": {"elapsed_s": self.elapsed_s, "parallel_efficiency": self.efficiency,
+                       "runs": len(self.outcomes)},
+        }
+
+    def text(self) -> str:
+        """The plain-text summary printed by ``spinid sweep-alpha``."""
+        show = self.table.copy()
+        lines = ["Simulated prototype-selection table (paper Table II layout; hover spin rate "
+                 f"by the spin-rate estimator on a {self.plan.spin_window_s:g} s window):",
+                 show.to_string(index=False, float_format=lambda v: f"{v:.3f}"), "",
+                 "Selection: " + self.selection.reason,
+                 self.sensitivity(), "",
+                 "Spin-rate model Omega_z(alpha) (eq. 3 against the yaw-damping law):",
+                 "  simulator truth: " + self.truth_spin_model.describe(),
+                 _indent(held_out_check(self.truth_spin_model).to_string(
+                     index=False, float_format=lambda v: f"{v:.3f}")),
+                 "  all measured rates: " + self.paper_spin_model.describe(),
+                 "  simulated hovers: " + self.sim_spin_model.describe(), "",
+                 "Beside the paper's MEASURED Table II (comparison only, never an input):",
+                 format_comparison(self.comparison), "",
+                 self.calibration_statement(),
+                 f"{len(self.outcomes)} runs in {self.elapsed_s:.1f} s, parallel efficiency "
+                 f"{self.efficiency:.0%}"]
+        return "\n".join(lines)
+
+
+    def sensitivity(self) -> str:
+        """What the other selection rules would pick from the same table."""
+        return "Sensitivity to the rule: " + ", ".join(
+            f"rule '{k}' would select alpha = {a:g}" for k, a in self.alternatives.items()) + "."
+
+    def calibration_statement(self) -> str:
+        """How the simulator's parameters relate to the paper's measurements, in words."""
+        used = ", ".join(self.calibration)
+        others = [p for p in paper_prototypes() if p not in self.calibration]
+        law = self.truth_spin_model.law
+        split = (f"Omega_z and T_s of {used} are in-sample (marked *), those of "
+                 f"{', '.join(others)} out-of-sample predictions" if others else
+                 "Omega_z and T_s are in-sample for every prototype (marked *); the "
+                 "leave-one-out error above is their out-of-sample figure")
+        return (f"Simulator calibration against the paper: only the truth yaw-damping law "
+                f"({law.describe()}), fitted to the measured hover rate of prototype(s) {used}; "
+                f"{split}. The law's form ({law.kind}) is the one spinid.model.yaw_damping finds "
+                "best by leave-one-out over all three measured rates, so the form is not "
+                "independent of them. Not set from Table II: sensor noise and estimator "
+                "latency (spinid.sim.sensors, stated typical values), the nominal/truth "
+                "mismatch (spinid.sim.models: roll/pitch residual unknown to the controller, "
+                "inertia 10 % low), prototype II's identified aerodynamic coefficients at "
+                "every alpha, and no gusts in the sweep flights; so sigma, df_RMS, U95 and "
+                "e_RMSE are out-of-sample for every prototype.")
+
+
+def _indent(text: str) -> str:
+    return "\n".join("    " + line for line in text.splitlines())
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+def _per_alpha_columns(plan: SweepPlan, outcomes: dict[RunKey, RunOutcome],
+                       model: SpinRateModel) -> dict[float, dict[str, float]]:
+    extra = {}
+    for a in plan.alphas:
+        omega = spin_statistics(outcomes, a)["omega_z_mean_radps"]
+        perc = perception_metrics(plan.airframe(a), omega)
+        extra[a] = {"omega_z_model_radps": float(model.predict(a)),
+                    **{c: float(perc[c]) for c in PERCEPTION_COLUMNS}}
+    return extra
+
+
+def run_sweep(plan: SweepPlan, rule: SelectionRule | None = None,
+              executor: ExecutorConfig | None = None, gates: bool = True,
+              spin_law: str = "auto",
+              calibration: tuple[str, ...] = DEFAULT_CALIBRATION) -> SweepResult:
+    """Run a sweep plan and select alpha.
+
+    Parameters
+    ----------
+    plan : SweepPlan
+        Its ``yaw_law`` is replaced by the law calibrated on ``calibration``.
+    rule : SelectionRule, optional
+        Default: the ``margin`` rule with its default margins.
+    executor : ExecutorConfig, optional
+        Default: local processes, one per CPU.
+    gates : bool
+        Also fly the gate task at the selected alpha.
+    spin_law : str
+        Yaw-damping law kind of the spin-rate models (``auto`` = smallest leave-one-out).
+    calibration : tuple of str
+        Prototypes of the paper's measured hover table the truth yaw damping is fitted to.
+    """
+    rule = rule or SelectionRule()
+    executor = executor or ExecutorConfig()
+    check_spin_law(spin_law)
+    truth_model = spin_model_from_paper(plan.base, spin_law, calibration)
+    paper_model = spin_model_from_paper(plan.base, spin_law)
+    plan = dataclasses.replace(plan, yaw_law=truth_model.law)
+    survey = execute(run_task, plan.survey_tasks(), key=lambda t: t.key, config=executor,
+                     desc="survey")
+    outcomes: dict[RunKey, RunOutcome] = dict(survey.results)
+    sim_model = fit_spin_rate_model(
+        plan.base, plan.alphas,
+        [spin_statistics(outcomes, a)["omega_z_mean_radps"] for a in plan.alphas],
+        f"simulated hovers at {len(plan.alphas)} alpha(s) (spin-rate estimator)", spin_law)
+    extra = _per_alpha_columns(plan, outcomes, truth_model)
+    table = sweep_table(outcomes, plan, extra)
+    lem = table[table["task"] == LEMNISCATE]
+    selection = select_alpha(lem, rule, criterion_label(plan))
+    alternatives = {kind: select_alpha(lem, dataclasses.replace(rule, kind=kind),
+                                       criterion_label(plan)).alpha
+                    for kind in RULES if kind != rule.kind}
+    executions = (survey,)
+    if gates:
+        gate = execute(run_task, plan.gate_tasks(selection.alpha), key=lambda t: t.key,
+                       config=executor, desc="gates")
+        outcomes = dict(sorted({**outcomes, **gate.results}.items()))
+        table = sweep_table(outcomes, plan, extra)
+        executions += (gate,)
+    calibrated = {"omega_z_mean_radps": calibration, "T_s_s": calibration}
+    comparison = compare_with_paper(table, load_paper_table(), calibrated)
+    return SweepResult(plan, table, selection, alternatives, comparison, tuple(calibration),
+                       truth_model, paper_model, sim_model, outcomes, executions)

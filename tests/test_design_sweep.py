@@ -1,0 +1,100 @@
+"""End-to-end alpha sweeps on the closed-loop simulator (short runs; full sweep is slow)."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from spinid.cli import main
+from spinid.design.executor import ExecutorConfig
+from spinid.design.plan import SweepPlan
+from spinid.design.sweep import run_sweep
+from spinid.model.airframe import load_airframe
+
+PROTOTYPE_ALPHAS = (0.5, 0.65, 0.75)
+
+
+def short_plan(alphas=PROTOTYPE_ALPHAS, speeds=(5.0,)):
+    """Hovers of 13 s (12 s window) and 8 s flights (5 s speed ramp + 3 s at speed)."""
+    return SweepPlan(load_airframe("II"), alphas, speeds, hover_duration_s=13.0,
+                     flight_duration_s=8.0)
+
+
+@pytest.fixture(scope="module")
+def serial():
+    return run_sweep(short_plan(), executor=ExecutorConfig(jobs=1))
+
+
+def test_table_physics_and_selection(serial):
+    lem = serial.table[serial.table["task"] == "lemniscate"].set_index("alpha")
+    a = lem.index.to_numpy()
+    np.testing.assert_allclose(lem["tau_n"], (1 - a) / (1 + a), rtol=0, atol=1e-14)
+    # spin rate measured by the estimator on the simulated hovers: decreasing in alpha,
+    # and close to the truth law's steady rate of eq. (3)
+    assert np.all(np.diff(lem["omega_z_mean_radps"]) < 0)
+    np.testing.assert_allclose(lem["omega_z_mean_radps"], lem["omega_z_model_radps"], rtol=0.08)
+    np.testing.assert_allclose(lem["T_s_s"], 2 * np.pi / lem["omega_z_mean_radps"])
+    # the front rotor carries alpha m g / (1 + alpha): utilisation rises with alpha
+    assert np.all(np.diff(lem["u95_5"]) > 0)
+    assert np.all(lem["refresh_period_s"] == lem["T_s_s"])
+    assert np.all(lem["swept_vfov_deg"] == 109.0)
+    sel = serial.selection
+    assert sel.alpha in PROTOTYPE_ALPHAS and f"Selected alpha = {sel.alpha:g}" in sel.reason
+    gates = serial.table[serial.table["task"] == "gates"]
+    assert list(gates["alpha"]) == [sel.alpha]
+    comp = serial.comparison
+    assert set(comp["prototype"]) == {"I", "II", "III"}
+    basis = comp.set_index(["task", "prototype", "quantity"])["basis"]
+    assert basis[("lemniscate", "II", "omega_z_mean_radps")] == "calibrated"
+    assert basis[("lemniscate", "I", "omega_z_mean_radps")] == "out-of-sample"
+    assert basis[("lemniscate", "III", "e_rmse_5_m")] == "out-of-sample"
+    # the truth law is fitted to prototype II alone: its hover rate is reproduced
+    ii = lem.loc[0.65, "omega_z_mean_radps"]
+    assert ii == pytest.approx(8.20, rel=0.05)
+
+
+def test_identical_results_for_1_and_2_workers(serial):
+    parallel = run_sweep(short_plan(), executor=ExecutorConfig(jobs=2))
+    pd.testing.assert_frame_equal(serial.table, parallel.table, check_exact=True)
+    assert serial.selection == parallel.selection
+    assert list(serial.outcomes) == list(parallel.outcomes)
+    assert [o.seed for o in serial.outcomes.values()] == \
+        [o.seed for o in parallel.outcomes.values()]
+
+
+def test_cli_json_csv_and_report(tmp_path, capsys):
+    out, rep = tmp_path / "sweep.csv", tmp_path / "sweep.html"
+    rc = main(["sweep-alpha", "--alpha", "0.5,0.75", "--speeds", "4,5", "--duration", "8",
+               "--hover-duration", "13", "--jobs", "2", "--no-gates", "-o", str(out),
+               "--report", str(rep), "--json"])
+    assert rc == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert [r["alpha"] for r in doc["rows"]] == [0.5, 0.75] and doc["gates"] == []
+    row = doc["rows"][0]
+    for key in ("tau_n", "omega_z_mean", "omega_z_std", "T_s", "df_rms_5", "u95_5"):
+        assert np.isfinite(row[key])
+    assert set(row["e_rmse"]) == {"4", "5"}
+    assert doc["selected_alpha"] in (0.5, 0.75) and "Selected alpha" in doc["reason"]
+    table = pd.read_csv(out)
+    assert list(table["alpha"]) == [0.5, 0.75]
+    assert table["e_rmse_5_m"].tolist() == pytest.approx([r["e_rmse"]["5"] for r in doc["rows"]])
+    html = rep.read_text()
+    for section in ("Sweep table", "Selection", "Spin rate", "Comparison with the paper"):
+        assert section in html
+
+
+@pytest.mark.slow
+def test_default_sweep_on_a_local_dask_cluster_matches_processes(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    plan = SweepPlan(load_airframe("II"), PROTOTYPE_ALPHAS, (2.0, 3.0, 4.0, 5.0))
+    local = run_sweep(plan, executor=ExecutorConfig(jobs=2))
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1,
+                                  dashboard_address=None) as cluster:
+        dask = run_sweep(plan, executor=ExecutorConfig(kind="dask",
+                                                       scheduler=cluster.scheduler_address))
+    pd.testing.assert_frame_equal(local.table, dask.table, check_exact=True)
+    lem = local.table[local.table["task"] == "lemniscate"]
+    assert np.all(np.diff(lem["omega_z_mean_radps"]) < 0)
+    assert np.all(np.diff(lem["u95_5"]) > 0)
+    assert len(local.outcomes) == 3 + 12 + 4
