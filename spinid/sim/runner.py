@@ -116,7 +116,8 @@ class SimResult:
     ----------
     table : canonical flight table (:mod:`spinid.logs.schema`) as a log gives it, on the
         inner-loop time base.
-    truth : true state, thrusts, rotor speeds, specific force and disturbances per tick.
+    truth : true state, thrusts, rotor speeds, specific force, disturbances and the INDI's
+        ``omega_dot_des`` per tick.
     metrics : :mod:`spinid.sim.metrics` values plus run facts.
     streams : per-topic sample tables at their native rates (what :func:`write_log` writes).
     spec : the scenario.
@@ -233,7 +234,8 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
                        P_ref[:done, 0], V_ref[:done, 0], A_ref[:done, 0], tout[:n_ticks], lo,
                        n, spec, rng_att)
     table = _table(streams, traj, n)
-    truth = _truth(t_tick[:n_ticks], tout[:n_ticks], tin[:n_ticks], lo, li, n, traj)
+    truth = _truth(t_tick[:n_ticks], tout[:n_ticks], tin[:n_ticks], lo, li, n, traj,
+                   np.repeat(w_des[:done], K, axis=0))
     m = met.flight_metrics(table, k_t=k_t_nom, u_max=truth_af.thrust_max_n,
                            metric_start_s=traj.metric_start_s,
                            onset_s=onset_s(spec.disturbances))
@@ -329,8 +331,8 @@ def _table(streams: dict[str, pd.DataFrame], traj, n: int) -> pd.DataFrame:
     return table
 
 
-def _truth(t, tout, tin, lo, li, n, traj) -> pd.DataFrame:
-    """True state and inputs per inner-loop tick."""
+def _truth(t, tout, tin, lo, li, n, traj, w_des) -> pd.DataFrame:
+    """True state, inputs and the INDI's desired angular acceleration per inner-loop tick."""
     s = tout[:, lo["state"]]
     rotor = range(1, n + 1)
     cols = {schema.TIME: t}
@@ -343,6 +345,7 @@ def _truth(t, tout, tin, lo, li, n, traj) -> pd.DataFrame:
         ([f"thrust_cmd_{i}_n" for i in rotor], tout[:, lo["u_sent"]]),
         (_cols("wind", "mps"), tin[:, li["wind_w"]]), (_cols("force", "n"), tin[:, li["force_w"]]),
         ([f"efficiency_{i}" for i in rotor], tin[:, li["efficiency"]]),
+        (_cols("omega_dot_des", "radps2"), w_des),
         (schema.REFERENCE_POSITION, traj.sample(t).position),
     ]
     for names, arr in blocks:
