@@ -15,7 +15,8 @@ Topics (stamps = log times = simulation time from 0 s; frames ``world`` z up and
 topic                              type                                content
 =================================  ==================================  =====================
 ``/spinid/odometry``               nav_msgs/Odometry                   estimate; twist in B
-``/spinid/imu``                    sensor_msgs/Imu                     gyro, specific force
+``/spinid/imu``                    sensor_msgs/Imu                     gyro, specific force,
+                                                                       attitude (+ noise)
 ``/spinid/rotor_speeds``           mav_msgs/Actuators                  measured [rad/s]
 ``/spinid/thrust_command``         spinid_msgs/RotorThrust             after INDI [N]
 ``/spinid/nmpc_command``           spinid_msgs/RotorThrust             NMPC, before INDI [N]
@@ -63,7 +64,7 @@ class _Builder:
     def __init__(self, store, ros1: bool, result: SimResult) -> None:
         self.T, self.ros1 = store.types, ros1
         sc = result.spec.sensors
-        n = schema_rotors(result)
+        n = _n_rotors(result)
         self.rotor_cols = [f"rotor_{i}" for i in range(1, n + 1)]
         self.empty = np.zeros(0)
         self.cov_pose = np.diag([sc.odom_position_noise_m**2] * 3
@@ -156,7 +157,7 @@ _BODY_STAMPED = frozenset({"imu", "rotor_speeds", "thrust_command", "nmpc_comman
                            "angular_acceleration"})
 
 
-def schema_rotors(result: SimResult) -> int:
+def _n_rotors(result: SimResult) -> int:
     """Rotor count of a result's streams."""
     return sum(1 for c in result.streams["rotor_speeds"].columns if c.startswith("rotor_"))
 
