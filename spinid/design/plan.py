@@ -158,7 +158,7 @@ class RunOutcome:
     trace : dict of str to ndarray
         Downsampled signals for plots: ``t_s``, ``ref_pos_m`` (n, 3) and ``pos_m`` (n, 3)
         for flights, ``t_s`` and ``omega_z_radps`` for hovers, and ``error_m`` (position
-        error norm) for flights.
+        error norm over the simulator's metric window, the samples behind e_RMSE) for flights.
     """
 
     key: RunKey

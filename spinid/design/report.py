@@ -61,8 +61,10 @@ def sweep_report(result: SweepResult, command: list[str] | None = None) -> Repor
                 "`omega_z_model_radps` is the spin-rate model's prediction; the perception "
                 "columns are the swept-FoV figures at the measured spin rate.")
     e_cols = [f"e_rmse_{speed_label(v)}_m" for v in plan.speeds_mps]
-    rep.table(_indexed(table), caption="Sweep table (best values highlighted, selected row "
-              "marked).", float_fmt="{:.3f}",
+    paper_cols = ["task", "alpha", "tau_n", "omega_z_mean_radps", "omega_z_std_radps", "T_s_s",
+                  f"df_rms_{top}_n", f"u95_{top}", *e_cols, "omega_z_model_radps"]
+    rep.table(_indexed(table[paper_cols]), caption="Sweep table (best values highlighted, "
+              "selected row marked).", float_fmt="{:.3f}",
               highlight_min=[f"df_rms_{top}_n", f"u95_{top}", "T_s_s", *e_cols],
               highlight_rows=[_label(LEMNISCATE, sel.alpha)])
 
@@ -81,7 +83,7 @@ def sweep_report(result: SweepResult, command: list[str] | None = None) -> Repor
     flown = {f"α={a:g}": tr[0]["pos_m"] for a in plan.alphas
              if (tr := _traces(result, LEMNISCATE, a, vmax))}
     ref_tr = _traces(result, LEMNISCATE, sel.alpha, vmax)[0]
-    rep.figure(plots.trajectories(ref_tr["ref_pos_m"], flown),
+    rep.figure(plots.trajectories(ref_tr["ref_pos_m"], flown, t=ref_tr["t_s"]),
                caption=f"Lemniscate at {vmax:g} m/s: reference vs flown, every alpha (seed 0).")
     gate_tr = _traces(result, GATES, sel.alpha, vmax)
     if gate_tr:
@@ -124,11 +126,14 @@ def sweep_report(result: SweepResult, command: list[str] | None = None) -> Repor
     rep.section("Comparison with the paper", "The paper's Table II holds real-flight "
                 "MEASUREMENTS; it is shown for comparison only and is never an input to the "
                 "simulation. ratio = simulated / paper. " + result.calibration_statement())
-    comp = result.comparison.copy()
-    rep.table(comp, caption="Simulated vs measured, with how each simulated value came about.",
-              float_fmt="{:.3f}")
+    comp = result.comparison
+    for (task, proto), rows in comp.groupby(["task", "prototype"], sort=False):
+        rep.table(rows.set_index("quantity")[["paper", "simulated", "ratio", "basis"]],
+                  caption=f"{task}, prototype {proto} (α={rows['alpha'].iloc[0]:g}): measured "
+                  "vs simulated, and how each simulated value came about.", float_fmt="{:.3f}")
 
-    rep.section("Runs")
+    rep.section("Runs", "Every simulated run with its derived seed (a function of task, "
+                "alpha, speed and seed index only) and the simulator's metrics.")
     runs = pd.DataFrame([{"run": k.label(), "seed": o.seed,
                           **{m: o.metrics.get(m, np.nan) for m in ("e_rmse_m", "df_rms_n", "u95")},
                           **({"omega_z_mean_radps": o.spin["omega_z_mean_radps"]}

@@ -18,6 +18,7 @@ from spinid.identify.spin import estimate_spin_rate
 from spinid.logs import schema
 from spinid.sim.models import truth_airframe
 from spinid.sim.runner import ScenarioSpec, run_scenario
+from spinid.sim.trajectories import make_trajectory
 
 #: rate of the downsampled traces kept for plots [Hz]
 TRACE_RATE_HZ = 25.0
@@ -35,8 +36,10 @@ def _trace(table, task: RunTask) -> dict[str, np.ndarray]:
         return {"t_s": t[::step], "omega_z_radps": table[schema.ANGULAR_RATE[2]].to_numpy()[::step]}
     pos = table[schema.POSITION].to_numpy()
     ref = table[schema.REFERENCE_POSITION].to_numpy()
+    start = make_trajectory(task.key.task, task.key.speed_mps, task.duration_s).metric_start_s
+    error = np.linalg.norm(pos - ref, axis=1)
     return {"t_s": t[::step], "pos_m": pos[::step], "ref_pos_m": ref[::step],
-            "error_m": np.linalg.norm(pos - ref, axis=1)[::step]}
+            "error_m": error[t >= start][::step]}
 
 
 def run_task(task: RunTask) -> RunOutcome:

@@ -102,10 +102,16 @@ class SweepResult:
 
     def text(self) -> str:
         """The plain-text summary printed by ``spinid sweep-alpha``."""
-        show = self.table.copy()
+        def fmt(df: pd.DataFrame) -> str:
+            return df.to_string(index=False, float_format=lambda v: f"{v:.3f}")
+
+        perception = ["alpha", *(c for c in PERCEPTION_COLUMNS if not c.startswith("envelope"))]
         lines = ["Simulated prototype-selection table (paper Table II layout; hover spin rate "
-                 f"by the spin-rate estimator on a {self.plan.spin_window_s:g} s window):",
-                 show.to_string(index=False, float_format=lambda v: f"{v:.3f}"), "",
+                 f"by the spin-rate estimator on a {self.plan.spin_window_s:g} s window; "
+                 "omega_z_model = the simulator truth law's eq.-3 steady rate):",
+                 fmt(self.table.drop(columns=list(PERCEPTION_COLUMNS))), "",
+                 "Swept FoV at each alpha's simulated spin rate (spinid.perception):",
+                 fmt(self.table[self.table["task"] == LEMNISCATE][perception]), "",
                  "Selection: " + self.selection.reason,
                  self.sensitivity(), "",
                  "Spin-rate model Omega_z(alpha) (eq. 3 against the yaw-damping law):",
