@@ -218,13 +218,13 @@ def write_rosbag(path: Path, messages: dict, store, *, storage: str = "mcap",
         writer = Writer2(path, version=9, storage_plugin=plugin)
         serialize = store.serialize_cdr
     with writer:
-        for topic, (typename, items) in messages.items():
+        for rank, (topic, (typename, items)) in enumerate(messages.items()):
             conn = writer.add_connection(topic, typename, typestore=store)
             override = (log_times or {}).get(topic)
             for i, (ns, msg) in enumerate(items):
                 stamp = int(override[i]) if override is not None else int(ns)
-                records.append((stamp, id(conn), conn, serialize(msg, typename)))
-        for stamp, _key, conn, raw in sorted(records, key=lambda r: r[:2]):
+                records.append((stamp, rank, conn, serialize(msg, typename)))
+        for stamp, _rank, conn, raw in sorted(records, key=lambda r: r[:2]):
             writer.write(conn, stamp, raw)
     return path
 

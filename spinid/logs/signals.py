@@ -102,6 +102,8 @@ def build_stream(spec: SignalSpec, topic: str, mode: str, data: TopicData,
                  label: str) -> Stream:
     """Apply ``spec`` to one topic's decoded fields (``label`` prefixes error messages)."""
     kind = SIGNALS[spec.signal]
+    if not all(data.fields[p].shape[0] for p in spec.fields):
+        raise EmptySignal(f"{label}: no messages")
     values = np.hstack([data.fields[p] for p in spec.fields]).astype(np.float64)
     t_ns, time_source = _stamps(spec, mode, data, label)
     notes: list[str] = []
@@ -183,19 +185,29 @@ def clean_stream(s: Stream, label: str, ref_ns: int, clock_jump_s: float) -> Str
     t, v = s.t_ns, s.values
     if t.size == 0:
         raise EmptySignal(f"{label}: no messages")
-    steps = np.diff(t)
-    jump = np.flatnonzero(steps < -clock_jump_s * 1e9)
-    if jump.size:
-        i = int(jump[0])
-        what = (f"{label}: clock jump, {s.time_source} steps back {-steps[i] * 1e-9:.3f} s "
-                f"after t={rel(t[i]):.3f} s (sample {i + 1})")
-        alt = s.log_ns
-        if alt is not None and s.time_source != "log time" and (np.diff(alt) >= 0).all():
+    limit = clock_jump_s * 1e9
+    alt = s.log_ns if s.time_source != "log time" else None
+    if alt is not None:
+        # the stamp clock against the receive clock: latency jitters, a jump is a step
+        offset = t - alt
+        moved = np.flatnonzero(np.abs(offset - offset[0]) > limit)
+        if moved.size:
+            i = int(moved[0])
+            what = (f"{label}: clock jump, {s.time_source} jumps "
+                    f"{(offset[i] - offset[i - 1]) * 1e-9:.3f} s against the receive time "
+                    f"at t={rel(alt[i]):.3f} s (sample {i})")
+            if not (np.diff(alt) >= 0).all():
+                raise LogError(f"{what}, and the receive time is not monotonic; cannot order "
+                               "its samples")
             s.warnings.append(f"{what}; using the log's receive time for this signal")
             t, s.time_source = alt, "log time"
-            steps = np.diff(t)
-        else:
-            raise LogError(f"{what}; cannot order its samples (fix the clock or split the log)")
+    steps = np.diff(t)
+    jump = np.flatnonzero(steps < -limit)
+    if jump.size:
+        i = int(jump[0])
+        raise LogError(f"{label}: clock jump, {s.time_source} steps back "
+                       f"{-steps[i] * 1e-9:.3f} s after t={rel(t[i]):.3f} s (sample {i + 1}); "
+                       "cannot order its samples (fix the clock or split the log)")
     back = steps < 0
     if back.any():
         order = np.argsort(t, kind="stable")

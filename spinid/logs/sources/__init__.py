@@ -6,7 +6,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from spinid.errors import LogError
-from spinid.logs.sources.base import Source, TopicData, TopicMeta
+from spinid.logs.sources.base import DamagedLog, Source, TopicData, TopicMeta
 
 __all__ = ["Source", "TopicData", "TopicMeta", "open_source"]
 
@@ -14,23 +14,26 @@ FORMATS_HELP = ("a ROS 1 .bag, a ROS 2 bag directory, .db3 or .mcap, a PX4 .ulg 
                 ".csv table")
 
 
-def _sniff(path: Path) -> str:
+MAGIC = {".bag": (b"#ROSBAG V2.0", "ROS 1 bag"), ".mcap": (b"\x89MCAP0\r\n", "MCAP file"),
+         ".ulg": (b"ULog\x01\x12\x35", "PX4 ULog"), ".db3": (b"SQLite format 3\x00", "SQLite bag")}
+
+
+def _format(path: Path) -> str:
+    """The storage format (as a suffix) from the file's first bytes, checked against its
+    suffix."""
     with path.open("rb") as fh:
         head = fh.read(16)
-    if not head:
-        raise LogError(f"{path}: file is empty")
-    if head.startswith(b"#ROSBAG"):
-        return ".bag"
-    if head.startswith(b"\x89MCAP"):
-        return ".mcap"
-    if head.startswith(b"ULog"):
-        return ".ulg"
-    if head.startswith(b"SQLite format 3"):
-        return ".db3"
-    raise LogError(f"{path}: unknown log format (expected {FORMATS_HELP})")
+    found = next((sfx for sfx, (magic, _) in MAGIC.items() if head.startswith(magic)), None)
+    suffix = path.suffix.lower()
+    if suffix in MAGIC and found != suffix:
+        raise LogError(f"{path}: not a valid {MAGIC[suffix][1]} (its first bytes are "
+                       f"{head[:12]!r}; corrupted or mislabelled)")
+    if found is None:
+        raise LogError(f"{path}: unknown log format (expected {FORMATS_HELP})")
+    return found
 
 
-def _reason(exc: LogError) -> str:
+def _reason(exc: DamagedLog) -> str:
     """The part of a reader error after the file name."""
     return str(exc).split(": ", 1)[-1]
 
@@ -60,28 +63,26 @@ def open_source(path: str | Path, msg_dirs: Iterable[str | Path] = ()) -> Source
         if storage:
             try:
                 return RosbagSource(path, msg_dirs)
-            except LogError as exc:
+            except DamagedLog as exc:
                 if len(storage) == 1 and mcap_profile(storage[0]) is not None:
                     return McapSource(storage[0], msg_dirs, damaged=_reason(exc))
                 raise
         return RosbagSource(path, msg_dirs)
     if path.stat().st_size == 0:
         raise LogError(f"{path}: file is empty")
-    suffix = path.suffix.lower()
-    if suffix == ".csv":
+    if path.suffix.lower() == ".csv":
         return CsvSource(path, msg_dirs)
-    if suffix not in (".bag", ".mcap", ".db3", ".ulg"):
-        suffix = _sniff(path)
+    suffix = _format(path)
     if suffix == ".ulg":
         return ULogSource(path, msg_dirs)
     if suffix == ".mcap":
         profile = mcap_profile(path)
         if profile is None:
-            raise LogError(f"{path}: not an MCAP file (bad magic or header record)")
+            raise LogError(f"{path}: MCAP header record is unreadable (corrupted file)")
         if profile == "ros1":
             return McapSource(path, msg_dirs)
         try:
             return RosbagSource(path, msg_dirs)
-        except LogError as exc:
+        except DamagedLog as exc:
             return McapSource(path, msg_dirs, damaged=_reason(exc))
     return RosbagSource(path, msg_dirs)

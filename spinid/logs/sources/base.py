@@ -22,6 +22,11 @@ from spinid.logs.rawdecode import (
 )
 from spinid.logs.typestore import referenced_types
 
+
+class DamagedLog(LogError):
+    """The file is truncated or corrupted (a salvage reader may recover a prefix)."""
+
+
 CHUNK = 8192  #: messages decoded per batch (bounds the raw bytes held in memory)
 PROGRESS_MIN_BYTES = 32 * 2**20  #: files at least this large get a progress bar
 

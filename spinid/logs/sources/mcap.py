@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 from mcap.reader import make_reader
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
@@ -63,14 +64,19 @@ class McapSource(RosMessageSource):
                 with path.open("rb") as fh:
                     summary = make_reader(fh).get_summary()
             except Exception as exc:  # truncated footer / summary
-                summary, self.damaged = None, f"{type(exc).__name__}: {exc}"
+                summary = None
+                self.damaged = (f"MCAP summary unreadable, file truncated or corrupted "
+                                f"({type(exc).__name__}: {exc})")
             if summary is not None and summary.statistics is not None:
                 self.schemas, self.channels = dict(summary.schemas), dict(summary.channels)
                 counts = dict(summary.statistics.channel_message_counts)
             elif self.damaged is None:
-                self.damaged = "no summary section"
+                self.damaged = "MCAP file has no summary section (recording not finished?)"
         if self.damaged is not None:
             counts = self._scan()
+        if not sum(counts.values()):
+            raise self.fail(f"MCAP file contains no messages ({len(self.channels)} channel(s) "
+                            "declared)")
         embedded: dict = {}
         for schema in self.schemas.values():
             try:
@@ -101,7 +107,7 @@ class McapSource(RosMessageSource):
 
     def _scan(self) -> dict[int, int]:
         counts: dict[int, int] = {}
-        last = None
+        first = last = None
         with self.path.open("rb") as fh:
             for rec in self._records(fh):
                 if isinstance(rec, Schema):
@@ -110,17 +116,15 @@ class McapSource(RosMessageSource):
                     self.channels[rec.id] = rec
                 elif isinstance(rec, Message):
                     counts[rec.channel_id] = counts.get(rec.channel_id, 0) + 1
-                    last = rec.log_time
-            read_bytes = fh.tell()
+                    first = rec.log_time if first is None else min(first, rec.log_time)
+                    last = rec.log_time if last is None else max(last, rec.log_time)
         if not counts:
-            raise self.fail(f"MCAP file is damaged ({self.damaged}) and no complete message "
-                            "could be recovered")
-        size = self.path.stat().st_size
-        span = "" if last is None else f", last log time {last / 1e9:.3f} s"
+            raise self.fail(f"{self.damaged}; no complete message could be recovered")
         self.warnings.append(
-            f"{self.path}: MCAP file is truncated or corrupted ({self.damaged}); salvaged "
-            f"{sum(counts.values())} messages from the readable prefix (read {read_bytes} of "
-            f"{size} bytes{span}; stopped at: {self._stopped or 'end of data'})")
+            f"{self.path}: {self.damaged}; salvaged {sum(counts.values())} messages (log time "
+            f"{first / 1e9:.3f}-{last / 1e9:.3f} s) from the readable part of the "
+            f"{self.path.stat().st_size}-byte file; reading stopped at: "
+            f"{self._stopped or 'end of data'}")
         return counts
 
     def read(self, requests: dict[str, list[str]], *, progress: bool = False,
@@ -128,6 +132,8 @@ class McapSource(RosMessageSource):
         factory = DecoderFactory()
         decoders = {}
         by_channel = {}
+        lost_requests = {t: p for t, p in requests.items() if t not in self.topics}
+        requests = {t: p for t, p in requests.items() if t in self.topics}
         for topic, paths in requests.items():
             msgtype = self.topics[topic].type
             chans = [c for c in self.channels.values() if c.topic == topic]
@@ -158,4 +164,7 @@ class McapSource(RosMessageSource):
                         by_channel[rec.channel_id].add(rec.data, rec.log_time)
                         bar.update(1)
         bar.close()
-        return {topic: dec.finish() for topic, dec in decoders.items()}
+        out = {topic: dec.finish() for topic, dec in decoders.items()}
+        out.update({t: TopicData(np.zeros(0, np.int64), {p: np.zeros((0, 1)) for p in paths})
+                    for t, paths in lost_requests.items()})
+        return out

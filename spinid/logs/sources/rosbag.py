@@ -10,25 +10,35 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.highlevel import AnyReader
 from rosbags.interfaces import MessageDefinitionFormat
 from tqdm import tqdm
 
-from spinid.logs.sources.base import RosMessageSource, TopicData, TopicMeta, ros_type
+from spinid.logs.sources.base import (
+    DamagedLog,
+    RosMessageSource,
+    TopicData,
+    TopicMeta,
+    ros_type,
+)
+from spinid.logs.sources.mcap import McapSource
 from spinid.logs.typestore import completed_typestore, make_typestore
 
 
-def _explain(path: Path, exc: Exception) -> str:
+def _explain(exc: Exception) -> str:
     """One line for a rosbags open failure."""
     text = str(exc.args[0]) if exc.args else str(exc)
     if "not indexed" in text:
-        return (f"{path}: ROS 1 bag is not indexed (recording interrupted?); run "
-                f"`rosbag reindex {path.name}` and ingest the reindexed bag")
+        return ("ROS 1 bag is not indexed (recording interrupted?); run `rosbag reindex` on it "
+                "and ingest the reindexed bag")
+    if "index looks damaged" in text:
+        return (f"ROS 1 bag index is damaged or cut off (truncated recording?) ({text}); run "
+                "`rosbag reindex` on it and ingest the reindexed bag")
+    if "end magic" in text:
+        return f"MCAP file is truncated (no footer: {text})"
     if "seems to be empty" in text:
-        return f"{path}: file is empty (0 messages, no bag header)"
-    if "magic is invalid" in text or "Unexpected record" in text or "Header" in text:
-        return f"{path}: not a valid bag file or corrupted header ({text})"
-    return f"{path}: cannot open bag ({text})"
+        return "file is empty (no bag header)"
+    return f"cannot open bag ({type(exc).__name__}: {text})"
 
 
 class RosbagSource(RosMessageSource):
@@ -36,6 +46,7 @@ class RosbagSource(RosMessageSource):
 
     def __init__(self, path: Path, msg_dirs=()) -> None:
         super().__init__(path)
+        self.msg_dirs = tuple(msg_dirs)
         self.ros1 = path.suffix == ".bag"
         if path.is_dir():
             storage = next((p.suffix for p in sorted(path.iterdir())
@@ -47,10 +58,8 @@ class RosbagSource(RosMessageSource):
             self.reader = AnyReader([path], default_typestore=make_typestore(msg_dirs,
                                                                              ros1=self.ros1))
             self.reader.open()
-        except (AnyReaderError, OSError) as exc:
-            raise self.fail(_explain(path, exc).split(": ", 1)[1]) from None
-        except Exception as exc:  # storage backends raise their own (sqlite, yaml, ...)
-            raise self.fail(f"cannot open bag ({type(exc).__name__}: {exc})") from None
+        except Exception as exc:  # rosbags and its storage backends raise assorted errors
+            raise DamagedLog(f"{path}: {_explain(exc)}") from None
         conns = self.reader.connections
         embedded = any(c.msgdef.format != MessageDefinitionFormat.NONE for c in conns)
         needed = {ros_type(c.msgtype) for c in conns}
@@ -68,7 +77,10 @@ class RosbagSource(RosMessageSource):
             msgtype = sorted(types)[0]
             self.topics[topic] = TopicMeta(topic, msgtype, sum(c.msgcount for c in cs),
                                            self.defined(msgtype))
-        self.start_ns = self.reader.start_time if self.reader.message_count else None
+        if not self.reader.message_count:
+            self.reader.close()
+            raise self.fail(f"bag contains no messages ({len(self._conns)} topic(s) declared)")
+        self.start_ns = self.reader.start_time
 
     def read(self, requests: dict[str, list[str]], *, progress: bool = False,
              vectorised: bool = True) -> dict[str, TopicData]:
@@ -93,8 +105,15 @@ class RosbagSource(RosMessageSource):
                 if n % 65536 == 0:
                     bar.update(65536)
         except Exception as exc:  # storage backends raise assorted errors on corruption
-            raise self.fail(f"corrupted after {n} messages ({type(exc).__name__}: {exc})"
-                            ) from None
+            reason = (f"bag data unreadable after {n} messages, file corrupted "
+                      f"({type(exc).__name__}: {exc})")
+            mcaps = [self.path] if self.path.suffix == ".mcap" else sorted(
+                self.path.glob("*.mcap")) if self.path.is_dir() else []
+            if len(mcaps) != 1:
+                raise self.fail(f"corrupted after {n} messages ({reason})") from None
+            salvage = McapSource(mcaps[0], self.msg_dirs, damaged=reason)  # record by record
+            self.warnings.extend(salvage.warnings)
+            return salvage.read(requests, progress=progress, vectorised=vectorised)
         finally:
             bar.close()
         out = {}

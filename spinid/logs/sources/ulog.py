@@ -30,6 +30,22 @@ def _pattern(path: str) -> re.Pattern:
     return re.compile(r"\.".join(parts) + "$")
 
 
+def _cut_at(path: Path) -> tuple[int, int] | None:
+    """``(message start, file size)`` if the file ends inside a message, else None.
+
+    ULog is a 16-byte file header then messages, each a 3-byte header (uint16 size, uint8
+    type) and ``size`` payload bytes; walking the sizes finds an incomplete tail.
+    """
+    blob = path.read_bytes()
+    pos, size = 16, len(blob)
+    while pos + 3 <= size:
+        nxt = pos + 3 + int.from_bytes(blob[pos:pos + 2], "little")
+        if nxt > size:
+            return pos, size
+        pos = nxt
+    return (pos, size) if pos != size else None
+
+
 class ULogSource(Source):
     """A PX4 ``.ulg`` flight log."""
 
@@ -42,9 +58,14 @@ class ULogSource(Source):
             self.ulog = ULog(str(path))
         except Exception as exc:  # pyulog raises assorted errors on garbage
             raise self.fail(f"not a readable ULog file ({type(exc).__name__}: {exc})") from None
-        if getattr(self.ulog, "file_corruption", False):
-            self.warnings.append(f"{path}: ULog is truncated or corrupted; pyulog recovered "
-                                 "the readable messages (data after the damage may be lost)")
+        cut = _cut_at(path)
+        if cut is not None:
+            self.warnings.append(f"{path}: ULog is truncated (its last message is cut off at "
+                                 f"byte {cut[0]} of {cut[1]}); pyulog read the complete "
+                                 "messages before it")
+        elif getattr(self.ulog, "file_corruption", False):
+            self.warnings.append(f"{path}: ULog is corrupted; pyulog skipped the damaged bytes "
+                                 "and recovered the readable messages")
         self.data = {}
         for d in self.ulog.data_list:
             name = d.name if d.multi_id == 0 else f"{d.name}:{d.multi_id}"
