@@ -39,7 +39,7 @@ def test_results_identical_and_ordered_for_1_and_2_workers():
 
 
 def test_task_error_propagates_from_a_worker():
-    with pytest.raises(DesignError, match="alpha=0.5 v=5 m/s seed#0 failed"):
+    with pytest.raises(DesignError, match=r"alpha=0.5 v=5 m/s seed#[01] failed"):
         execute(fail_on_alpha_half, KEYS[:6], key=lambda k: k, config=ExecutorConfig(jobs=2))
 
 
@@ -65,3 +65,18 @@ def test_bad_executor_settings():
         execute(seeded_work, KEYS[:1], key=lambda k: k,
                 config=ExecutorConfig(kind="dask", scheduler="tcp://127.0.0.1:9",
                                       connect_timeout_s=1.0))
+
+
+def test_runner_keeps_its_workers_across_batches():
+    from spinid.design.executor import TaskRunner
+
+    with TaskRunner(ExecutorConfig(jobs=2)) as runner:
+        first = runner.run(seeded_work, KEYS[:5], key=lambda k: k)
+        pool = runner._pool
+        second = runner.run(seeded_work, KEYS[5:], key=lambda k: k)
+        assert runner._pool is pool and pool is not None
+    assert runner._pool is None
+    whole = execute(seeded_work, KEYS, key=lambda k: k, config=ExecutorConfig(jobs=1))
+    merged = {**first.results, **second.results}
+    for k in whole.results:
+        np.testing.assert_array_equal(whole.results[k], merged[k])

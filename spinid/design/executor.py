@@ -92,16 +92,64 @@ def _bar(cfg: ExecutorConfig, total: int, desc: str) -> tqdm:
                 leave=False, dynamic_ncols=True)
 
 
-def _run_local(call, items, cfg: ExecutorConfig, bar: tqdm) -> tuple[list, int]:
-    if cfg.workers == 1 or len(items) == 1:
-        out = []
-        for item in items:
-            out.append(call(item))
-            bar.update()
-        return out, 1
-    workers = min(cfg.workers, len(items))
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(call, item) for item in items]
+class TaskRunner:
+    """Workers that stay up across batches (one process pool or Dask client per sweep).
+
+    Use as a context manager; :meth:`run` may be called several times. With one worker the
+    tasks run in this process, in order.
+    """
+
+    def __init__(self, config: ExecutorConfig) -> None:
+        self.config = config
+        self._pool: ProcessPoolExecutor | None = None
+        self._client = None
+        self._cluster = None
+
+    def __enter__(self) -> TaskRunner:
+        cfg = self.config
+        if cfg.kind == "dask":
+            from distributed import Client, LocalCluster
+
+            if cfg.scheduler is None:
+                self._cluster = LocalCluster(n_workers=cfg.workers, threads_per_worker=1,
+                                             dashboard_address=None)
+            try:
+                self._client = Client(cfg.scheduler or self._cluster,
+                                      timeout=f"{cfg.connect_timeout_s}s")
+            except OSError as exc:
+                self.__exit__(None, None, None)
+                raise DesignError(f"--scheduler: cannot reach Dask scheduler {cfg.scheduler} "
+                                  f"({exc})") from None
+        elif cfg.workers > 1:
+            self._pool = ProcessPoolExecutor(max_workers=cfg.workers)
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+    @property
+    def workers(self) -> int:
+        """Workers tasks are spread over."""
+        if self._client is not None:
+            return max(1, sum(self._client.nthreads().values()))
+        return self.config.workers if self._pool is not None else 1
+
+    def _local(self, call, items, bar: tqdm) -> list:
+        if self._pool is None:
+            out = []
+            for item in items:
+                out.append(call(item))
+                bar.update()
+            return out
+        futures = [self._pool.submit(call, item) for item in items]
         pending = set(futures)
         while pending:
             done, pending = wait(pending, return_when=FIRST_EXCEPTION)
@@ -111,49 +159,39 @@ def _run_local(call, items, cfg: ExecutorConfig, bar: tqdm) -> tuple[list, int]:
                     for p in pending:
                         p.cancel()
                     raise f.exception()
-        return [f.result() for f in futures], workers
+        return [f.result() for f in futures]
 
+    def _dask(self, call, items, bar: tqdm) -> list:
+        from distributed import as_completed
 
-def _run_dask(call, items, cfg: ExecutorConfig, bar: tqdm) -> tuple[list, int]:
-    from distributed import Client, LocalCluster, as_completed
+        futures = self._client.map(call, items, pure=False)
+        for _ in as_completed(futures):
+            bar.update()
+        return self._client.gather(futures)
 
-    cluster = None
-    if cfg.scheduler is None:
-        cluster = LocalCluster(n_workers=cfg.workers, threads_per_worker=1,
-                               dashboard_address=None)
-    try:
-        try:
-            client = Client(cfg.scheduler or cluster, timeout=f"{cfg.connect_timeout_s}s")
-        except OSError as exc:
-            raise DesignError(f"--scheduler: cannot reach Dask scheduler {cfg.scheduler} "
-                              f"({exc})") from None
-        with client:
-            workers = max(1, sum(client.nthreads().values()))
-            futures = client.map(call, items, pure=False)
-            for _ in as_completed(futures):
-                bar.update()
-            return client.gather(futures), workers
-    finally:
-        if cluster is not None:
-            cluster.close()
+    def run(self, fn: Callable[[Any], Any], items: Sequence[Any],
+            key: Callable[[Any], Hashable], desc: str = "runs") -> Execution:
+        """Apply ``fn`` to every item and return the results sorted by ``key``.
+
+        ``fn`` and the items must be picklable (module-level function, plain data).
+        Exceptions raised by a task propagate unchanged (remaining local tasks are cancelled).
+        """
+        keys = [key(item) for item in items]
+        if len(set(keys)) != len(keys):
+            raise DesignError("duplicate task keys in one batch")
+        call = partial(_timed, fn)
+        t0 = time.perf_counter()
+        with _bar(self.config, len(items), desc) as bar:
+            run = self._dask if self._client is not None else self._local
+            timed = run(call, list(items), bar) if items else []
+        elapsed = time.perf_counter() - t0
+        results = {k: out for k, (out, _) in sorted(zip(keys, timed, strict=True),
+                                                    key=lambda kv: kv[0])}
+        return Execution(results, elapsed, sum(sec for _, sec in timed), self.workers)
 
 
 def execute(fn: Callable[[Any], Any], items: Sequence[Any], key: Callable[[Any], Hashable],
             config: ExecutorConfig, desc: str = "runs") -> Execution:
-    """Apply ``fn`` to every item (in parallel) and return the results sorted by ``key``.
-
-    ``fn`` and the items must be picklable (module-level function, plain data). Exceptions
-    raised by a task propagate unchanged (remaining local tasks are cancelled).
-    """
-    keys = [key(item) for item in items]
-    if len(set(keys)) != len(keys):
-        raise DesignError("duplicate task keys in one batch")
-    call = partial(_timed, fn)
-    t0 = time.perf_counter()
-    with _bar(config, len(items), desc) as bar:
-        run = _run_dask if config.kind == "dask" else _run_local
-        timed, workers = run(call, list(items), config, bar) if items else ([], 1)
-    elapsed = time.perf_counter() - t0
-    results = {k: out for k, (out, _) in sorted(zip(keys, timed, strict=True),
-                                                key=lambda kv: kv[0])}
-    return Execution(results, elapsed, sum(s for _, s in timed), workers)
+    """One batch on fresh workers: ``TaskRunner(config).run(fn, items, key, desc)``."""
+    with TaskRunner(config) as runner:
+        return runner.run(fn, items, key, desc)

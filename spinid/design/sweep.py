@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from spinid.design.compare import compare_with_paper, format_comparison, load_paper_table
-from spinid.design.executor import Execution, ExecutorConfig, execute
+from spinid.design.executor import Execution, ExecutorConfig, TaskRunner
 from spinid.design.plan import GATES, LEMNISCATE, RunKey, RunOutcome, SweepPlan
 from spinid.design.runs import run_task
 from spinid.design.selection import RULES, Selection, SelectionRule, select_alpha
@@ -200,27 +200,27 @@ def run_sweep(plan: SweepPlan, rule: SelectionRule | None = None,
     truth_model = spin_model_from_paper(plan.base, spin_law, calibration)
     paper_model = spin_model_from_paper(plan.base, spin_law)
     plan = dataclasses.replace(plan, yaw_law=truth_model.law)
-    survey = execute(run_task, plan.survey_tasks(), key=lambda t: t.key, config=executor,
-                     desc="survey")
-    outcomes: dict[RunKey, RunOutcome] = dict(survey.results)
-    sim_model = fit_spin_rate_model(
-        plan.base, plan.alphas,
-        [spin_statistics(outcomes, a)["omega_z_mean_radps"] for a in plan.alphas],
-        f"simulated hovers at {len(plan.alphas)} alpha(s) (spin-rate estimator)", spin_law)
-    extra = _per_alpha_columns(plan, outcomes, truth_model)
-    table = sweep_table(outcomes, plan, extra)
-    lem = table[table["task"] == LEMNISCATE]
-    selection = select_alpha(lem, rule, criterion_label(plan))
-    alternatives = {kind: select_alpha(lem, dataclasses.replace(rule, kind=kind),
-                                       criterion_label(plan)).alpha
-                    for kind in RULES if kind != rule.kind}
-    executions = (survey,)
-    if gates:
-        gate = execute(run_task, plan.gate_tasks(selection.alpha), key=lambda t: t.key,
-                       config=executor, desc="gates")
-        outcomes = dict(sorted({**outcomes, **gate.results}.items()))
+    with TaskRunner(executor) as runner:
+        survey = runner.run(run_task, plan.survey_tasks(), key=lambda t: t.key, desc="survey")
+        outcomes: dict[RunKey, RunOutcome] = dict(survey.results)
+        sim_model = fit_spin_rate_model(
+            plan.base, plan.alphas,
+            [spin_statistics(outcomes, a)["omega_z_mean_radps"] for a in plan.alphas],
+            f"simulated hovers at {len(plan.alphas)} alpha(s) (spin-rate estimator)", spin_law)
+        extra = _per_alpha_columns(plan, outcomes, truth_model)
         table = sweep_table(outcomes, plan, extra)
-        executions += (gate,)
+        lem = table[table["task"] == LEMNISCATE]
+        selection = select_alpha(lem, rule, criterion_label(plan))
+        alternatives = {kind: select_alpha(lem, dataclasses.replace(rule, kind=kind),
+                                           criterion_label(plan)).alpha
+                        for kind in RULES if kind != rule.kind}
+        executions = (survey,)
+        if gates:
+            gate = runner.run(run_task, plan.gate_tasks(selection.alpha), key=lambda t: t.key,
+                              desc="gates")
+            outcomes = dict(sorted({**outcomes, **gate.results}.items()))
+            table = sweep_table(outcomes, plan, extra)
+            executions += (gate,)
     calibrated = {"omega_z_mean_radps": calibration, "T_s_s": calibration}
     comparison = compare_with_paper(table, load_paper_table(), calibrated)
     return SweepResult(plan, table, selection, alternatives, comparison, tuple(calibration),
