@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_identify_synth import PAPER_II, quad_airframe, random_aero, simulate
+from test_identify_synth import PAPER_II, paper_quad_flights, random_aero, simulate
 
 from spinid.identify import DragEstimator, RotationalResidualEstimator, fit_logs
 from spinid.model.airframe import AeroCoefficients
@@ -30,10 +30,10 @@ def assert_recovered(rep, truth: AeroCoefficients):
 
 @pytest.fixture(scope="module")
 def paper_flights():
-    """Prototype-II coefficients of Sec. VI-C on a yaw-controllable quad with the prototype-II
-    body: lemniscates at 2, 3.5 and 5 m/s (as the paper's multi-speed logs)."""
-    af = quad_airframe()
-    return af, simulate(af, seeds=[7, 8, 9], duration_s=40.0, speed_mps=[2.0, 3.5, 5.0])
+    """Prototype-II coefficients of Sec. VI-C on a yaw-controllable quad (see
+    :func:`test_identify_synth.paper_quad_flights`)."""
+    af, tables = paper_quad_flights()
+    return af, list(tables)
 
 
 def test_recovers_the_paper_prototype_II_values(paper_flights):

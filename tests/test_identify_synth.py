@@ -12,6 +12,7 @@ ingester would. Batched over seeds: B flights cost about as much as one.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -87,7 +88,8 @@ def _cross(a, b):
 def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 100.0,
              dt_s: float = 0.005, speed_mps: float = 3.0, hover: bool = False,
              yaw_rate_radps: float = 7.0, noise: Noise = Noise(), aeros=None,
-             log_thrust_command: bool = True, settle_s: float = 3.0) -> list[pd.DataFrame]:
+             log_thrust_command: bool = True, settle_s: float = 3.0,
+             spin0_radps: float | None = None) -> list[pd.DataFrame]:
     """Fly ``len(seeds)`` closed-loop flights of ``af`` (its ``aero`` unless ``aeros`` gives one
     per seed) and return one canonical table per seed.
 
@@ -95,7 +97,8 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
     ``speed_mps`` (one value, or one per seed) with a vertical oscillation and a per-seed
     random phase/size. With N >= 4 rotors the yaw loop tracks a spin rate that varies
     +-25 % around ``yaw_rate_radps`` (the tricopter spins passively). The first ``settle_s``
-    seconds (take-off transient from the hover state) are not logged.
+    seconds (take-off transient from the hover state) are not logged. The body starts
+    spinning at ``spin0_radps`` (default ``yaw_rate_radps``, near the spin equilibrium).
     """
     seeds = list(seeds)
     B = len(seeds)
@@ -137,7 +140,7 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
 
     p, v, _ = reference(0.0)
     q = np.tile([1.0, 0.0, 0.0, 0.0], (B, 1))
-    w = np.tile([0.0, 0.0, yaw_rate_radps], (B, 1))      # start near the spin equilibrium
+    w = np.tile([0.0, 0.0, yaw_rate_radps if spin0_radps is None else spin0_radps], (B, 1))
     f = np.tile(np.linalg.lstsq(M[:3], [m * g, 0, 0], rcond=None)[0], (B, 1))
     gust_f = np.zeros((B, 3))
     gust_m = np.zeros((B, 3))
@@ -250,6 +253,15 @@ def _log_table(arr, b, rng, noise: Noise, N: int, log_cmd: bool, seed) -> pd.Dat
     df = pd.DataFrame(cols)
     df.attrs["spinid"] = {"sources": [{"path": f"<synthetic seed={seed}>"}]}
     return df
+
+
+@functools.cache
+def paper_quad_flights() -> tuple[Airframe, tuple[pd.DataFrame, ...]]:
+    """Prototype-II coefficients (Sec. VI-C) on a yaw-controllable quad with the prototype-II
+    body: lemniscates at 2, 3.5 and 5 m/s (like the paper's multi-speed logs). Cached per
+    process; callers must not modify the tables."""
+    af = quad_airframe()
+    return af, tuple(simulate(af, seeds=[7, 8, 9], duration_s=40.0, speed_mps=[2.0, 3.5, 5.0]))
 
 
 # ------------------------------------------------------------------ checks of the generator

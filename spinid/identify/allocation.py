@@ -9,27 +9,58 @@ coefficients are unknown (e.g. the NeuroBEM quadrotor):
 * thrust coefficient from the body z force, eqs. (5)/(10):
   ``e3 . R^T (p_ddot + g e3) = k_t / m sum_i varpi_i^2 - (D/m)_zz v_Bz``
   (the vertical drag is a nuisance regressor, so ``k_t`` is not biased by it);
-* moment map from ``J omega_dot + omega x J omega = G varpi^2 + b [- I_r sum_i d_i varpi_dot_i
-  on the yaw row]`` by least squares (eq. 7 without ``tau_aero``, whose bias ``b`` is a
-  nuisance here and is identified afterwards as ``c`` of eq. 8). ``G = k_t M[1:4]``, so the
-  identified allocation is ``M = [1 ... 1; G / k_t]``, spin directions ``d_i = -sign G_zi``
-  and ``kappa_tau,i = |G_zi| / k_t``. When the airframe does not give ``I_r`` and the log has
-  rotor accelerations, ``I_r`` is estimated on the yaw row.
+* moment map from eq. (7) with the residual of eq. (8) as nuisance regressors,
+  ``J omega_dot + omega x J omega - tau_ip = G varpi^2 - (c + A_v v_B + B_omega omega)``,
+  by least squares. The nuisance terms matter: in closed loop the controller answers
+  ``tau_aero`` with rotor-speed differences, so fitting ``G`` alone would fold part of
+  ``tau_aero`` into it. (``c, A_v, B_omega`` are then re-fitted by
+  :class:`~spinid.identify.residual.RotationalResidualEstimator` with this allocation, which
+  by Frisch-Waugh-Lovell gives the same values on the same samples.) ``G = k_t M[1:4]``, so
+  the identified allocation is ``M = [1 ... 1; G / k_t]``, spin directions
+  ``d_i = -sign G_zi`` and ``kappa_tau,i = |G_zi| / k_t``. When the airframe does not give
+  ``I_r`` and the log has rotor accelerations, ``I_r`` is estimated on the yaw row from the
+  spin-up term ``tau_ip,z = -I_r sum_i d_i varpi_dot_i`` (kept when positive and
+  significant).
+
+The moment-map regressions are pre-filtered: the same zero-phase low-pass (2nd-order
+Butterworth, forward-backward, ``prefilter_hz``) is applied to every regressor and to the
+response within each segment. A linear relation survives any common linear filter, while
+the differentiated-noise in ``omega_dot`` and ``varpi_dot`` (blue, mostly above a few Hz)
+is removed; without it the noisy rotor accelerations, used as regressors, are attenuated
+towards zero (errors in variables) and the spin directions come out wrong.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
+from scipy.signal import butter, sosfiltfilt
 
 from spinid.errors import IdentificationError
 from spinid.identify.data import FlightData
-from spinid.identify.regression import fit_linear
+from spinid.identify.regression import fit_linear, segment_slices
 from spinid.model import dynamics as dyn
 from spinid.model.airframe import Airframe
 from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix
 from spinid.model.rotations import E3, rotate_world_to_body
+
+
+def lowpass(x: np.ndarray, data: FlightData, cutoff_hz: float) -> np.ndarray:
+    """Zero-phase 2nd-order Butterworth low-pass of ``x`` (n, ...) within each segment of
+    ``data`` (segments too short to filter are left as they are)."""
+    out = np.array(x, dtype=float, copy=True)
+    for sl in segment_slices(data.segment, data.n):
+        t = data.t[sl]
+        if t.size < 16:
+            continue
+        fs = 1.0 / float(np.median(np.diff(t)))
+        if cutoff_hz >= 0.5 * fs:
+            continue
+        sos = butter(2, cutoff_hz, fs=fs, output="sos")
+        out[sl] = sosfiltfilt(sos, out[sl], axis=0)
+    return out
 
 
 @dataclass(frozen=True)
@@ -149,10 +180,11 @@ class AllocationEstimator:
     """
 
     def __init__(self, airframe: Airframe, mode: str = "full", uncertainty: str = "hac",
-                 seed: int = 0):
+                 seed: int = 0, prefilter_hz: float = 2.0):
         if mode not in ("thrust", "full"):
             raise ValueError(f"mode must be 'thrust' or 'full' (got {mode!r})")
         self.airframe, self.mode, self.uncertainty, self.seed = airframe, mode, uncertainty, seed
+        self.prefilter_hz = prefilter_hz
 
     def fit(self, data: FlightData, mask: np.ndarray | None = None) -> AllocationFit:
         """Fit on the samples of ``data`` selected by ``mask`` (airborne ones, typically)."""
@@ -182,40 +214,56 @@ class AllocationEstimator:
         af = self.airframe
         J = af.inertia_kg_m2
         wd = data.require("omega_dot", "the rotor moment map")
-        rs = data.rotor_speed
+        rs, ra = data.rotor_speed, data.rotor_accel
         N = rs.shape[1]
-        ok = ok & np.all(np.isfinite(wd), 1)
         tau_meas = wd @ J.T + dyn.gyroscopic_moment(data.omega, J)
-        sq = rs**2
-        X = np.column_stack([sq, np.ones(data.n)])
-        first = fit_linear(X[ok], tau_meas[ok], segments=data.segment[ok],
-                           uncertainty=self.uncertainty, seed=self.seed)
-        G = first.coef[:N].T
-        dirs = -np.sign(G[2])
-        dirs[dirs == 0] = 1.0
-        ir, ir_se, fit = af.rotor_inertia_kg_m2, None, first
-        ra = data.rotor_accel
-        if ir is not None and ra is not None:
-            # known I_r: remove tau_ip from the measured moment and refit
-            model = AllocationModel(kt, np.vstack([np.ones(N), G / kt]), dirs, ir, "identified")
-            tau_meas = tau_meas - model.tau_ip(data.omega, rs, ra)
-            fit = fit_linear(X[ok], tau_meas[ok], segments=data.segment[ok],
-                             uncertainty=self.uncertainty, seed=self.seed)
-        elif ra is not None and np.all(np.isfinite(ra[ok])):
-            # unknown I_r: tau_ip,z = -I_r sum d_i varpi_dot_i on the yaw row
-            Xz = np.column_stack([X, -(ra @ dirs)])
-            yaw = fit_linear(Xz[ok], tau_meas[ok, 2], segments=data.segment[ok],
-                             uncertainty=self.uncertainty, seed=self.seed)
-            if yaw.coef[-1, 0] > 2.0 * yaw.stderr[-1, 0]:
-                ir, ir_se = float(yaw.coef[-1, 0]), float(yaw.stderr[-1, 0])
-                model = AllocationModel(kt, np.vstack([np.ones(N), G / kt]), dirs, ir,
-                                        "identified")
-                tau_meas = tau_meas - model.tau_ip(data.omega, rs, ra)
-                fit = fit_linear(X[ok], tau_meas[ok], segments=data.segment[ok],
-                                 uncertainty=self.uncertainty, seed=self.seed)
-        G = fit.coef[:N].T
-        G_se = fit.stderr[:N].T
+        X = np.column_stack([rs**2, np.ones(data.n), data.v_body, data.omega])
+        ok = ok & np.all(np.isfinite(X), 1) & np.all(np.isfinite(tau_meas), 1)
+        if ra is not None:
+            ok &= np.all(np.isfinite(ra), 1)
+        data, X, tau_meas = data.subset(ok), X[ok], tau_meas[ok]
+        rs, ra = data.rotor_speed, data.rotor_accel
+        lp = partial(lowpass, data=data, cutoff_hz=self.prefilter_hz)
+        X, tau_meas = lp(X), lp(tau_meas)
+        ir, ir_se = af.rotor_inertia_kg_m2, None
+        kw = dict(uncertainty=self.uncertainty, seed=self.seed)
+        if ra is not None:
+            # yaw row with per-rotor spin-up regressors h_i varpi_dot_i, h_i = -I_r d_i:
+            # the drag-torque signs G_zi = -d_i kappa k_t give the spin directions
+            yaw = fit_linear(np.column_stack([X, lp(ra)]), tau_meas[:, 2],
+                             segments=data.segment, **kw)
+            dirs = -np.sign(yaw.coef[:N, 0])
+            dirs[dirs == 0] = 1.0
+            if ir is None:
+                ir, ir_se = self._rotor_inertia(data, X, tau_meas, dirs, lp)
+        else:
+            first = fit_linear(X, tau_meas[:, 2], segments=data.segment, **kw)
+            dirs = -np.sign(first.coef[:N, 0])
+            dirs[dirs == 0] = 1.0
+        # tau_ip needs I_r and d only (not M), so remove it before fitting G
+        tau_ip = AllocationModel(kt, np.zeros((4, N)), dirs, ir, "identified").tau_ip(
+            data.omega, rs, ra)
+        fit = fit_linear(X, tau_meas - lp(tau_ip), segments=data.segment, **kw)
+        G, G_se = fit.coef[:N].T, fit.stderr[:N].T
         model = AllocationModel(kt, np.vstack([np.ones(N), G / kt]), dirs, ir, "identified")
         positions = np.column_stack([-G[1] / kt, G[0] / kt])
         return AllocationFit(model, kt_se, G, G_se, positions, np.abs(G[2]) / kt, ir_se,
                              fit.uncertainty)
+
+    def _rotor_inertia(self, data: FlightData, X, tau_meas, dirs, lp) -> tuple[float | None,
+                                                                             float | None]:
+        """``I_r`` shared by the three rows of eq. (7): ``tau_ip = I_r s`` with ``s`` the
+        rotor-inertia moment per unit inertia (gyroscopic ``-omega x sum d varpi e3`` on
+        roll/pitch, spin-up ``-sum d varpi_dot`` on yaw), the three rows stacked, each with
+        its own ``G`` and nuisance columns (partialled out). ``None`` unless positive and
+        significant (> 2 standard errors)."""
+        per_unit = lp(AllocationModel(1.0, np.zeros((4, dirs.size)), dirs, 1.0, "").tau_ip(
+            data.omega, data.rotor_speed, data.rotor_accel))
+        # Frisch-Waugh-Lovell: partial each row's own columns X out of response and s
+        proj = np.linalg.lstsq(X, np.column_stack([tau_meas, per_unit]), rcond=None)[0]
+        resid = np.column_stack([tau_meas, per_unit]) - X @ proj
+        seg = np.concatenate([data.segment * 3 + r for r in range(3)])
+        fit = fit_linear(resid[:, 3:].T.ravel()[:, None], resid[:, :3].T.ravel(), segments=seg,
+                         uncertainty=self.uncertainty, seed=self.seed)
+        ir, se = float(fit.coef[0, 0]), float(fit.stderr[0, 0])
+        return (ir, se) if ir > 2.0 * se else (None, None)

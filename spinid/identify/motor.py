@@ -3,12 +3,13 @@
 Eq. (13), ``f_dot = (u - f) / tau_m``, maps the thrust command after INDI ``u`` (logged
 ``thrust_cmd_<i>_n``) to the rotor thrust ``f = k_t varpi^2`` (logged rotor speeds). The fit
 is *output error*: for a candidate ``tau_m`` the command is filtered through the exact
-discretisation of eq. (13) for a piecewise-linear input (first-order hold), started at the
-measured thrust of each segment, and a thrust scale ``s`` (absorbing an error in ``k_t``) is
-solved in closed form; ``tau_m`` minimises the squared error between ``s * lag(u)`` and the
-measured ``f``, pooled over rotors. Unlike regressing a differentiated ``f_dot`` on
-``u - f``, output error is not biased by rotor-speed noise. The standard error is HAC on the
-linearised model.
+discretisation of eq. (13) for a command held between samples (zero-order hold, as an ESC
+holds its setpoint), started at the measured thrust of each segment, and a thrust scale
+``s`` (absorbing an error in ``k_t``) is solved in closed form; ``tau_m`` minimises the
+squared error between ``s * lag(u)`` and the measured ``f``, pooled over rotors. Unlike
+regressing a differentiated ``f_dot`` on ``u - f``, output error is not biased by
+rotor-speed noise. The standard error is HAC on the linearised model. Log the command at
+the rate it is sent: a command logged more sparsely than it changes shows up as extra lag.
 """
 
 from __future__ import annotations
@@ -41,14 +42,12 @@ class MotorLagResult:
 
 
 def first_order_lag(u: np.ndarray, f0: np.ndarray, tau_s: float, dt_s: float) -> np.ndarray:
-    """Exact response of ``f_dot = (u - f)/tau`` to a piecewise-linear ``u`` (n, N)."""
+    """Exact response of ``f_dot = (u - f)/tau`` to a zero-order-held ``u`` (n, N):
+    ``f[k+1] = a f[k] + (1 - a) u[k]``, ``a = exp(-dt/tau)``, ``f[0] = f0``."""
     a = np.exp(-dt_s / tau_s)
-    c = tau_s * (1.0 - a) / dt_s
-    b = np.array([1.0 - c, c - a])
-    den = np.array([1.0, -a])
-    # initial state so that y[0] = f0: lfilter's zi for y[0] = b0 u0 + zi
-    zi = (f0 - b[0] * u[0])[None, :]
-    return lfilter(b, den, u, axis=0, zi=zi)[0]
+    # y[k] = a y[k-1] + (1 - a) u[k-1]; lfilter state chosen so that y[0] = f0
+    zi = np.asarray(f0, dtype=float)[None, :]
+    return lfilter([0.0, 1.0 - a], [1.0, -a], u, axis=0, zi=zi)[0]
 
 
 class MotorLagEstimator(Estimator):
