@@ -28,6 +28,18 @@ def _indexed(table: pd.DataFrame) -> pd.DataFrame:
     return out.drop(columns=["task"])
 
 
+#: at most this many alphas are drawn in the per-alpha plots (the table has them all)
+MAX_PLOTTED = 5
+
+
+def _plotted_alphas(alphas: tuple[float, ...], selected: float) -> list[float]:
+    """Evenly spread alphas of the grid for the plots, always including the selected one."""
+    if len(alphas) <= MAX_PLOTTED:
+        return list(alphas)
+    idx = np.unique(np.round(np.linspace(0, len(alphas) - 1, MAX_PLOTTED - 1)).astype(int))
+    return sorted({alphas[i] for i in idx} | {selected})
+
+
 def _traces(result: SweepResult, task: str, alpha: float, speed: float) -> list[dict]:
     return [o.trace for k, o in result.outcomes.items()
             if k.task == task and k.alpha == alpha and k.speed_mps == speed]
@@ -74,17 +86,20 @@ def sweep_report(result: SweepResult, command: list[str] | None = None) -> Repor
                               selected=f"α={sel.alpha:g}"),
                caption=f"Self-rotation period vs lemniscate e_RMSE at {top} m/s.")
 
+    shown = _plotted_alphas(plan.alphas, sel.alpha)
+    note = "" if len(shown) == len(plan.alphas) else f" ({len(shown)} of {len(plan.alphas)} alphas)"
     rep.section("Tracking")
     errors = {(f"α={k.alpha:g}", k.speed_mps): o.trace["error_m"]
-              for k, o in result.outcomes.items() if k.task == LEMNISCATE}
+              for k, o in result.outcomes.items() if k.task == LEMNISCATE and k.alpha in shown}
     rep.figure(plots.tracking_error_distributions(errors),
-               caption="Lemniscate position-error distributions per speed and alpha.")
+               caption=f"Lemniscate position-error distributions per speed and alpha{note}, "
+               "over the simulator's metric window (after the speed ramp).")
     vmax = max(plan.speeds_mps)
-    flown = {f"α={a:g}": tr[0]["pos_m"] for a in plan.alphas
+    flown = {f"α={a:g}": tr[0]["pos_m"] for a in shown
              if (tr := _traces(result, LEMNISCATE, a, vmax))}
     ref_tr = _traces(result, LEMNISCATE, sel.alpha, vmax)[0]
     rep.figure(plots.trajectories(ref_tr["ref_pos_m"], flown, t=ref_tr["t_s"]),
-               caption=f"Lemniscate at {vmax:g} m/s: reference vs flown, every alpha (seed 0).")
+               caption=f"Lemniscate at {vmax:g} m/s: reference vs flown{note} (seed 0).")
     gate_tr = _traces(result, GATES, sel.alpha, vmax)
     if gate_tr:
         rep.figure(plots.trajectories(gate_tr[0]["ref_pos_m"],
