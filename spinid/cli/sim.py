@@ -1,4 +1,5 @@
-"""``spinid simulate``: fly one closed-loop scenario, print its metrics, write the flight log."""
+"""``spinid simulate``: fly one closed-loop scenario, print its metrics, write the flight log;
+``spinid simulate-bench``: a static thrust-stand sweep of one rotor as a bench CSV."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import typer
 
 from spinid.errors import SpinidError
 from spinid.model.airframe import PROTOTYPE_DIR, PROTOTYPES, load_airframe
+from spinid.sim.bench import BenchConfig, bench_truth, simulate_bench, write_bench_csv
 from spinid.sim.disturbances import PRESETS, preset
 from spinid.sim.logwriter import write_log
 from spinid.sim.models import has_aero, truth_airframe
@@ -22,8 +24,9 @@ _FORMAT_ALIASES = {"mcap": "mcap", "db3": "db3", "bag": "ros1", "ros1": "ros1"}
 
 
 def register(app: typer.Typer) -> None:
-    """Add ``simulate`` to the root app."""
+    """Add ``simulate`` and ``simulate-bench`` to the root app."""
     app.command("simulate")(simulate)
+    app.command("simulate-bench")(simulate_bench_cmd)
 
 
 def _params_path(params: str | None) -> str | None:
@@ -65,12 +68,16 @@ def simulate(
         "mcap).")] = None,
     output: Annotated[Path | None, typer.Option(
         "-o", "--output", help="Flight log to write.")] = None,
+    compress: Annotated[bool, typer.Option(
+        "--compress", help="Compress the log's chunks (mcap: zstd, bag: bz2).")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Simulate a closed-loop flight (truth plant, sensors, NMPC + INDI) and print its metrics."""
     base = load_airframe(airframe, _params_path(params))
     truth = truth_airframe(base)
     log_fmt = _log_format(fmt, output) if output is not None else None
+    if compress and log_fmt == "db3":
+        raise SpinidError("--compress is available for mcap and bag logs, not db3")
     if output is not None and output.exists() and output.is_dir():
         raise SpinidError(f"{output}: is a directory; give the log file to write")
     spec = ScenarioSpec(truth, trajectory=trajectory, speed_mps=speed, duration_s=duration,
@@ -78,7 +85,7 @@ def simulate(
                         disturbances=tuple(preset(d, disturbance_at) for d in disturbance or ()))
     result = run_scenario(spec)
     if output is not None:
-        write_log(result, output, fmt=log_fmt)
+        write_log(result, output, fmt=log_fmt, compress=compress)
     m = result.metrics
     if as_json:
         typer.echo(json.dumps({
@@ -109,3 +116,44 @@ def simulate(
     if output is not None:
         lines.append(f"log          {output} ({log_fmt})")
     typer.echo("\n".join(lines))
+
+
+def simulate_bench_cmd(
+    airframe: Annotated[str, typer.Option(
+        "--airframe", help="Airframe TOML or prototype I/II/III (its k_t, kappa_tau and spin "
+        "directions are the truth).")],
+    rotor: Annotated[int, typer.Option("--rotor", help="Rotor on the stand (1-based).")] = 1,
+    steps: Annotated[int, typer.Option(
+        "--steps", help="Thrust levels per sweep direction (swept up, then down).")] = 12,
+    readings: Annotated[int, typer.Option(
+        "--readings", help="Readings logged per level.")] = 4,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the load-cell noise.")] = 0,
+    output: Annotated[Path, typer.Option(
+        "-o", "--output", help="Bench CSV to write (rotor_speed_radps,thrust_n,torque_n_m).")]
+        = Path("bench.csv"),
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Simulate a static thrust-stand sweep of one rotor (load-cell thrust and torque vs rotor
+    speed, with load-cell noise) and write it as a bench CSV for k_t and kappa_tau."""
+    af = load_airframe(airframe)
+    cfg = BenchConfig(rotor=rotor, n_steps=steps, readings_per_step=readings)
+    table = simulate_bench(af, cfg, seed=seed)
+    truth = bench_truth(af, rotor)
+    write_bench_csv(table, output, comments=(
+        f"spinid simulate-bench --airframe {airframe} --rotor {rotor} --steps {steps} "
+        f"--readings {readings} --seed {seed}",
+        f"static thrust stand, {af.name} rotor {rotor} (spin direction {truth.spin_direction:+d})",
+    ))
+    if as_json:
+        typer.echo(json.dumps({
+            "airframe": af.name, "rotor": rotor, "seed": seed, "rows": len(table),
+            "truth": {"thrust_coefficient_n_s2": truth.thrust_coefficient_n_s2,
+                      "torque_coefficient_m": truth.torque_coefficient_m,
+                      "spin_direction": truth.spin_direction},
+            "csv": str(output)}))
+        return
+    typer.echo("\n".join([
+        f"airframe     {af.name}, rotor {rotor} (d = {truth.spin_direction:+d}), seed {seed}",
+        f"truth        k_t = {truth.thrust_coefficient_n_s2:.4e} N s^2, "
+        f"kappa_tau = {truth.torque_coefficient_m:.4g} m",
+        f"csv          {output} ({len(table)} readings)"]))

@@ -25,7 +25,9 @@ topic                              type                                content
 =================================  ==================================  =====================
 
 Output is atomic: the bag is written in a temporary directory beside the target and moved
-into place with :func:`os.replace`. Same result, same bytes.
+into place with :func:`os.replace`. Same result, same bytes. ``compress=True`` writes
+zstd-compressed MCAP chunks (what ``ros2 bag record -s mcap`` does by default) or
+bz2-compressed ROS 1 chunks (``rosbag record -j``); readers decompress transparently.
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from rosbags.rosbag1 import Writer as Writer1
-from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
 
 from spinid.errors import SpinidError
@@ -176,10 +178,14 @@ def _time_order(result: SimResult) -> list[tuple[str, int]]:
     return [(keys[i], int(row[i])) for i in order]
 
 
-def write_log(result: SimResult, path: str | Path, *, fmt: str = "mcap") -> None:
-    """Write ``result`` as a ROS log at ``path`` (a single ``.mcap``, ``.db3`` or ``.bag``)."""
+def write_log(result: SimResult, path: str | Path, *, fmt: str = "mcap",
+              compress: bool = False) -> None:
+    """Write ``result`` as a ROS log at ``path`` (a single ``.mcap``, ``.db3`` or ``.bag``);
+    ``compress`` compresses mcap (zstd) and ROS 1 (bz2) chunks."""
     if fmt not in FORMATS:
         raise SpinidError(f"log format must be one of {', '.join(FORMATS)} (got {fmt!r})")
+    if compress and fmt == "db3":
+        raise SpinidError("compression is available for mcap and bag logs, not db3")
     target = Path(path)
     if target.is_dir():
         raise SpinidError(f"{target}: is a directory; give the log file to write")
@@ -192,10 +198,14 @@ def write_log(result: SimResult, path: str | Path, *, fmt: str = "mcap") -> None
         if ros1:
             out = Path(tmp) / "log.bag"
             writer = Writer1(out)
+            if compress:
+                writer.set_compression(Writer1.CompressionFormat.BZ2)
         else:
             plugin = StoragePlugin.MCAP if fmt == "mcap" else StoragePlugin.SQLITE3
             writer = Writer2(Path(tmp) / "log", version=9, storage_plugin=plugin)
             out = Path(tmp) / "log" / f"log.{'mcap' if fmt == 'mcap' else 'db3'}"
+            if compress:
+                writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         with writer:
             conns = {key: writer.add_connection(topic, msgtype, typestore=store)
                      for key, (topic, msgtype) in TOPICS.items()}
