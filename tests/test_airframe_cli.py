@@ -99,3 +99,9 @@ def test_console_script_version_and_debug_traceback(tmp_path):
     debug = subprocess.run([exe, "--debug", "airframe", "check", str(bad)], capture_output=True,
                            text=True)
     assert debug.returncode != 0 and "Traceback" in debug.stderr
+
+
+def test_usage_errors_are_plain_and_exit_2(capsys):
+    assert main(["airframe", "show"]) == 2
+    err = capsys.readouterr().err
+    assert "Missing argument" in err and "Traceback" not in err and "internal error" not in err

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import sys
 
-import click
 import typer
 
 from spinid import __version__
@@ -20,6 +19,7 @@ app = typer.Typer(
     help="System identification and airframe design for passively self-rotating multirotors.",
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,   # plain click usage errors: "Error: <one line>", exit 2
     add_completion=False,
 )
 
@@ -50,19 +50,17 @@ _register_commands()
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Console entry point; returns the process exit code."""
+    """Console entry point; returns the process exit code.
+
+    Usage errors (missing argument, malformed number) are click's own: one line, exit 2.
+    """
     args = sys.argv[1:] if argv is None else argv
     debug = "--debug" in args
     try:
-        rc = app(args=args, prog_name="spinid", standalone_mode=False)
-    except click.exceptions.Exit as exc:
-        rc = exc.exit_code
-    except click.ClickException as exc:
-        exc.show()
-        rc = exc.exit_code
-    except click.exceptions.Abort:
-        typer.echo("spinid: aborted", err=True)
-        rc = 130
+        app(args=args, prog_name="spinid")   # standalone: click reports usage errors itself
+        rc = 0
+    except SystemExit as exc:
+        rc = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
     except SpinidError as exc:
         if debug:
             raise
@@ -74,7 +72,6 @@ def main(argv: list[str] | None = None) -> int:
         typer.echo(f"spinid: internal error: {type(exc).__name__}: {exc} "
                    "(re-run with --debug for the traceback)", err=True)
         rc = 1
-    rc = rc if isinstance(rc, int) else 0
     if argv is None:
         sys.exit(rc)
     return rc
