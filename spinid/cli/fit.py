@@ -1,9 +1,406 @@
-"""CLI commands: spinid fit logs, spinid validate held-out (issue 4)."""
+"""CLI: ``spinid fit logs|bench|motor`` and ``spinid validate held-out`` (issue 4).
+
+Thin wrappers around :mod:`spinid.identify` and :mod:`spinid.validate`: read the logs
+(raw logs through :func:`spinid.logs.read_log`, or canonical ``.parquet`` tables written by
+``spinid ingest``), call the library, print text or one JSON object, write outputs
+atomically, and optionally an HTML report (:mod:`spinid.report`).
+"""
 
 from __future__ import annotations
 
+import json
+import math
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
 import typer
+
+from spinid.errors import IdentificationError, LogError
+
+fit_app = typer.Typer(help="Identify model parameters (paper Sec. IV-B).", no_args_is_help=True)
+validate_app = typer.Typer(help="Validate identified models on held-out logs (Sec. VI-C).",
+                           no_args_is_help=True)
+
+Logs = Annotated[list[Path], typer.Argument(
+    help="Flight logs (any format `spinid inspect` reads) or canonical .parquet tables.")]
+AirframeOpt = Annotated[str, typer.Option(
+    "--airframe", help="Airframe TOML (or a prototype name I, II, III).")]
+Profile = Annotated[str | None, typer.Option(
+    "--profile", help="Topic profile name or .toml (default: detect).")]
+Topics = Annotated[Path | None, typer.Option(
+    "--topics", help="Topic-map TOML overriding the profile's topics/fields/units/frames.")]
+MsgDirs = Annotated[list[Path] | None, typer.Option(
+    "--msg-dir", help="Directory of extra .msg definitions (<pkg>/msg/<Name>.msg).")]
+Rate = Annotated[float | None, typer.Option("--rate", help="Table rate [Hz] for raw logs.")]
+ReportOpt = Annotated[Path | None, typer.Option("--report", help="Write an HTML report.")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the root app (commands land with their issue)."""
+    """Add ``fit`` and ``validate`` to the root app."""
+    app.add_typer(fit_app, name="fit")
+    app.add_typer(validate_app, name="validate")
+
+
+# ------------------------------------------------------------------ helpers
+
+
+def _read(paths: list[Path], profile, topics, msg_dirs, rate) -> list:
+    from spinid.logs import read_log, read_table
+
+    tables = []
+    for p in paths:
+        if p.suffix == ".parquet":
+            tables.append(read_table(p))
+        else:
+            tables.append(read_log(p, profile=profile, topic_map=topics, msg_dirs=msg_dirs or (),
+                                   rate_hz=rate))
+    return tables
+
+
+def _guard_output(output: Path | None, inputs: list[Path]) -> None:
+    if output is not None and output.resolve() in {p.resolve() for p in inputs}:
+        raise LogError(f"{output}: output would overwrite an input log")
+
+
+def _parse_window(text: str | None) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    try:
+        t0, t1 = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise IdentificationError(f"--window {text!r}: expected t0:t1 in seconds") from None
+    if not t1 > t0:
+        raise IdentificationError(f"--window {text!r}: t1 must be larger than t0")
+    return t0, t1
+
+
+def _clean(obj):
+    """JSON-safe copy: numpy -> python, non-finite floats -> null."""
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _clean(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def _fmt(value, stderr) -> str:
+    v, s = np.atleast_1d(value), np.atleast_1d(stderr)
+    if v.ndim == 1:
+        return "[" + ", ".join(f"{a:+.4g} ± {b:.2g}" for a, b in zip(v, s, strict=True)) + "]"
+    return "\n".join("    " + _fmt(a, b) for a, b in zip(v, s, strict=True))
+
+
+def _monotone(t: np.ndarray) -> np.ndarray:
+    """Concatenated logs' times laid end to end (for plots)."""
+    t = np.asarray(t, dtype=float).copy()
+    jumps = np.flatnonzero(np.diff(t) < 0) + 1
+    for j in jumps:
+        t[j:] += t[j - 1] - t[j] + float(np.median(np.diff(t[:j])))
+    return t
+
+
+# ------------------------------------------------------------------ fit logs
+
+
+@fit_app.command("logs")
+def fit_logs_cmd(
+    logs: Logs,
+    airframe: AirframeOpt,
+    output: Annotated[Path, typer.Option("-o", "--output", help="Params TOML to write.")],
+    profile: Profile = None,
+    topics: Topics = None,
+    msg_dir: MsgDirs = None,
+    rate: Rate = None,
+    window: Annotated[str | None, typer.Option(
+        "--window", help="Spin-rate window t0:t1 [s] in the first log (default: detect a "
+        "12 s steady hover).")] = None,
+    drag: Annotated[str, typer.Option(
+        "--drag", help="D/m structure: diagonal (paper) or full 3x3.")] = "diagonal",
+    nonneg_drag: Annotated[bool, typer.Option(
+        "--nonneg-drag", help="Constrain the diagonal of D/m to be >= 0 (cvxpy).")] = False,
+    loss: Annotated[str, typer.Option("--loss", help="ols or huber.")] = "ols",
+    uncertainty: Annotated[str, typer.Option(
+        "--uncertainty", help="hac (Newey-West, fixed-b) or bootstrap (moving block).")] = "hac",
+    allocation: Annotated[str, typer.Option(
+        "--allocation", help="auto, airframe, thrust (identify k_t) or full (k_t and the "
+        "moment map; auto does this when the airframe has no k_t).")] = "auto",
+    select: Annotated[str, typer.Option(
+        "--select", help="excited (2 s blocks with enough excitation) or all.")] = "excited",
+    seed: Annotated[int, typer.Option("--seed", help="Bootstrap seed.")] = 0,
+    strict: Annotated[bool, typer.Option(
+        "--strict", help="Fail if any group (D/m, c, A_v, B_omega, spin) cannot be "
+        "determined.")] = False,
+    report: ReportOpt = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Fit D/m (eq. 10), c, A_v, B_omega (eqs. 8, 11) and the steady spin rate.
+
+    --json keys: D_over_m (3 diagonal values or 3x3), c (3), A_v (3x3), B_omega (3x3), spin
+    {omega_z_mean, omega_z_std, T_s, window, log}, each with *_stderr, *_ci95 and *_reason
+    (null values with a reason when the logs cannot determine a group), plus uncertainty,
+    identifiability, allocation, selection, input, scores_r2, notes, logs, airframe, params.
+    """
+    from spinid.identify import FitOptions, fit_logs, write_params
+    from spinid.model.airframe import load_airframe
+
+    for name, val, allowed in (("--drag", drag, ("diagonal", "full")),
+                               ("--loss", loss, ("ols", "huber")),
+                               ("--uncertainty", uncertainty, ("hac", "bootstrap")),
+                               ("--allocation", allocation, ("auto", "airframe", "thrust",
+                                                             "full")),
+                               ("--select", select, ("excited", "all"))):
+        if val not in allowed:
+            raise IdentificationError(f"{name} must be one of {', '.join(allowed)} "
+                                      f"(got {val!r})")
+    _guard_output(output, logs)
+    af = load_airframe(airframe)
+    opts = FitOptions(drag_structure=drag, nonnegative_drag=nonneg_drag, loss=loss,
+                      uncertainty=uncertainty, allocation=allocation, select=select,
+                      window=_parse_window(window), seed=seed)
+    tables = _read(logs, profile, topics, msg_dir, rate)
+    rep = fit_logs(tables, af, opts)
+    missing = [f"{k}: {g.reason}" for k, g in rep.groups.items() if not g.identified]
+    if rep.spin is None:
+        missing.append(f"spin: {rep.spin_reason}")
+    if strict and missing:
+        raise IdentificationError("--strict: " + "; ".join(missing))
+    write_params(rep, output)
+    if report is not None:
+        _fit_report(rep, tables, logs, report)
+    if as_json:
+        out = rep.to_json()
+        out["params"] = str(output)
+        typer.echo(json.dumps(_clean(out)))
+        return
+    typer.echo(_fit_text(rep, output))
+
+
+def _fit_text(rep, output: Path) -> str:
+    lines = [f"fitted {len(rep.logs)} log(s) with airframe {rep.airframe.name}: "
+             f"{rep.selection.n_selected} samples ({rep.selection.note})"]
+    for name, g in rep.groups.items():
+        if not g.identified:
+            lines.append(f"{name:<9} not identifiable: {g.reason}")
+            continue
+        val, se = g.value, g.stderr
+        if name == "D_over_m" and rep.options.drag_structure == "diagonal":
+            val, se = np.diag(val), np.diag(se)
+        body = _fmt(val, se)
+        lines.append(f"{name:<9} {body}" if "\n" not in body else f"{name}\n{body}")
+        if g.note:
+            lines.append(f"          note: {g.note}")
+    if rep.spin is not None:
+        s = rep.spin
+        lines.append(f"spin      Omega_z = {s.omega_z_mean_radps:.3f} ± {s.omega_z_std_radps:.3f}"
+                     f" rad/s, T_s = {s.T_s_s:.3f} s, window {s.window[0]:.2f}-"
+                     f"{s.window[1]:.2f} s of {rep.spin_log}")
+    else:
+        lines.append(f"spin      not determined: {rep.spin_reason}")
+    lines.append(f"allocation {rep.allocation.source}, k_t = "
+                 f"{rep.allocation.thrust_coefficient:.4g} N s^2")
+    lines.append(f"uncertainty: {rep.uncertainty()}")
+    lines += [f"note: {n}" for n in rep.notes]
+    lines.append(f"wrote {output}")
+    return "\n".join(lines)
+
+
+def _coefficient_rows(rep):
+    import pandas as pd
+
+    rows = []
+    for name, g in rep.groups.items():
+        if not g.identified:
+            rows.append({"group": name, "entry": "-", "value": np.nan, "stderr": np.nan,
+                         "ci95 low": np.nan, "ci95 high": np.nan})
+            continue
+        val = np.atleast_2d(g.value)
+        for idx in np.ndindex(val.shape):
+            if name == "D_over_m" and rep.options.drag_structure == "diagonal" \
+                    and idx[0] != idx[1]:
+                continue
+            pick = idx if np.ndim(g.value) == 2 else idx[1:]
+            rows.append({"group": name, "entry": str(list(pick)),
+                         "value": float(np.asarray(g.value)[pick]),
+                         "stderr": float(np.asarray(g.stderr)[pick]),
+                         "ci95 low": float(np.asarray(g.ci95_low)[pick]),
+                         "ci95 high": float(np.asarray(g.ci95_high)[pick])})
+    return pd.DataFrame(rows)
+
+
+def _fit_report(rep, tables, paths: list[Path], path: Path) -> None:
+    import pandas as pd
+
+    from spinid.logs import schema as S
+    from spinid.report import Report, plots
+    from spinid.validate import held_out
+
+    doc = Report(f"spinid fit logs: {rep.airframe.name}", seeds={"bootstrap": rep.options.seed})
+    ident = [k for k, g in rep.groups.items() if g.identified]
+    doc.summary(
+        f"Identified {', '.join(ident) or 'nothing'} from {len(rep.logs)} log(s). "
+        + "; ".join(f"{k}: {g.reason}" for k, g in rep.groups.items() if not g.identified),
+        {"samples": f"{rep.selection.n_selected:,}", "uncertainty": rep.uncertainty(),
+         "spin": (f"{rep.spin.omega_z_mean_radps:.3f} rad/s, T_s {rep.spin.T_s_s:.3f} s"
+                  if rep.spin else "not determined")})
+    doc.inputs(paths)
+    doc.section("Coefficients", "D/m of eq. (10); c, A_v, B_omega of eqs. (8), (11); "
+                "standard errors and 95 % intervals: " + rep.uncertainty() + ".")
+    doc.table(_coefficient_rows(rep), caption="Fitted coefficients")
+    diag = [{"group": d.name, "excitation": d.excitation, "threshold": d.threshold,
+             "unit": d.unit, "lambda_min": d.lambda_min, "condition": d.condition_number,
+             "identifiable": d.identifiable, "reason": d.reason or ""}
+            for g in rep.groups.values() for d in g.diagnostics]
+    doc.section("Identifiability", "Excitation = sqrt of the smallest eigenvalue of each "
+                "group's conditional information matrix per sample.")
+    doc.table(pd.DataFrame(diag), caption="Per-group information")
+    data = rep.data.subset(rep.selection.mask)
+    t = _monotone(data.t)
+    drag, resid = rep.drag_estimator, rep.residual_estimator
+    doc.section("Fit residuals")
+    doc.figure(plots.residuals_over_time(t, {
+        "eta_D - (D/m) v_B (eq. 10)": drag.target(data) - drag.predict(data)},
+        ylabel="[m/s²]"), caption="Translational residual after the drag fit")
+    doc.figure(plots.residuals_over_time(t, {
+        "eta_omega - tau_aero (eq. 11)": resid.target(data) - resid.predict(data)},
+        ylabel="[N m]"), caption="Rotational residual after the residual fit")
+    fitted = held_out(tables, rep.airframe.with_aero(rep.aero()), rep.allocation)
+    _prediction_figures(doc, fitted, "in-sample")
+    if rep.spin is not None:
+        k = rep.logs.index(rep.spin_log)
+        tab = tables[k]
+        doc.section("Spin rate", f"Steady-hover window of {rep.spin_log}.")
+        doc.figure(plots.spin_window(tab[S.TIME].to_numpy(), tab[S.ANGULAR_RATE[2]].to_numpy(),
+                                     rep.spin.window, rep.spin.omega_z_mean_radps,
+                                     rep.spin.omega_z_std_radps),
+                   caption="Omega_z(t) and the averaging window")
+    doc.write(path)
+
+
+def _prediction_figures(doc, res, label: str) -> None:
+    from spinid.report import plots
+    from spinid.validate.heldout import TIER_LABELS
+
+    t = _monotone(res.t)
+    doc.section(f"Predicted vs measured ({label})",
+                f"Model input: {res.input_source}; omega_dot label: {res.label_source}.")
+    doc.figure(plots.predicted_vs_measured(
+        t, res.measured["a_B"], {TIER_LABELS[k]: v for k, v in res.predicted["a_B"].items()
+                                 if k != "drag_residual"}, units="m/s²", quantity="a_B"),
+        caption="Body-frame translational acceleration")
+    doc.figure(plots.predicted_vs_measured(
+        t, res.measured["omega_dot"], {TIER_LABELS[k]: v for k, v in
+                                       res.predicted["omega_dot"].items() if k != "drag"},
+        units="rad/s²", quantity=r"\dot\omega"), caption="Angular acceleration")
+
+
+# ------------------------------------------------------------------ fit bench / motor
+
+
+@fit_app.command("bench")
+def fit_bench_cmd(
+    csv: Annotated[Path, typer.Argument(help="Bench CSV: rotor_speed_radps,thrust_n"
+                                        "[,torque_n_m] (one row per operating point).")],
+    as_json: JsonOpt = False,
+) -> None:
+    """Fit k_t (thrust = k_t w^2) and kappa_tau (torque = kappa_tau thrust) from a bench."""
+    from spinid.identify import fit_bench, read_bench_csv
+
+    res = fit_bench(read_bench_csv(csv))
+    if as_json:
+        typer.echo(json.dumps(_clean(res.as_dict())))
+        return
+    kappa = ("n/a (no torque_n_m column)" if res.torque_coefficient_m is None else
+             f"{res.torque_coefficient_m:.5g} ± {res.torque_coefficient_stderr:.2g} m")
+    typer.echo(f"k_t       {res.thrust_coefficient_n_s2:.5g} ± "
+               f"{res.thrust_coefficient_stderr:.2g} N s^2 (RMS {res.thrust_rms_n:.3g} N)\n"
+               f"kappa_tau {kappa}\n{res.n_points} points; {res.uncertainty}")
+
+
+@fit_app.command("motor")
+def fit_motor_cmd(logs: Logs, airframe: AirframeOpt, profile: Profile = None,
+                  topics: Topics = None, msg_dir: MsgDirs = None, rate: Rate = None,
+                  as_json: JsonOpt = False) -> None:
+    """Fit the motor time constant tau_m of eq. (13) from thrust commands vs rotor speeds."""
+    from spinid.identify import MotorLagEstimator
+    from spinid.model.airframe import load_airframe
+
+    af = load_airframe(airframe)
+    res = MotorLagEstimator(af).fit(_read(logs, profile, topics, msg_dir, rate)).result_
+    if as_json:
+        typer.echo(json.dumps(_clean(res.as_dict())))
+        return
+    typer.echo(f"tau_m {res.motor_time_constant_s * 1e3:.2f} ± {res.stderr_s * 1e3:.2g} ms "
+               f"(thrust scale {res.thrust_scale:.4f}, RMS {res.rms_n:.3g} N); "
+               f"{res.uncertainty}")
+
+
+# ------------------------------------------------------------------ validate held-out
+
+
+@validate_app.command("held-out")
+def held_out_cmd(
+    logs: Logs,
+    airframe: AirframeOpt,
+    params: Annotated[Path, typer.Option("--params", help="Params TOML from `spinid fit "
+                                         "logs`.")],
+    output: Annotated[Path | None, typer.Option("-o", "--output", help="Write the table as "
+                                                "CSV.")] = None,
+    profile: Profile = None,
+    topics: Topics = None,
+    msg_dir: MsgDirs = None,
+    rate: Rate = None,
+    report: ReportOpt = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Held-out a_B and omega_dot RMSE (per axis and pooled vector) for the tiers rigid body,
+    + translational drag, + drag + rotational residual (paper Table III).
+
+    --json: {translational|angular: {rigid_body|drag|drag_residual: {x, y, z, vector}},
+    input, omega_dot_label, n_samples, logs, notes, units}.
+    """
+    from spinid.identify import read_allocation
+    from spinid.model.airframe import load_airframe
+    from spinid.validate import held_out
+
+    _guard_output(output, logs)
+    af = load_airframe(airframe, params)
+    res = held_out(_read(logs, profile, topics, msg_dir, rate), af, read_allocation(params))
+    if output is not None:
+        res.write_csv(output)
+    if report is not None:
+        _heldout_report(res, logs, params, report)
+    if as_json:
+        typer.echo(json.dumps(_clean(res.to_json())))
+        return
+    typer.echo(res.to_text() + (f"\nwrote {output}" if output is not None else ""))
+
+
+def _heldout_report(res, paths: list[Path], params: Path, path: Path) -> None:
+    from spinid.report import Report
+
+    doc = Report("spinid validate held-out")
+    v = {q: {k: r["vector"] for k, r in getattr(res, q).items()} for q in
+         ("translational", "angular")}
+    doc.summary(f"Held-out prediction on {len(res.logs)} log(s), {res.n_samples:,} samples. "
+                f"Model input: {res.input_source}.",
+                {"a_B vector RMSE rigid -> drag": f"{v['translational']['rigid_body']:.3g} -> "
+                 f"{v['translational']['drag']:.3g} m/s²",
+                 "omega_dot vector RMSE rigid -> full": f"{v['angular']['rigid_body']:.3g} -> "
+                 f"{v['angular']['drag_residual']:.3g} rad/s²"})
+    doc.inputs([*paths, params])
+    doc.section("RMSE table", "Per-axis RMSE and pooled vector RMSE (root mean square of the "
+                "Euclidean error norm over all samples).")
+    frame = res.to_frame()
+    for q in ("translational", "angular"):
+        doc.table(frame[frame["quantity"] == q].drop(columns="quantity").set_index("model"),
+                  caption=f"{q} acceleration RMSE", highlight_min=["vector"])
+    _prediction_figures(doc, res, "held-out")
+    doc.write(path)

@@ -77,7 +77,8 @@ def params_document(report: FitReport) -> dict:
     diag["identifiability"] = {d.name: d.as_dict() for g in report.groups.values()
                                for d in g.diagnostics}
     doc["diagnostics"] = diag
-    return {k: v for k, v in doc.items() if v != {}}
+    # keep [aero] even when empty so the file stays mergeable with --params
+    return {k: v for k, v in doc.items() if v != {} or k == "aero"}
 
 
 def write_atomic(path: str | Path, text: str) -> None:
