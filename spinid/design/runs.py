@@ -19,6 +19,7 @@ from spinid.logs import schema
 from spinid.sim.models import truth_airframe
 from spinid.sim.runner import ScenarioSpec, run_scenario
 from spinid.sim.trajectories import make_trajectory
+from spinid.sim.uncertainty import UncertaintyProfile, apply_uncertainty
 
 #: rate of the downsampled traces kept for plots [Hz]
 TRACE_RATE_HZ = 25.0
@@ -42,12 +43,16 @@ def _trace(table, task: RunTask) -> dict[str, np.ndarray]:
             "error_m": error[t >= start][::step]}
 
 
-def run_task(task: RunTask) -> RunOutcome:
-    """Simulate one run of the sweep plan and return its :class:`RunOutcome`."""
+def run_task(task: RunTask, uncertainty: UncertaintyProfile | None = None) -> RunOutcome:
+    """Simulate one run of the sweep plan and return its :class:`RunOutcome`.
+
+    ``uncertainty`` (:mod:`spinid.sim.uncertainty`) adds its imperfections to the scenario;
+    ``None`` keeps the simulator's defaults.
+    """
     spec = ScenarioSpec(airframe=truth_airframe(task.airframe), trajectory=task.key.task,
                         speed_mps=task.key.speed_mps, duration_s=task.duration_s,
                         seed=task.seed, yaw_law=task.yaw_law)
-    result = run_scenario(spec)
+    result = run_scenario(apply_uncertainty(spec, uncertainty))
     metrics = {k: float(v) for k, v in result.metrics.items()
                if isinstance(v, int | float | np.floating | np.integer)}
     spin = None

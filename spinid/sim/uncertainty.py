@@ -1,0 +1,185 @@
+"""Uncertainty profile: the few physical imperfections that separate the real vehicle from the
+simulator's benign defaults, as three numbers applied to a :class:`ScenarioSpec`.
+
+The simulator's defaults (:mod:`spinid.sim.sensors`, :mod:`spinid.sim.models`) give a nearly
+ideal vehicle: a 4 ms estimator delay, millimetre odometry noise, still air and a truth drag
+equal to the controller's. Real flights of a passively spinning tricopter are harsher; three
+mechanisms are modelled here, each with a clear physical cause (the first two act differently
+at different spin rates, the third equally at every alpha):
+
+``estimator_latency_s`` (LiDAR-inertial estimator latency)
+    The odometry the NMPC sees is the truth delayed by this much (a LiDAR-inertial estimator
+    such as FAST-LIO publishes one scan-processing step, 10-50 ms, behind). While the body
+    spins at ``Omega_z`` the estimated yaw lags by ``Omega_z * latency``, so the NMPC's
+    body-frame roll/pitch plan is rotated by that angle in the world: the error grows with the
+    spin rate (low alpha) and with the tilt the path demands (high speed).
+``turbulence_mps`` (wind turbulence intensity)
+    First-order Gauss-Markov wind (per world axis, standard deviation ``turbulence_mps``,
+    correlation time :data:`TURBULENCE_TIME_S`, a Dryden-like low-altitude scale of about
+    2.5 m passed at 5 m/s), acting through the drag on the air-relative velocity (eq. 5) and
+    rotor downwash interaction of an indoor flight arena. It adds position error and, through
+    the INDI's thrust corrections, yaw-torque noise that a weakly damped (slow-spinning, high
+    alpha) vehicle turns into larger ``sigma(Omega_z)``.
+``drag_ratio`` (unmodelled translational aerodynamics)
+    The truth's drag ``D/m`` (eq. 5) is ``drag_ratio`` times the identified one the NMPC
+    uses. The identified linear drag is a fit over the paper's flights; at 3-5 m/s a spinning
+    tricopter also meets forces the model lacks (rotor-wake interaction, speed-dependent
+    blade flapping and induced drag, quadratic parasitic drag). INDI corrects moments only,
+    so an unmodelled *force* goes straight into the position error, roughly in proportion to
+    the speed. It is the same at every alpha: it cannot by itself favour any prototype.
+
+:data:`DEFAULT` reproduces the simulator's defaults exactly (4 ms latency, no turbulence,
+truth drag = nominal drag), and :func:`apply_uncertainty` with it returns the spec unchanged.
+Calibrated profiles are stored as TOML (:func:`save_profile`, :func:`load_profile`) with a
+``[provenance]`` table saying what they were fitted to.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import tempfile
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import tomli_w
+
+from spinid.errors import SpinidError
+from spinid.sim.disturbances import Gust
+from spinid.sim.runner import ScenarioSpec
+from spinid.sim.sensors import SensorConfig
+
+#: correlation time of the turbulence [s] (fixed, not calibrated)
+TURBULENCE_TIME_S = 0.5
+#: the profile's calibratable parameters, in order
+PARAMETERS = ("estimator_latency_s", "turbulence_mps", "drag_ratio")
+
+
+@dataclass(frozen=True)
+class UncertaintyProfile:
+    """Three physical uncertainty parameters (module docstring) plus where they came from.
+
+    Attributes
+    ----------
+    estimator_latency_s : float
+        Odometry latency [s], a non-negative multiple of the inner-loop period (2 ms).
+    turbulence_mps : float
+        Turbulence standard deviation per world axis [m/s], >= 0.
+    drag_ratio : float
+        Truth drag ``D/m`` over the controller's (identified) one, >= 0.
+    name : str
+        Short label printed by the sweep (``default``, ``calibrated``, ...).
+    provenance : dict
+        Free-form description of how the numbers were set (calibration target, grid, loss).
+    """
+
+    estimator_latency_s: float = SensorConfig().odom_latency_s
+    turbulence_mps: float = 0.0
+    drag_ratio: float = 1.0
+    name: str = "default"
+    provenance: dict = field(default_factory=dict, compare=False, hash=False)
+
+    def __post_init__(self) -> None:
+        for key in PARAMETERS:
+            v = getattr(self, key)
+            if not (isinstance(v, int | float) and math.isfinite(v)):
+                raise SpinidError(f"uncertainty profile {self.name!r}: {key} must be a finite "
+                                  f"number (got {v!r})")
+        if self.estimator_latency_s < 0 or self.turbulence_mps < 0:
+            raise SpinidError(f"uncertainty profile {self.name!r}: estimator_latency_s and "
+                              "turbulence_mps must be >= 0")
+        if self.drag_ratio < 0:
+            raise SpinidError(f"uncertainty profile {self.name!r}: drag_ratio must be >= 0 "
+                              f"(got {self.drag_ratio})")
+
+    @property
+    def values(self) -> dict[str, float]:
+        """The three parameters by name."""
+        return {k: float(getattr(self, k)) for k in PARAMETERS}
+
+    def is_default(self) -> bool:
+        """True when the profile leaves the simulator's defaults untouched."""
+        return self.values == DEFAULT.values
+
+    def describe(self) -> str:
+        """One line: name and values with units."""
+        return (f"{self.name}: estimator latency {1e3 * self.estimator_latency_s:g} ms, "
+                f"turbulence {self.turbulence_mps:g} m/s (tau {TURBULENCE_TIME_S:g} s), "
+                f"truth drag {self.drag_ratio:g} x the controller's")
+
+
+DEFAULT = UncertaintyProfile()
+
+
+def apply_uncertainty(spec: ScenarioSpec, profile: UncertaintyProfile | None) -> ScenarioSpec:
+    """``spec`` with ``profile``'s imperfections (``None`` or :data:`DEFAULT`: ``spec`` itself).
+
+    The controller's nominal airframe is resolved from the *unmodified* truth first, so the
+    drag ratio is a truth/nominal mismatch and not a change of both.
+    """
+    if profile is None or profile.is_default():
+        return spec
+    nominal = spec.resolved_nominal()
+    truth = spec.airframe
+    if profile.drag_ratio != 1.0:
+        drag = profile.drag_ratio * truth.aero.drag_or_zero()
+        truth = truth.with_aero(dataclasses.replace(truth.aero, drag_over_mass=drag))
+    sensors = dataclasses.replace(spec.sensors, odom_latency_s=profile.estimator_latency_s)
+    disturbances = spec.disturbances
+    if profile.turbulence_mps > 0:
+        disturbances += (Gust(start_s=0.0, duration_s=1.0, peak_mps=(0.0, 0.0, 0.0),
+                              turbulence_mps=profile.turbulence_mps,
+                              turbulence_time_s=TURBULENCE_TIME_S),)
+    return dataclasses.replace(spec, airframe=truth, nominal=nominal, sensors=sensors,
+                               disturbances=disturbances)
+
+
+def save_profile(profile: UncertaintyProfile, path: str | Path) -> Path:
+    """Write ``profile`` as TOML (atomically: temp file + ``os.replace``)."""
+    p = Path(path)
+    doc = {"uncertainty": {"name": profile.name, **profile.values},
+           "provenance": _plain(profile.provenance)}
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            tomli_w.dump(doc, fh)
+        os.replace(tmp, p)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return p
+
+
+def load_profile(path: str | Path) -> UncertaintyProfile:
+    """Read a profile written by :func:`save_profile`."""
+    p = Path(path)
+    try:
+        doc = tomllib.loads(p.read_text())
+    except OSError as exc:
+        raise SpinidError(f"{p}: cannot read uncertainty profile ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SpinidError(f"{p}: not valid TOML ({exc})") from None
+    table = doc.get("uncertainty")
+    if not isinstance(table, dict):
+        raise SpinidError(f"{p}: missing [uncertainty] table")
+    unknown = sorted(set(table) - {"name", *PARAMETERS})
+    if unknown:
+        raise SpinidError(f"{p}: [uncertainty] has unknown key(s) {', '.join(unknown)}")
+    missing = [k for k in PARAMETERS if k not in table]
+    if missing:
+        raise SpinidError(f"{p}: [uncertainty] lacks {', '.join(missing)}")
+    return UncertaintyProfile(**{k: table[k] for k in PARAMETERS},
+                              name=str(table.get("name", p.stem)),
+                              provenance=doc.get("provenance", {}))
+
+
+def _plain(obj):
+    """TOML-serialisable copy (tuples -> lists, None dropped)."""
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items() if v is not None}
+    if isinstance(obj, list | tuple):
+        return [_plain(v) for v in obj]
+    return obj
