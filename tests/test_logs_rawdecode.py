@@ -10,7 +10,13 @@ import pytest
 from test_logs_synth import header, make
 
 from spinid.logs.fieldpath import PathError, parse_path
-from spinid.logs.rawdecode import Walker, decode_objects, decode_vectorised, resolve_path
+from spinid.logs.rawdecode import (
+    Walker,
+    decode_block,
+    decode_objects,
+    decode_vectorised,
+    resolve_path,
+)
 from spinid.logs.typestore import make_typestore
 
 RNG = np.random.default_rng(7)
@@ -91,6 +97,14 @@ def test_vectorised_equals_rosbags_deserialize(wire):
             np.testing.assert_array_equal(fast[path], slow[path], err_msg=f"{typename}.{path}")
         if typename == "mavros_msgs/msg/ESCStatus":            # ragged: NaN-padded
             assert np.isnan(fast["esc_status[*].rpm"]).any()
+        # the same messages lying at scattered offsets of one buffer (an MCAP chunk)
+        gaps = RNG.integers(0, 40, len(raws))
+        offsets = np.cumsum(gaps) + np.concatenate([[0], np.cumsum([len(r) for r in raws])[:-1]])
+        buf = b"".join(bytes(g) + bytes(r) for g, r in zip(gaps, raws, strict=True))
+        lengths = np.array([len(r) for r in raws])
+        block = decode_block(buf, offsets, lengths, walker, typename, requests)
+        for path in requests:
+            np.testing.assert_array_equal(block[path], slow[path], err_msg=f"{typename}.{path}")
 
 
 def test_resolve_path_counts_and_errors():

@@ -155,3 +155,19 @@ def test_concat_keeps_segments_unique(table):
     assert len(both) == 2 * len(table)
     assert sorted(both[schema.SEGMENT].unique()) == [0, 1]
     assert [m["table_segments"] for m in both.attrs["spinid"]["logs"]] == [[0], [1]]
+
+
+def test_slerp_matches_scipy():
+    from scipy.spatial.transform import Rotation, Slerp
+
+    from spinid.logs.resample import interp_slerp
+    rng = np.random.default_rng(5)
+    t_src = np.cumsum(rng.uniform(0.005, 0.02, 200))
+    q = Rotation.random(200, random_state=3).as_quat(scalar_first=True)
+    q[::3] *= -1                                     # sign flips must not matter
+    t = np.sort(rng.uniform(t_src[0], t_src[-1], 1000))
+    ours = interp_slerp(t_src, q, t)
+    ref = Slerp(t_src, Rotation.from_quat(q, scalar_first=True))(t)
+    np.testing.assert_allclose(np.abs(np.einsum("ij,ij->i", ours, ref.as_quat(scalar_first=True))),
+                               1.0, atol=1e-12)
+    assert (np.einsum("ij,ij->i", ours[1:], ours[:-1]) > 0).all()     # sign-continuous

@@ -31,10 +31,10 @@ class Differentiator:
     polyorder: int
     rate_hz: float
 
-    def apply(self, x: np.ndarray, deriv: int = 1) -> np.ndarray:
-        """``d^deriv x / dt^deriv`` along axis 0 (``x`` must have >= window rows)."""
+    def apply(self, x: np.ndarray, deriv: int = 1, axis: int = 0) -> np.ndarray:
+        """``d^deriv x / dt^deriv`` along time ``axis`` (at least ``window`` samples)."""
         return savgol_filter(x, self.window, self.polyorder, deriv=deriv,
-                             delta=1.0 / self.rate_hz, axis=0, mode="interp")
+                             delta=1.0 / self.rate_hz, axis=axis, mode="interp")
 
     def bandwidth_hz(self, deriv: int = 1) -> float:
         """Frequency [Hz] where the gain drops to 1/sqrt(2) of the ideal differentiator."""

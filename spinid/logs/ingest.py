@@ -100,20 +100,11 @@ def _default_rate(streams: dict[str, Stream]) -> float:
     return float(max(1, round(max(rates))))
 
 
-def build_table(src: Source, plan: Plan, *, rate_hz: float | None = None,
-                progress: bool = False, vectorised: bool = True,
-                loaded: tuple[dict[str, Stream], list[str]] | None = None) -> pd.DataFrame:
-    """The canonical table of one opened log under a resolved plan (``loaded``: the
-    ``(streams, warnings)`` of an earlier :func:`load_streams`, consumed)."""
+def _span(src: Source, plan: Plan, streams: dict[str, Stream], rel: dict[str, np.ndarray],
+          warns: list[str]) -> tuple[list, list[dict]]:
+    """Intervals covered by every included signal (optional signals covering too little of
+    the required ones' span are dropped from ``streams``), and every signal's gaps."""
     opts = plan.profile.options
-    if loaded is None:
-        streams, warns, _ = load_streams(src, plan, progress=progress, vectorised=vectorised)
-    else:
-        streams, warns = loaded
-    if not streams:
-        raise LogError(f"{src.path}: none of the profile's signals has usable samples")
-    t0 = min(int(s.t_ns[0]) for s in streams.values())
-    rel = {k: (s.t_ns - t0) * 1e-9 for k, s in streams.items()}
     covers, gaps = {}, []
     for k, t in rel.items():
         covers[k], g = coverage(t, opts["max_gap_factor"], opts["min_gap_s"])
@@ -133,64 +124,93 @@ def build_table(src: Source, plan: Plan, *, rate_hz: float | None = None,
             warns.append(f"{src.path}: optional signal {k} ({streams[k].topic}) covers only "
                          f"{100 * share:.0f}% of the flight; omitted")
             del streams[k]
-            continue
-        span = joint
+        else:
+            span = joint
+    return span, gaps
+
+
+def _derivative_specs(streams: dict[str, Stream]) -> dict[str, tuple]:
+    """name -> (source signal, output columns, derivative order, input columns)."""
+    out = {}
+    if "velocity" in streams:
+        out["acc_w"] = ("velocity", schema.ACCELERATION, 1, schema.VELOCITY)
+    elif "position" in streams:
+        out["acc_w"] = ("position", schema.ACCELERATION, 2, schema.POSITION)
+    if "angular_rate" in streams:
+        out["omega_dot_b"] = ("angular_rate", schema.ANGULAR_ACCELERATION, 1,
+                              schema.ANGULAR_RATE)
+    if "rotor_speed" in streams:
+        n = streams["rotor_speed"].values.shape[1]
+        out["rotor_accel"] = ("rotor_speed", schema.rotor_accel(n), 1, schema.rotor_speed(n))
+    return out
+
+
+def build_table(src: Source, plan: Plan, *, rate_hz: float | None = None,
+                progress: bool = False, vectorised: bool = True,
+                loaded: tuple[dict[str, Stream], list[str]] | None = None) -> pd.DataFrame:
+    """The canonical table of one opened log under a resolved plan (``loaded``: the
+    ``(streams, warnings)`` of an earlier :func:`load_streams`, consumed).
+
+    Columns are written straight into one preallocated float matrix that becomes the
+    DataFrame's single block, so the table is never copied while it is assembled.
+    """
+    opts = plan.profile.options
+    if loaded is None:
+        streams, warns, _ = load_streams(src, plan, progress=progress, vectorised=vectorised)
+    else:
+        streams, warns = loaded
+    if not streams:
+        raise LogError(f"{src.path}: none of the profile's signals has usable samples")
+    t0 = min(int(s.t_ns[0]) for s in streams.values())
+    rel = {k: (s.t_ns - t0) * 1e-9 for k, s in streams.items()}
+    span, gaps = _span(src, plan, streams, rel, warns)
     rate = float(rate_hz) if rate_hz else _default_rate(streams)
     if rate <= 0 or not np.isfinite(rate):
         raise LogError(f"--rate must be a positive number of Hz, got {rate_hz}")
     t, seg = grid(span, rate)
-    cols: dict[str, np.ndarray] = {}
-    n_rotors = 0
-    for k in SIGNALS:
-        if k not in streams:
-            continue
-        s, kind = streams[k], SIGNALS[k]
-        names = kind.columns(s.values.shape[1])
-        if kind.size is None:
-            n_rotors = max(n_rotors, s.values.shape[1])
-        vals = INTERPOLATORS[kind.interpolation](rel[k], s.values, t)
-        cols.update(zip(names, vals.T, strict=True))
-
-    derivs, diffs = {}, {}
-    if "velocity" in streams:
-        diffs["acc_w"] = ("velocity", schema.ACCELERATION, 1, schema.VELOCITY)
-    elif "position" in streams:
-        diffs["acc_w"] = ("position", schema.ACCELERATION, 2, schema.POSITION)
-    if "angular_rate" in streams:
-        diffs["omega_dot_b"] = ("angular_rate", schema.ANGULAR_ACCELERATION, 1,
-                                schema.ANGULAR_RATE)
-    if "rotor_speed" in streams:
-        n = streams["rotor_speed"].values.shape[1]
-        diffs["rotor_accel"] = ("rotor_speed", schema.rotor_accel(n), 1, schema.rotor_speed(n))
+    diffs = _derivative_specs(streams)
     filters = {name: make_differentiator(opts["derivative_window_s"],
                                          int(opts["derivative_polyorder"]), rate,
-                                         streams[src_sig].native_rate_hz)
-               for name, (src_sig, *_rest) in diffs.items()}
+                                         streams[sig].native_rate_hz)
+               for name, (sig, *_rest) in diffs.items()}
     min_rows = max((f.window for f in filters.values()), default=1)
-    counts = np.bincount(seg, minlength=len(span)) if seg.size else np.zeros(len(span), int)
-    keep_seg = counts >= min_rows
+    keep_seg = np.bincount(seg, minlength=len(span)) >= min_rows
     if not keep_seg.all():
-        short = int((~keep_seg).sum())
-        warns.append(f"{src.path}: {short} gap-free stretch(es) shorter than the "
-                     f"{min_rows}-sample derivative window dropped")
+        warns.append(f"{src.path}: {int((~keep_seg).sum())} gap-free stretch(es) shorter than "
+                     f"the {min_rows}-sample derivative window dropped")
     if not keep_seg.any():
         raise LogError(f"{src.path}: no gap-free stretch is long enough ({min_rows} samples at "
                        f"{rate:g} Hz) for the derivatives; gaps: {len(gaps)}")
     rows = keep_seg[seg]
-    new_id = np.cumsum(keep_seg) - 1
-    table = {schema.TIME: t[rows], schema.SEGMENT: new_id[seg[rows]].astype(np.int64)}
-    table.update({c: v[rows] for c, v in cols.items()})
-    seg_ids = table[schema.SEGMENT]
-    bounds = np.flatnonzero(np.diff(seg_ids)) + 1
+    t, seg = t[rows], (np.cumsum(keep_seg) - 1)[seg[rows]].astype(np.int64)
+    bounds = np.flatnonzero(np.diff(seg)) + 1
+
+    layout = [(k, SIGNALS[k].columns(streams[k].values.shape[1])) for k in SIGNALS
+              if k in streams]
+    names = [schema.TIME] + [c for _, cols in layout for c in cols] + \
+        [c for d in diffs.values() for c in d[1]]
+    where = {c: i for i, c in enumerate(names)}
+    mat = np.empty((len(names), t.size))
+    mat[0] = t
+    for k, cols in layout:
+        kind = SIGNALS[k]
+        vals = INTERPOLATORS[kind.interpolation](rel[k], streams[k].values, t)
+        mat[where[cols[0]]:where[cols[-1]] + 1] = vals.T
+        del vals
+    derivs = {}
     for name, (_sig, out_cols, order, in_cols) in diffs.items():
-        x = np.column_stack([table[c] for c in in_cols])
-        d = np.vstack([filters[name].apply(part, order) for part in np.split(x, bounds)])
-        table.update(zip(out_cols, d.T, strict=True))
+        x = mat[where[in_cols[0]]:where[in_cols[-1]] + 1]           # (columns, time) rows
+        out = mat[where[out_cols[0]]:where[out_cols[-1]] + 1]
+        for a, b in zip(np.concatenate([[0], bounds]), np.concatenate([bounds, [t.size]]),
+                        strict=True):
+            out[:, a:b] = filters[name].apply(x[:, a:b], order, axis=1)
         derivs[name] = {"columns": out_cols, "from": in_cols, **filters[name].describe(order)}
-    df = pd.DataFrame(table)
+    df = pd.DataFrame(mat.T, columns=names, copy=False)
+    df.insert(1, schema.SEGMENT, seg)
     segments = [{"id": int(i), "start_s": float(part[0]), "end_s": float(part[-1]),
-                 "rows": int(part.size)} for i, part in enumerate(np.split(df[schema.TIME]
-                                                                            .to_numpy(), bounds))]
+                 "rows": int(part.size)} for i, part in enumerate(np.split(t, bounds))]
+    n_rotors = max((streams[k].values.shape[1] for k in streams if SIGNALS[k].size is None),
+                   default=0)
     df.attrs["spinid"] = {
         "spinid_version": __version__,
         "sources": [{**f, "format": src.format} for f in sha256_of(src.path)],

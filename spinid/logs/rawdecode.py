@@ -190,8 +190,10 @@ class Walker:
         return pos
 
 
-def _strided(block: bytes, nrows: int, width: int, offset: int, dtype: str) -> np.ndarray:
-    return np.ndarray((nrows,), dtype=dtype, buffer=block, offset=offset, strides=(width,))
+def _strided(block: np.ndarray, offset: int, dtype: str) -> np.ndarray:
+    """Column view: the ``dtype`` value at byte ``offset`` of every row of ``block``."""
+    return np.ndarray((block.shape[0],), dtype=dtype, buffer=block, offset=offset,
+                      strides=(block.shape[1],))
 
 
 def decode_vectorised(raws: list, walker: Walker, msgtype: str,
@@ -200,33 +202,73 @@ def decode_vectorised(raws: list, walker: Walker, msgtype: str,
     float64 arrays, NaN-padded where a sequence is shorter than in other messages."""
     n = len(raws)
     lengths = np.fromiter(map(len, raws), dtype=np.int64, count=n)
+    widths = np.unique(lengths)
+    groups = []
+    for width in widths:
+        idx = np.arange(n) if len(widths) == 1 else np.flatnonzero(lengths == width)
+        data = b"".join(raws) if len(widths) == 1 else b"".join([raws[i] for i in idx])
+        groups.append((idx, np.frombuffer(data, np.uint8).reshape(idx.size, int(width))))
+    return _decode_groups(n, groups, walker, msgtype, requests)
+
+
+def gather(u8: np.ndarray, starts: np.ndarray, offset: int, dtype: str) -> np.ndarray:
+    """The ``dtype`` value at byte ``starts + offset`` of a uint8 buffer, for every start."""
+    size = np.dtype(dtype).itemsize
+    return u8[(starts + offset)[:, None] + np.arange(size)].view(dtype)[:, 0]
+
+
+def decode_block(buf: bytes, offsets: np.ndarray, lengths: np.ndarray, walker: Walker,
+                 msgtype: str, requests: dict[str, tuple[Token, ...]]) -> dict[str, np.ndarray]:
+    """As :func:`decode_vectorised` for messages lying in one buffer (e.g. a decompressed
+    MCAP chunk) at ``offsets`` with ``lengths``: only the bytes of length prefixes and
+    requested fields are gathered, with no per-message Python work."""
+    u8 = np.frombuffer(buf, np.uint8)
     pieces: list[tuple[np.ndarray, dict[str, np.ndarray]]] = []
     widths = np.unique(lengths)
     for width in widths:
-        if len(widths) == 1:
-            idx, block = np.arange(n), b"".join(raws)
-        else:
-            idx = np.flatnonzero(lengths == width)
-            block = b"".join([raws[i] for i in idx])
-        width = int(width)
+        idx = np.arange(offsets.size) if len(widths) == 1 else np.flatnonzero(lengths == width)
+        starts = offsets[idx]
+        rows = np.arange(idx.size)
+        while rows.size:
+            first = int(starts[rows[0]])
+            tmpl = buf[first:first + int(width)]
+            prefixes, leaves, endian = walker.layout(tmpl, msgtype, requests)
+            sel = starts[rows]
+            ok = np.ones(rows.size, dtype=bool)
+            if not walker.ros1:
+                ok &= gather(u8, sel, 0, "<u4") == struct.unpack_from("<I", tmpl, 0)[0]
+            for off, value in prefixes:
+                ok &= gather(u8, sel, off, endian + "u4") == value
+            take = sel[ok]
+            values = {key: np.column_stack([gather(u8, take, off, dt).astype(np.float64)
+                                            for off, dt in offs]) if offs
+                      else np.zeros((take.size, 0)) for key, offs in leaves.items()}
+            pieces.append((idx[rows[ok]], values))
+            rows = rows[~ok]
+    return _assemble(offsets.size, pieces, requests)
+
+
+def _decode_groups(n: int, groups, walker: Walker, msgtype: str, requests
+                   ) -> dict[str, np.ndarray]:
+    """Decode equal-width groups ``(row indices, (rows, width) uint8 block)``."""
+    pieces: list[tuple[np.ndarray, dict[str, np.ndarray]]] = []
+    for idx, block in groups:
         rows = np.arange(len(idx))
         while rows.size:
-            first = int(rows[0])
-            tmpl = block[first * width:(first + 1) * width]
+            tmpl = block[int(rows[0])].tobytes()
             prefixes, leaves, endian = walker.layout(tmpl, msgtype, requests)
             ok = np.ones(rows.size, dtype=bool)
             if not walker.ros1:
-                ok &= _strided(block, len(idx), width, 0, "<u4")[rows] == \
-                    struct.unpack_from("<I", tmpl, 0)[0]
+                ok &= _strided(block, 0, "<u4")[rows] == struct.unpack_from("<I", tmpl, 0)[0]
             for off, value in prefixes:
-                ok &= _strided(block, len(idx), width, off, endian + "u4")[rows] == value
+                ok &= _strided(block, off, endian + "u4")[rows] == value
             take = rows[ok]
             whole = take.size == len(idx)
             values = {}
             for key, offs in leaves.items():
                 cols = np.empty((take.size, len(offs)))
                 for j, (off, dt) in enumerate(offs):
-                    col = _strided(block, len(idx), width, off, dt)
+                    col = _strided(block, off, dt)
                     cols[:, j] = col if whole else col[take]
                 values[key] = cols
             pieces.append((idx[take], values))

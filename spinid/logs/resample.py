@@ -10,7 +10,6 @@ one *segment*. Grid instants are ``k / rate_hz`` seconds after the log start ``t
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
 
 Intervals = list[tuple[float, float]]
 
@@ -93,10 +92,22 @@ def continuous_sign(q: np.ndarray) -> np.ndarray:
 
 
 def interp_slerp(t_src: np.ndarray, q_wxyz: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Spherical linear interpolation of unit quaternions ``[w, x, y, z]`` (scipy Slerp)."""
-    rot = Rotation.from_quat(q_wxyz, scalar_first=True)
-    out = Slerp(t_src, rot)(np.clip(t, t_src[0], t_src[-1])).as_quat(scalar_first=True)
-    return continuous_sign(out)
+    """Spherical linear interpolation of unit quaternions ``[w, x, y, z]`` (shortest arc,
+    constant angular rate between samples; instants outside ``t_src`` are clamped)."""
+    t = np.clip(t, t_src[0], t_src[-1])
+    i = np.clip(np.searchsorted(t_src, t, side="right") - 1, 0, t_src.size - 2)
+    u = ((t - t_src[i]) / (t_src[i + 1] - t_src[i]))[:, None]
+    q0, q1 = q_wxyz[i], q_wxyz[i + 1]
+    dot = np.einsum("ij,ij->i", q0, q1)[:, None]
+    q1 = np.where(dot < 0, -q1, q1)
+    theta = np.arccos(np.clip(np.abs(dot), 0.0, 1.0))
+    sin = np.sin(theta)
+    tiny = sin < 1e-9
+    safe = np.where(tiny, 1.0, sin)
+    w0 = np.where(tiny, 1.0 - u, np.sin((1.0 - u) * theta) / safe)
+    w1 = np.where(tiny, u, np.sin(u * theta) / safe)
+    out = w0 * q0 + w1 * q1
+    return continuous_sign(out / np.linalg.norm(out, axis=1, keepdims=True))
 
 
 INTERPOLATORS = {"linear": interp_linear, "hold": interp_hold, "slerp": interp_slerp}

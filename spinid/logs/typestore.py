@@ -66,16 +66,18 @@ def referenced_types(fields) -> list[str]:
     return out
 
 
-def completed_typestore(embedded: dict, needed: Iterable[str], msg_dirs: Iterable[str | Path] = (),
-                        *, ros1: bool = False) -> tuple[Typestore, set[str]]:
-    """A typestore for decoding ``needed`` types of one log.
+def completed_definitions(embedded: dict, needed: Iterable[str],
+                          msg_dirs: Iterable[str | Path] = (), *, ros1: bool = False,
+                          base: Typestore | None = None) -> tuple[dict, set[str]]:
+    """Definitions (name -> rosbags parse tree) for decoding ``needed`` types of one log.
 
-    Definitions embedded in the log (``embedded``, name -> rosbags parse tree) win; types
-    they do not cover come from :func:`make_typestore` (user ``msg_dirs``, then spinid's
-    shipped ones, then the ROS base distribution). Returns the store and the set of type
-    names (``needed`` or referenced by them) that no source defines.
+    Definitions embedded in the log (``embedded``) win; types they do not cover come from
+    :func:`make_typestore` (user ``msg_dirs``, then spinid's shipped ones, then the ROS base
+    distribution). Returns them with the set of type names (``needed`` or referenced by
+    them) that no source defines. ``base``: an already built ``make_typestore(msg_dirs,
+    ros1=ros1)`` to reuse.
     """
-    base = make_typestore(msg_dirs, ros1=ros1)
+    base = base if base is not None else make_typestore(msg_dirs, ros1=ros1)
     chosen: dict = {}
     missing: set[str] = set()
     todo = list(needed)
@@ -89,6 +91,11 @@ def completed_typestore(embedded: dict, needed: Iterable[str], msg_dirs: Iterabl
             continue
         chosen[name] = definition
         todo.extend(referenced_types(definition[1]))
+    return chosen, missing
+
+
+def typestore_of(definitions: dict) -> Typestore:
+    """A rosbags typestore holding exactly ``definitions``."""
     store = get_typestore(Stores.EMPTY)
-    store.register(chosen)
-    return store, missing
+    store.register(definitions)
+    return store

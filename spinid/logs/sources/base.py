@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 from rosbags.typesys.msg import normalize_msgtype
+from tqdm import tqdm
 
 from spinid.errors import LogError
 from spinid.logs.fieldpath import parse_path
@@ -16,11 +17,12 @@ from spinid.logs.rawdecode import (
     Malformed,
     Unsupported,
     Walker,
+    decode_block,
     decode_objects,
     decode_vectorised,
     resolve_path,
 )
-from spinid.logs.typestore import referenced_types
+from spinid.logs.typestore import referenced_types, typestore_of
 
 
 class DamagedLog(LogError):
@@ -103,24 +105,33 @@ class RosMessageSource(Source):
 
     def __init__(self, path: Path) -> None:
         super().__init__(path)
-        self.store = None                  # rosbags Typestore of this log's types
+        self.fielddefs: dict = {}          # definitions of this log's types (embedded win)
         self.missing_types: set[str] = set()
+        self._store = None
+
+    @property
+    def store(self):
+        """rosbags typestore of :attr:`fielddefs`, built on first use (the library-decode
+        path; the vectorised decoder needs only the definitions)."""
+        if self._store is None:
+            self._store = typestore_of(self.fielddefs)
+        return self._store
 
     def resolve(self, topic: str, path: str) -> int | None:
         meta = self.topics[topic]
         if not meta.has_definition:
             raise self.undefined(topic)
-        return resolve_path(self.store.fielddefs, meta.type, parse_path(path))
+        return resolve_path(self.fielddefs, meta.type, parse_path(path))
 
     def defined(self, msgtype: str) -> bool:
         """``msgtype`` and every type nested in it have definitions in :attr:`store`."""
-        if msgtype not in self.store.fielddefs:
+        if msgtype not in self.fielddefs:
             return False
-        return all(self.defined(t) for t in referenced_types(self.store.fielddefs[msgtype][1]))
+        return all(self.defined(t) for t in referenced_types(self.fielddefs[msgtype][1]))
 
     def has_header(self, topic: str) -> bool:
         meta = self.topics[topic]
-        fields = dict(self.store.fielddefs.get(meta.type, ((), ()))[1])
+        fields = dict(self.fielddefs.get(meta.type, ((), ()))[1])
         return "header" in fields
 
     def undefined(self, topic: str) -> LogError:
@@ -129,15 +140,40 @@ class RosMessageSource(Source):
                          "embedded in the log, not shipped with spinid); pass --msg-dir DIR "
                          f"holding {meta.type}.msg")
 
-    def decoder(self, topic: str, paths: list[str], deserialize: Callable[[bytes], object],
-                vectorised: bool) -> TopicDecoder:
+    def read_chunked(self, mcap: Path, requests: dict[str, list[str]], progress: bool
+                     ) -> dict[str, TopicData] | None:
+        """The MCAP fast path (:mod:`spinid.logs.sources.mcapchunks`); None if it does not
+        apply to this file."""
+        from spinid.logs.sources.mcapchunks import NotApplicable, read_chunked
+
+        decoders = {t: self.decoder(t, paths, True) for t, paths in requests.items()}
+        total = sum(self.topics[t].count for t in requests)
+        with tqdm(total=total, unit="msg", unit_scale=True, desc=self.path.name, leave=False,
+                  disable=not self.show_progress(progress)) as bar:
+            try:
+                read_chunked(mcap, requests, lambda topic, *block: decoders[topic]
+                             .add_block(*block), bar.update)
+            except NotApplicable:
+                return None
+        return {t: d.finish() for t, d in decoders.items()}
+
+    def deserializer(self, topic: str) -> Callable[[bytes], object]:
+        """The library's decoder for one topic's raw messages (the reference path)."""
+        msgtype = self.topics[topic].type
+        ros1 = self.ros1
+        return lambda raw: (self.store.deserialize_ros1 if ros1 else
+                            self.store.deserialize_cdr)(raw, msgtype)
+
+    def decoder(self, topic: str, paths: list[str], vectorised: bool) -> TopicDecoder:
+        """A batch decoder for ``paths`` of ``topic`` (vectorised, or the library's)."""
         meta = self.topics[topic]
-        walker = Walker(self.store.fielddefs, ros1=self.ros1) if vectorised else None
-        return TopicDecoder(self, topic, meta.type, paths, walker, deserialize)
+        walker = Walker(self.fielddefs, ros1=self.ros1) if vectorised else None
+        return TopicDecoder(self, topic, meta.type, paths, walker, self.deserializer(topic))
 
 
 class TopicDecoder:
-    """Collects one topic's raw messages and decodes them in batches of :data:`CHUNK`."""
+    """Collects one topic's raw messages and decodes them in batches of :data:`CHUNK`;
+    :meth:`finish` returns them in receive-time order (as rosbags' readers yield them)."""
 
     def __init__(self, source: Source, topic: str, msgtype: str, paths: list[str],
                  walker: Walker | None, deserialize: Callable[[bytes], object]) -> None:
@@ -156,6 +192,29 @@ class TopicDecoder:
         self.times.append(log_ns)
         if len(self.raws) >= CHUNK:
             self.flush()
+
+    def add_block(self, buf: bytes, offsets: np.ndarray, lengths: np.ndarray,
+                  log_ns: np.ndarray) -> None:
+        """Decode messages lying in one buffer at ``offsets`` (e.g. an MCAP chunk)."""
+        self.flush()
+        values = None
+        if self.requests and self.walker is not None:
+            try:
+                values = decode_block(buf, offsets, lengths, self.walker, self.msgtype,
+                                      self.requests)
+            except Unsupported:
+                self.walker = None
+            except Malformed as exc:
+                raise self.source.fail(f"topic {self.topic}: a {self.msgtype} message does "
+                                       f"not match its definition ({exc})") from None
+        if values is None:
+            self.raws = [buf[o:o + n] for o, n in zip(offsets.tolist(), lengths.tolist(),
+                                                       strict=True)]
+            self.times = log_ns.tolist()
+            self.flush()
+            return
+        self._parts.append(values)
+        self._time_parts.append(np.asarray(log_ns, dtype=np.int64))
 
     def flush(self) -> None:
         """Decode the queued messages."""
@@ -185,6 +244,7 @@ class TopicDecoder:
         self.flush()
         log_ns = (np.concatenate(self._time_parts) if self._time_parts
                   else np.zeros(0, dtype=np.int64))
+        order = None if (np.diff(log_ns) >= 0).all() else np.argsort(log_ns, kind="stable")
         fields = {}
         for key in self.requests:
             parts = [p[key] for p in self._parts]
@@ -193,4 +253,7 @@ class TopicDecoder:
                 [p if p.shape[1] == k else np.pad(p, ((0, 0), (0, k - p.shape[1])),
                                                   constant_values=np.nan) for p in parts]
             ) if parts else np.zeros((0, 0))
-        return TopicData(log_ns, fields)
+            if order is not None:
+                fields[key] = fields[key][order]
+        self._parts.clear()
+        return TopicData(log_ns if order is None else log_ns[order], fields)

@@ -21,7 +21,7 @@ from rosbags.typesys import get_types_from_idl, get_types_from_msg
 from tqdm import tqdm
 
 from spinid.logs.sources.base import RosMessageSource, TopicData, TopicMeta, ros_type
-from spinid.logs.typestore import completed_typestore
+from spinid.logs.typestore import completed_definitions
 
 MAGIC = b"\x89MCAP0\r\n"
 
@@ -85,7 +85,7 @@ class McapSource(RosMessageSource):
                 raise self.fail(f"schema {schema.name}: cannot parse embedded definition "
                                 f"({exc})") from None
         needed = {ros_type(s.name) for s in self.schemas.values()}
-        self.store, self.missing_types = completed_typestore(embedded, needed, msg_dirs,
+        self.fielddefs, self.missing_types = completed_definitions(embedded, needed, msg_dirs,
                                                              ros1=self.ros1)
         for cid, ch in self.channels.items():
             schema = self.schemas.get(ch.schema_id)
@@ -127,24 +127,28 @@ class McapSource(RosMessageSource):
             f"{self._stopped or 'end of data'}")
         return counts
 
+    def deserializer(self, topic: str):
+        """mcap-ros1-support's genpy decoder for ROS 1 topics, rosbags' for CDR ones."""
+        if not self.ros1:
+            return super().deserializer(topic)
+        chan = next(c for c in self.channels.values() if c.topic == topic)
+        return DecoderFactory().decoder_for("ros1", self.schemas[chan.schema_id])
+
     def read(self, requests: dict[str, list[str]], *, progress: bool = False,
              vectorised: bool = True) -> dict[str, TopicData]:
-        factory = DecoderFactory()
+        if vectorised and self.damaged is None and all(t in self.topics for t in requests):
+            out = self.read_chunked(self.path, requests, progress)
+            if out is not None:
+                return out
+        lost_requests = {t: p for t, p in requests.items() if t not in self.topics}
+        requests = {t: p for t, p in requests.items() if t in self.topics}  # cut off by damage
         decoders = {}
         by_channel = {}
-        lost_requests = {t: p for t, p in requests.items() if t not in self.topics}
-        requests = {t: p for t, p in requests.items() if t in self.topics}
         for topic, paths in requests.items():
-            msgtype = self.topics[topic].type
-            chans = [c for c in self.channels.values() if c.topic == topic]
-            if self.ros1:
-                decode = factory.decoder_for("ros1", self.schemas[chans[0].schema_id])
-            else:
-                def decode(raw, t=msgtype):
-                    return self.store.deserialize_cdr(raw, t)
-            decoders[topic] = self.decoder(topic, paths, decode, vectorised)
-            for c in chans:
-                by_channel[c.id] = decoders[topic]
+            decoders[topic] = self.decoder(topic, paths, vectorised)
+            for c in self.channels.values():
+                if c.topic == topic:
+                    by_channel[c.id] = decoders[topic]
         total = sum(self.topics[t].count for t in requests)
         bar = tqdm(total=total, unit="msg", unit_scale=True, desc=self.path.name,
                    disable=not self.show_progress(progress), leave=False)

@@ -22,7 +22,7 @@ from spinid.logs.sources.base import (
     ros_type,
 )
 from spinid.logs.sources.mcap import McapSource
-from spinid.logs.typestore import completed_typestore, make_typestore
+from spinid.logs.typestore import completed_definitions, make_typestore
 
 
 def _explain(exc: Exception) -> str:
@@ -55,17 +55,17 @@ class RosbagSource(RosMessageSource):
         else:
             self.format = "ros1-bag" if self.ros1 else f"ros2-{path.suffix.lstrip('.')}"
         try:
-            self.reader = AnyReader([path], default_typestore=make_typestore(msg_dirs,
-                                                                             ros1=self.ros1))
+            base = make_typestore(msg_dirs, ros1=self.ros1)
+            self.reader = AnyReader([path], default_typestore=base)
             self.reader.open()
         except Exception as exc:  # rosbags and its storage backends raise assorted errors
             raise DamagedLog(f"{path}: {_explain(exc)}") from None
         conns = self.reader.connections
         embedded = any(c.msgdef.format != MessageDefinitionFormat.NONE for c in conns)
         needed = {ros_type(c.msgtype) for c in conns}
-        self.store, self.missing_types = completed_typestore(
+        self.fielddefs, self.missing_types = completed_definitions(
             dict(self.reader.typestore.fielddefs) if embedded else {}, needed, msg_dirs,
-            ros1=self.ros1)
+            ros1=self.ros1, base=base)
         self._conns: dict[str, list] = {}
         for c in conns:
             self._conns.setdefault(c.topic, []).append(c)
@@ -82,14 +82,28 @@ class RosbagSource(RosMessageSource):
             raise self.fail(f"bag contains no messages ({len(self._conns)} topic(s) declared)")
         self.start_ns = self.reader.start_time
 
+    def _single_mcap(self) -> Path | None:
+        """The one uncompressed-payload .mcap file holding this ROS 2 bag, if any."""
+        if self.ros1:
+            return None
+        if self.path.is_file():
+            return self.path if self.path.suffix == ".mcap" else None
+        files = sorted(self.path.glob("*.mcap"))
+        modes = {r.compression_mode for r in self.reader.readers}
+        return files[0] if len(files) == 1 and modes <= {None, "", "file"} else None
+
     def read(self, requests: dict[str, list[str]], *, progress: bool = False,
              vectorised: bool = True) -> dict[str, TopicData]:
-        deser = self.store.deserialize_ros1 if self.ros1 else self.store.deserialize_cdr
+        mcap = self._single_mcap() if vectorised else None
+        if mcap is not None:
+            out = self.read_chunked(mcap, requests, progress)
+            if out is not None:
+                return out
         decoders = {}
         conns = []
         for topic, paths in requests.items():
             msgtype = self.topics[topic].type
-            dec = self.decoder(topic, paths, lambda raw, t=msgtype: deser(raw, t), vectorised)
+            dec = self.decoder(topic, paths, vectorised)
             for c in self._conns[topic]:
                 if ros_type(c.msgtype) == msgtype:
                     decoders[c.id] = dec
