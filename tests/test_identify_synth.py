@@ -5,8 +5,9 @@ rate loop for N >= 4 rotors; the tricopter spins passively) through the model of
 :mod:`spinid.model.dynamics`: eqs. (5)-(8) with first-order motor lag (eq. 13), rotor inertia,
 Ornstein-Uhlenbeck gust forces/moments as process noise. The logged signals get realistic
 sensor noise (position, velocity, attitude, gyro, rotor speeds) and the derivatives are
-computed from the NOISY logged signals by a centred Savitzky-Golay differentiator, as an
-ingester would. Batched over seeds: B flights cost about as much as one.
+computed from the NOISY logged signals by the ingester's own centred Savitzky-Golay
+differentiator (:mod:`spinid.logs.derivatives`, default window and order). Batched over
+seeds: B flights cost about as much as one.
 """
 
 from __future__ import annotations
@@ -17,17 +18,14 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy.signal import savgol_filter
 
 from spinid.logs import schema as S
+from spinid.logs.derivatives import make_differentiator
+from spinid.logs.profiles import DEFAULT_OPTIONS as INGEST_DEFAULTS
 from spinid.model import dynamics as dyn
 from spinid.model.airframe import AeroCoefficients, Airframe, load_airframe
 from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix
-from spinid.model.rotations import (
-    E3,
-    quat_multiply,
-    quat_to_rotmat,
-)
+from spinid.model.rotations import E3, quat_multiply
 
 PAPER_II = load_airframe("II")
 
@@ -47,11 +45,11 @@ class Noise:
     gust_tau_s: float = 0.4
 
 
-def savgol_derivative(x: np.ndarray, dt: float, window_s: float = 0.06,
-                      polyorder: int = 3) -> np.ndarray:
-    """Centred (zero-delay) Savitzky-Golay first derivative along axis 0."""
-    n = int(round(window_s / dt)) | 1
-    return savgol_filter(x, max(n, polyorder + 2 | 1), polyorder, deriv=1, delta=dt, axis=0)
+def savgol_derivative(x: np.ndarray, dt: float) -> np.ndarray:
+    """The ingester's zero-lag Savitzky-Golay differentiator with its default settings."""
+    rate = 1.0 / dt
+    return make_differentiator(INGEST_DEFAULTS["derivative_window_s"],
+                               int(INGEST_DEFAULTS["derivative_polyorder"]), rate, rate).apply(x)
 
 
 def quad_airframe(arm_m: float = 0.15) -> Airframe:
@@ -79,10 +77,48 @@ def random_aero(rng: np.random.Generator, af: Airframe, spin_radps: float = 7.0,
                             residual_rate=B)
 
 
+# Small batched kernels for the integration loop (numpy's general functions spend most of
+# their time in axis bookkeeping at batch sizes of a few); test_generator_is_consistent...
+# checks the result against spinid.model.dynamics.
+
+
 def _cross(a, b):
-    return np.column_stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
-                            a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
-                            a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]])
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def _rotmat(q):
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    R = np.empty((q.shape[0], 3, 3))
+    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    R[:, 0, 1] = 2 * (x * y - w * z)
+    R[:, 0, 2] = 2 * (x * z + w * y)
+    R[:, 1, 0] = 2 * (x * y + w * z)
+    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    R[:, 1, 2] = 2 * (y * z - w * x)
+    R[:, 2, 0] = 2 * (x * z - w * y)
+    R[:, 2, 1] = 2 * (y * z + w * x)
+    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return R
+
+
+def _qstep(q, w, dt):
+    """``q ⊗ exp(w dt / 2)`` (eq. 6 for constant w), renormalised."""
+    rate = np.sqrt(np.einsum("bi,bi->b", w, w))
+    half = 0.5 * rate * dt
+    c = np.cos(half)
+    k = np.where(rate > 0, np.sin(half) / np.where(rate > 0, rate, 1.0), 0.5 * dt)
+    bx, by, bz = k * w[:, 0], k * w[:, 1], k * w[:, 2]
+    aw, ax, ay, az = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    out = np.empty_like(q)
+    out[:, 0] = aw * c - ax * bx - ay * by - az * bz
+    out[:, 1] = aw * bx + ax * c + ay * bz - az * by
+    out[:, 2] = aw * by - ax * bz + ay * c + az * bx
+    out[:, 3] = aw * bz + ax * by - ay * bx + az * c
+    return out / np.sqrt(np.einsum("bi,bi->b", out, out))[:, None]
 
 
 def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 100.0,
@@ -153,18 +189,23 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
     def f_dot_of(f, u):
         return dyn.motor_lag_derivative(f, u, af.motor_time_constant_s)
 
-    def plant(v, q, w, f, u, f_dot, gust_f, gust_m):
+    Jinv = np.linalg.inv(J)
+
+    def plant(v, R, w, f, u, gust_f, gust_m):
         """Translational (eq. 5) and rotational (eq. 7) accelerations; rotor speeds."""
-        R = quat_to_rotmat(q)
         rs = np.sqrt(f / kt)
-        F, tau = dyn.body_wrench(M, f)
-        tau_ip = dyn.rotor_inertia_moment(w, rs, f_dot / (2.0 * kt * rs), dirs, Ir)
+        wrench = f @ M.T                                   # [F, tau] = M f (eq. 1)
+        h = Ir * (rs @ dirs)                               # rotor momentum along z_B
+        h_dot = Ir * ((f_dot_of(f, u) / (2.0 * kt * rs)) @ dirs)
+        tau_ip = -_cross(w, h[:, None] * E3)               # tau_ip = -w x h_r - h_r_dot
+        tau_ip[:, 2] -= h_dot
         v_b = np.einsum("bji,bj->bi", R, v)
         tau_aero = C + np.einsum("bij,bj->bi", AV, v_b) + np.einsum("bij,bj->bi", BW, w)
-        w_dot = dyn.angular_acceleration(w, tau + gust_m, tau_ip, tau_aero, J)
-        acc_b = F[:, None] / m * E3 - np.einsum("bij,bj->bi", D, v_b)
+        net = wrench[:, 1:] + gust_m + tau_ip - _cross(w, w @ J.T) - tau_aero
+        w_dot = net @ Jinv.T
+        acc_b = wrench[:, :1] / m * E3 - np.einsum("bij,bj->bi", D, v_b)
         v_dot = np.einsum("bij,bj->bi", R, acc_b) - g * E3 + gust_f / m
-        return v_dot, w_dot, rs, R
+        return v_dot, w_dot, rs
 
     steps = int(round((duration_s + settle_s) / dt_s))
     # process noise drawn per seed up front, so a flight does not depend on its batch mates
@@ -178,7 +219,7 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
         t = k * dt_s
         pr, vr, ar = reference(t)
         a_des = ar + kp * (pr - p) + kd * (vr - v) + g * E3
-        R = quat_to_rotmat(q)
+        R = _rotmat(q)
         zb = R[:, :, 2]
         F_des = np.einsum("bi,bi->b", a_des, zb) * m
         z_des = a_des / np.linalg.norm(a_des, axis=1, keepdims=True)
@@ -193,7 +234,7 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
         u = np.clip(u, af.thrust_min_n, af.thrust_max_n)
         # explicit midpoint (RK2) step of the plant with u and gusts held over the step;
         # the first-order motor lag (eq. 13) is integrated exactly
-        v_dot, w_dot, rs, R_k = plant(v, q, w, f, u, f_dot_of(f, u), gust_f, gust_m)
+        v_dot, w_dot, rs = plant(v, R, w, f, u, gust_f, gust_m)
         if k % every == 0 and t >= settle_s - 1e-9:
             rec["t"].append(t - settle_s)
             rec["p"].append(p.copy())
@@ -202,16 +243,15 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
             rec["w"].append(w.copy())
             rec["rs"].append(rs.copy())
             rec["u"].append(u.copy())
-            rec["sf"].append(np.einsum("bji,bj->bi", R_k, v_dot + g * E3))
+            rec["sf"].append(np.einsum("bji,bj->bi", R, v_dot + g * E3))
         h = 0.5 * dt_s
         f_mid = u + (f - u) * lag_half
         v_mid, w_mid = v + h * v_dot, w + h * w_dot
-        q_mid = dyn.quaternion_step(q, w, h)
-        v_dot2, w_dot2, _, _ = plant(v_mid, q_mid, w_mid, f_mid, u, f_dot_of(f_mid, u),
-                                     gust_f, gust_m)
+        v_dot2, w_dot2, _ = plant(v_mid, _rotmat(_qstep(q, w, h)), w_mid, f_mid, u, gust_f,
+                                  gust_m)
         p = p + dt_s * v_mid
         v = v + dt_s * v_dot2
-        q = dyn.quaternion_step(q, w_mid, dt_s)
+        q = _qstep(q, w_mid, dt_s)
         w = w + dt_s * w_dot2
         f = u + (f - u) * lag_full
         gust_f = a_ou * gust_f + b_ou * noise.gust_force_n * shocks[k, :, :3]
@@ -267,18 +307,39 @@ def paper_quad_flights() -> tuple[Airframe, tuple[pd.DataFrame, ...]]:
 # ------------------------------------------------------------------ checks of the generator
 
 
+AERO = random_aero(np.random.default_rng(0), PAPER_II)
+M3 = allocation_matrix(PAPER_II)
+
+
+def dyn_body_velocity(df: pd.DataFrame) -> np.ndarray:
+    from spinid.model.rotations import rotate_world_to_body
+
+    return rotate_world_to_body(df[S.QUATERNION].to_numpy(), df[S.VELOCITY].to_numpy())
+
+
 def test_generator_is_consistent_with_the_model():
     """The noise-free part of the logged derivatives obeys eqs. (5) and (7) to filter accuracy."""
     quiet = Noise(0, 0, 0, 0, 0, 0, 0.0, 0.0)
-    (df,) = simulate(PAPER_II, seeds=[1], duration_s=6.0, noise=quiet)
+    (df,) = simulate(PAPER_II.with_aero(AERO), seeds=[1], duration_s=6.0, noise=quiet)
     qc = df[S.QUATERNION].to_numpy()
     v_w = df[S.VELOCITY].to_numpy()
     F = PAPER_II.thrust_coefficient_n_s2 * (df[S.rotor_speed(3)].to_numpy() ** 2).sum(1)
-    pred = dyn.translational_acceleration(qc, v_w, F, PAPER_II.mass_kg,
-                                          PAPER_II.aero.drag_over_mass)
+    pred = dyn.translational_acceleration(qc, v_w, F, PAPER_II.mass_kg, AERO.drag_over_mass)
     err = pred - df[S.ACCELERATION].to_numpy()
     assert np.sqrt(np.mean(err[20:-20] ** 2)) < 0.03
-    assert abs(df[S.ANGULAR_RATE[2]].iloc[-1]) > 1.0     # the tricopter keeps spinning
+    w = df[S.ANGULAR_RATE].to_numpy()
+    rs = df[S.rotor_speed(3)].to_numpy()
+    _, tau = dyn.body_wrench(M3, PAPER_II.thrust_coefficient_n_s2 * rs**2)
+    tau_ip = dyn.rotor_inertia_moment(w, rs, df[S.rotor_accel(3)].to_numpy(),
+                                      PAPER_II.rotor_spin_directions,
+                                      PAPER_II.rotor_inertia_kg_m2)
+    aero = AERO.residual_or_zero()
+    tau_aero = dyn.aero_residual_moment(dyn_body_velocity(df), w, *aero)
+    w_dot = dyn.angular_acceleration(w, tau, tau_ip, tau_aero, PAPER_II.inertia_kg_m2)
+    err = w_dot - df[S.ANGULAR_ACCELERATION].to_numpy()
+    scale = np.sqrt(np.mean(df[S.ANGULAR_ACCELERATION].to_numpy() ** 2))
+    assert np.sqrt(np.mean(err[20:-20] ** 2)) < 0.05 * scale
+    assert abs(w[-1, 2]) > 1.0                          # the tricopter keeps spinning
 
 
 def test_seeds_are_deterministic_and_distinct():

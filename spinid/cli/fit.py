@@ -98,13 +98,19 @@ def _fmt(value, stderr) -> str:
     return "\n".join("    " + _fmt(a, b) for a, b in zip(v, s, strict=True))
 
 
-def _monotone(t: np.ndarray) -> np.ndarray:
-    """Concatenated logs' times laid end to end (for plots)."""
+def _plot_series(t: np.ndarray, *series: np.ndarray) -> tuple[np.ndarray, ...]:
+    """For plots: concatenated logs laid end to end in time, and a NaN row at every gap
+    (left-out samples, segment or log boundaries) so lines are not drawn across it."""
     t = np.asarray(t, dtype=float).copy()
-    jumps = np.flatnonzero(np.diff(t) < 0) + 1
-    for j in jumps:
-        t[j:] += t[j - 1] - t[j] + float(np.median(np.diff(t[:j])))
-    return t
+    step = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    for j in np.flatnonzero(np.diff(t) < 0) + 1:
+        t[j:] += t[j - 1] - t[j] + step
+    gaps = np.flatnonzero(np.diff(t) > 1.5 * step) + 1
+    out = [np.insert(t, gaps, np.nan)]
+    for s in series:
+        s = np.asarray(s, dtype=float)
+        out.append(np.insert(s, gaps, np.nan, axis=0))
+    return tuple(out)
 
 
 # ------------------------------------------------------------------ fit logs
@@ -262,15 +268,16 @@ def _fit_report(rep, tables, paths: list[Path], path: Path) -> None:
                 "group's conditional information matrix per sample.")
     doc.table(pd.DataFrame(diag), caption="Per-group information")
     data = rep.data.subset(rep.selection.mask)
-    t = _monotone(data.t)
     drag, resid = rep.drag_estimator, rep.residual_estimator
+    t, r_d, r_w = _plot_series(data.t, drag.target(data) - drag.predict(data),
+                               resid.target(data) - resid.predict(data))
     doc.section("Fit residuals")
-    doc.figure(plots.residuals_over_time(t, {
-        "eta_D - (D/m) v_B (eq. 10)": drag.target(data) - drag.predict(data)},
-        ylabel="[m/s²]"), caption="Translational residual after the drag fit")
-    doc.figure(plots.residuals_over_time(t, {
-        "eta_omega - tau_aero (eq. 11)": resid.target(data) - resid.predict(data)},
-        ylabel="[N m]"), caption="Rotational residual after the residual fit")
+    doc.figure(plots.residuals_over_time(t, {"eta_D - (D/m) v_B (eq. 10)": r_d},
+                                         ylabel="[m/s²]"),
+               caption="Translational residual after the drag fit")
+    doc.figure(plots.residuals_over_time(t, {"eta_omega - tau_aero (eq. 11)": r_w},
+                                         ylabel="[N m]"),
+               caption="Rotational residual after the residual fit")
     fitted = held_out(tables, rep.airframe.with_aero(rep.aero()), rep.allocation)
     _prediction_figures(doc, fitted, "in-sample")
     if rep.spin is not None:
@@ -288,17 +295,18 @@ def _prediction_figures(doc, res, label: str) -> None:
     from spinid.report import plots
     from spinid.validate.heldout import TIER_LABELS
 
-    t = _monotone(res.t)
     doc.section(f"Predicted vs measured ({label})",
                 f"Model input: {res.input_source}; omega_dot label: {res.label_source}.")
-    doc.figure(plots.predicted_vs_measured(
-        t, res.measured["a_B"], {TIER_LABELS[k]: v for k, v in res.predicted["a_B"].items()
-                                 if k != "drag_residual"}, units="m/s²", quantity="a_B"),
-        caption="Body-frame translational acceleration")
-    doc.figure(plots.predicted_vs_measured(
-        t, res.measured["omega_dot"], {TIER_LABELS[k]: v for k, v in
-                                       res.predicted["omega_dot"].items() if k != "drag"},
-        units="rad/s²", quantity=r"\dot\omega"), caption="Angular acceleration")
+    # a_B: the residual tier equals the drag tier; omega_dot: the drag tier equals rigid body
+    for key, skip, units, sym, caption in (
+            ("a_B", "drag_residual", "m/s²", "a_B", "Body-frame translational acceleration"),
+            ("omega_dot", "drag", "rad/s²", r"\dot\omega", "Angular acceleration")):
+        tiers = [k for k in res.predicted[key] if k != skip]
+        t, meas, *pred = _plot_series(res.t, res.measured[key],
+                                      *[res.predicted[key][k] for k in tiers])
+        doc.figure(plots.predicted_vs_measured(
+            t, meas, {TIER_LABELS[k]: p for k, p in zip(tiers, pred, strict=True)},
+            units=units, quantity=sym), caption=caption)
 
 
 # ------------------------------------------------------------------ fit bench / motor

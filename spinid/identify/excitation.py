@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spinid.identify.data import FlightData
+from spinid.identify.data import SEGMENT_STRIDE, FlightData
 from spinid.identify.regression import segment_slices
 
 
@@ -33,11 +33,23 @@ class Selection:
         return int(self.mask.sum())
 
 
-def usable_mask(data: FlightData, *, edge_s: float = 0.1, airborne_ratio: float = 0.3
-                ) -> np.ndarray:
+def airborne(sum_sq: np.ndarray, ratio: float = 0.2) -> np.ndarray:
+    """Samples of one log whose ``sum_i varpi_i^2`` exceeds ``ratio`` times its typical
+    in-flight value: the median over samples with the motors clearly running (above 5 % of
+    the 99th percentile, which leaves out ground idle). Non-finite -> False."""
+    finite = np.isfinite(sum_sq)
+    if not finite.any():
+        return finite
+    vals = sum_sq[finite]
+    running = vals[vals > 0.05 * np.percentile(vals, 99)]
+    ref = float(np.median(running)) if running.size else 0.0
+    return finite & (np.where(finite, sum_sq, 0.0) > ratio * ref)
+
+
+def usable_mask(data: FlightData, *, edge_s: float = 0.1) -> np.ndarray:
     """Finite samples at least ``edge_s`` from a segment edge (where the smoothing
-    differentiator is one-sided) and, when rotor speeds are logged, airborne: ``sum varpi^2``
-    above ``airborne_ratio`` times its 90th percentile (excludes ground idle)."""
+    differentiator is one-sided) and, when rotor speeds are logged, :func:`airborne` (judged
+    per log, so a slow log next to an aggressive one keeps its hover samples)."""
     ok = np.all(np.isfinite(data.v_body), 1) & np.all(np.isfinite(data.omega), 1)
     ok &= np.all(np.isfinite(data.q), 1)
     for sl in segment_slices(data.segment, data.n):
@@ -46,10 +58,10 @@ def usable_mask(data: FlightData, *, edge_s: float = 0.1, airborne_ratio: float 
             ok[sl] &= (t >= t[0] + edge_s) & (t <= t[-1] - edge_s)
     if data.rotor_speed is not None:
         sq = np.sum(data.rotor_speed**2, axis=1)
-        finite = np.isfinite(sq)
-        ok &= finite
-        if finite.any():
-            ok &= np.where(finite, sq, 0.0) >= airborne_ratio * np.percentile(sq[finite], 90)
+        log = data.segment // SEGMENT_STRIDE
+        for k in np.unique(log):
+            rows = log == k
+            ok[rows] &= airborne(sq[rows])
     return ok
 
 

@@ -140,7 +140,8 @@ def _spin(tables: Sequence[pd.DataFrame], options: FitOptions):
         if best is None or res.omega_z_std_radps < best[0].omega_z_std_radps:
             best = (res, k)
     if best is None:
-        return None, None, "; ".join(reasons)
+        more = f" (and the same for {len(reasons) - 1} more log(s))" if len(reasons) > 1 else ""
+        return None, None, reasons[0] + more
     return best[0], best[1], None
 
 

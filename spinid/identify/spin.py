@@ -7,8 +7,8 @@ candidate when
 
 * the vehicle is slow: at least 98 % of its samples have ``|v| <= max_speed_mps``;
 * level: at least 98 % have a tilt ``acos(R_33) <= max_tilt_deg``;
-* airborne (rotor speeds logged): all samples have ``sum varpi^2`` above 30 % of its
-  90th percentile in the log;
+* airborne (rotor speeds logged): every sample passes
+  :func:`~spinid.identify.excitation.airborne`;
 * spinning and settled: ``|Omega_z_bar| >= min_spin_radps`` and the means of the first and
   last thirds differ by at most ``max(0.15 |Omega_z_bar|, 0.3 rad/s)`` (no spin-up trend).
 
@@ -26,6 +26,7 @@ import pandas as pd
 
 from spinid.errors import IdentificationError
 from spinid.identify.data import table_source
+from spinid.identify.excitation import airborne
 from spinid.identify.regression import segment_slices
 from spinid.logs import schema as S
 from spinid.model.rotations import quat_to_rotmat
@@ -113,13 +114,10 @@ def estimate_spin_rate(table: pd.DataFrame, window: tuple[float, float] | None =
     speed_ok = np.linalg.norm(v, axis=1) <= max_speed_mps
     tilt = np.degrees(np.arccos(np.clip(quat_to_rotmat(q)[:, 2, 2], -1.0, 1.0)))
     level_ok = tilt <= max_tilt_deg
-    airborne = np.isfinite(wz)
+    flying = np.isfinite(wz)
     n_rot = S.count_rotors(table.columns)
     if n_rot:
-        sq = np.sum(table[S.rotor_speed(n_rot)].to_numpy(dtype=float) ** 2, axis=1)
-        fin = np.isfinite(sq)
-        if fin.any():
-            airborne &= fin & (np.where(fin, sq, 0.0) >= 0.3 * np.percentile(sq[fin], 90))
+        flying &= airborne(np.sum(table[S.rotor_speed(n_rot)].to_numpy(dtype=float) ** 2, 1))
     segments = table[S.SEGMENT].to_numpy() if S.SEGMENT in table.columns else None
 
     best = None
@@ -139,7 +137,7 @@ def estimate_spin_rate(table: pd.DataFrame, window: tuple[float, float] | None =
                        - _rolling_mean(w, third)[: mean.size])
         ok = (_rolling_mean(speed_ok[sl].astype(float), n) >= 0.98)
         ok &= _rolling_mean(level_ok[sl].astype(float), n) >= 0.98
-        ok &= _rolling_mean(airborne[sl].astype(float), n) >= 1.0 - 1e-9
+        ok &= _rolling_mean(flying[sl].astype(float), n) >= 1.0 - 1e-9
         ok &= np.abs(mean) >= min_spin_radps
         ok &= drift <= np.maximum(0.15 * np.abs(mean), 0.3)
         if not ok.any():
