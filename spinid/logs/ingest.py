@@ -156,7 +156,8 @@ def build_table(src: Source, plan: Plan, *, rate_hz: float | None = None,
     """
     opts = plan.profile.options
     if loaded is None:
-        streams, warns, _ = load_streams(src, plan, progress=progress, vectorised=vectorised)
+        streams, warns = load_streams(src, plan, progress=progress,   # raw data freed here
+                                      vectorised=vectorised)[:2]
     else:
         streams, warns = loaded
     if not streams:
