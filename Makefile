@@ -3,7 +3,7 @@ PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: install test test-all lint bench clean
+.PHONY: install test test-all lint bench clean datasets dataset-files datasets-check datasets-sums reproduce
 
 install: $(BIN)/spinid
 
@@ -27,3 +27,40 @@ bench: install
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache
+
+# ---------------------------------------------------------------- bundled data and the main job
+include datasets/datasets.mk
+
+# Rebuild every bundled dataset file from its seed (datasets/datasets.mk), then check the bytes.
+datasets: install
+	rm -f $(DATASET_FILES)
+	$(MAKE) --no-print-directory dataset-files
+	cd $(DATASETS) && sha256sum --check --quiet $(CURDIR)/datasets/SHA256SUMS
+	@echo "datasets: every file rebuilt byte-for-byte (datasets/SHA256SUMS)"
+
+dataset-files: $(DATASET_FILES)
+
+# The same rebuild into a temporary directory; the committed files are left untouched.
+datasets-check: install
+	@tmp=$$(mktemp -d) && $(MAKE) --no-print-directory dataset-files DATASETS=$$tmp \
+	  && cd $$tmp && sha256sum --check --quiet $(CURDIR)/datasets/SHA256SUMS \
+	  && echo "datasets-check: rebuilt in $$tmp, identical to datasets/SHA256SUMS"
+
+# Maintainers: rewrite the checksum manifest after an intended change of the datasets.
+datasets-sums:
+	cd datasets && sha256sum $(patsubst datasets/%,%,$(DATASET_FILES)) > SHA256SUMS
+
+# The main job on the bundled data: fit -> held-out validation -> alpha sweep, reports in reports/.
+REPORTS ?= reports
+FIT_LOGS = $(wildcard datasets/fit/II/*.mcap)
+HELDOUT_LOGS = $(wildcard datasets/heldout/II/*.mcap)
+SWEEP_ARGS ?= --alpha-range 0.40:0.90:0.05 --speeds 2,3,4,5 --duration 8 --jobs 2
+
+reproduce: install
+	@mkdir -p $(REPORTS)
+	$(BIN)/spinid fit logs $(FIT_LOGS) --airframe II -o $(REPORTS)/params_II.toml \
+	  --report $(REPORTS)/fit.html
+	$(BIN)/spinid validate held-out $(HELDOUT_LOGS) --airframe II \
+	  --params $(REPORTS)/params_II.toml -o $(REPORTS)/validate.csv --report $(REPORTS)/validate.html
+	$(BIN)/spinid sweep-alpha $(SWEEP_ARGS) -o $(REPORTS)/sweep.csv --report $(REPORTS)/sweep.html
+	@echo "reproduce: reports in $(REPORTS)/ (fit.html, validate.html, sweep.html)"
