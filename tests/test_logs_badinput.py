@@ -59,6 +59,14 @@ def expect_error(capsys, path, pattern, tmp_path, *extra):
     assert not (tmp_path / "out.parquet").exists()
 
 
+def expect_warning(capsys, path, needle, tmp_path):
+    """The CLI ingests (exit 0) and prints the repair as a one-line warning."""
+    rc, out, err = cli(capsys, path, "-o", tmp_path / "repaired.parquet")
+    assert rc == 0 and out.startswith("wrote ")
+    lines = [x for x in err.splitlines() if needle in x]
+    assert lines and all(x.startswith("spinid: warning: ") for x in lines), err
+
+
 def _kwargs(extra):
     kw = {}
     for flag, value in zip(extra[::2], extra[1::2], strict=True):
@@ -141,22 +149,24 @@ def test_corrupted_mcap_middle_keeps_the_readable_prefix(good, tmp_path):
     assert df[schema.TIME].iloc[-1] < 3.9
 
 
-def test_truncated_ulog_warns(shared_data, tmp_path):
+def test_truncated_ulog_warns(capsys, shared_data, tmp_path):
     data = (shared_data / "px4" / "quadrotor_local.ulg").read_bytes()
     path = tmp_path / "cut.ulg"
     path.write_bytes(data[: len(data) // 2])
     df = read_log(path)
     assert any("cut.ulg: ULog is truncated (its last message is cut off at byte" in w
                for w in df.attrs["spinid"]["warnings"])
+    expect_warning(capsys, path, "ULog is truncated", tmp_path)
 
 
-def test_truncated_csv_drops_the_partial_row(tmp_path, flight):
+def test_truncated_csv_drops_the_partial_row(capsys, tmp_path, flight):
     path = write_neurobem_csv(tmp_path / "m.csv", Flight(n_rotors=4))
     text = path.read_text()
     path.write_text(text[: len(text) - 200])
     df = read_log(path)
     assert any(w.startswith(f"{path}: columns (") and "1 NaN/Inf or invalid sample(s)" in w
                for w in df.attrs["spinid"]["warnings"])
+    expect_warning(capsys, path, "1 NaN/Inf or invalid sample(s)", tmp_path)
 
 
 # ------------------------------------------------------------------ empty / not a bag
@@ -259,14 +269,14 @@ def test_all_nan_required_signal_is_an_error(capsys, flight, tmp_path):
                               r"NaN/Inf or flagged invalid", tmp_path)
 
 
-def test_out_of_order_and_duplicated_stamps_are_repaired(flight, tmp_path):
+def test_out_of_order_and_duplicated_stamps_are_repaired(capsys, flight, tmp_path):
     def shuffle(items):
         items = list(items)                                  # receive times stay in order
         items[100], items[101] = (items[100][0], items[101][1]), (items[101][0], items[100][1])
         items[500] = (items[500][0], items[499][1])           # header stamp duplicated
         return items
-    msgs, store = with_imu(flight, shuffle)
-    df = read_log(write_rosbag(tmp_path / "order", msgs, store))
+    bag = write_rosbag(tmp_path / "order", *with_imu(flight, shuffle))
+    df = read_log(bag)
     warns = df.attrs["spinid"]["warnings"]
     assert any("topic /spinid/imu (angular_rate): 1 timestamp(s) out of order (largest step "
                "back 0.0020 s); samples sorted by time" in w for w in warns), warns
@@ -274,15 +284,18 @@ def test_out_of_order_and_duplicated_stamps_are_repaired(flight, tmp_path):
                for w in warns)
     t = df[schema.TIME].to_numpy()
     np.testing.assert_allclose(df[schema.ANGULAR_RATE], flight.omega_b(t), atol=2e-3)
+    expect_warning(capsys, bag, "out of order", tmp_path)
+    expect_warning(capsys, bag, "duplicated timestamp", tmp_path)
 
 
-def test_clock_jump_falls_back_to_receive_time(flight, tmp_path):
+def test_clock_jump_falls_back_to_receive_time(capsys, flight, tmp_path):
     def jump(items):
         for ns, msg in items:
             if ns >= 2 * NS:                         # sensor clock re-synced mid-flight
                 msg.header.stamp.sec += 3600
         return items
-    df = read_log(write_rosbag(tmp_path / "jump", *with_imu(flight, jump)))
+    bag = write_rosbag(tmp_path / "jump", *with_imu(flight, jump))
+    df = read_log(bag)
     warns = df.attrs["spinid"]["warnings"]
     assert any("jump: topic /spinid/imu (angular_rate): clock jump, header.stamp jumps "
                "3600.000 s against the receive time at t=2.000 s" in w and
@@ -290,6 +303,19 @@ def test_clock_jump_falls_back_to_receive_time(flight, tmp_path):
     assert df.attrs["spinid"]["signals"]["angular_rate"]["time"] == "log time"
     t = df[schema.TIME].to_numpy()
     np.testing.assert_allclose(df[schema.ANGULAR_RATE], flight.omega_b(t), atol=1e-9)
+    expect_warning(capsys, bag, "clock jump", tmp_path)
+
+
+def test_clock_drift_is_not_a_jump(flight, tmp_path):
+    """Sim-time stamps recorded on a wall clock running 25% faster drift apart steadily."""
+    store = make_typestore()
+    msgs = sim_messages(flight, store)
+    wall = {k: [int(ns * 1.25) + 1_700_000_000 * NS for ns, _ in items]
+            for k, (_, items) in msgs.items()}
+    df = read_log(write_rosbag(tmp_path / "drift", msgs, store, log_times=wall))
+    assert df.attrs["spinid"]["warnings"] == []
+    assert df.attrs["spinid"]["signals"]["angular_rate"]["time"] == "header.stamp"
+    assert df[schema.TIME].iloc[-1] == pytest.approx(4.0)
 
 
 def test_backward_clock_jump_without_fallback_is_an_error(capsys, tmp_path):

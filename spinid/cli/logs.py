@@ -28,7 +28,7 @@ def inspect(
 ) -> None:
     """Show topics, types, counts, rates, duration, the detected profile, the canonical
     signals available and problems found."""
-    from spinid.logs.inspect import inspect_log
+    from spinid.logs.inspection import inspect_log
 
     report = inspect_log(log, msg_dirs=msg_dir or ())
     typer.echo(json.dumps(report.to_dict(), indent=2) if as_json else report.to_text())

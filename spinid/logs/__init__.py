@@ -52,6 +52,8 @@ topic/column and what is wrong.
 """
 
 from spinid.logs.ingest import read_log, read_logs
+from spinid.logs.inspection import LogInspection, inspect_log
 from spinid.logs.table import concat_tables, read_table, write_table
 
-__all__ = ["concat_tables", "read_log", "read_logs", "read_table", "write_table"]
+__all__ = ["LogInspection", "concat_tables", "inspect_log", "read_log", "read_logs",
+           "read_table", "write_table"]

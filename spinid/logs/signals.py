@@ -188,11 +188,12 @@ def clean_stream(s: Stream, label: str, ref_ns: int, clock_jump_s: float) -> Str
     limit = clock_jump_s * 1e9
     alt = s.log_ns if s.time_source != "log time" else None
     if alt is not None:
-        # the stamp clock against the receive clock: latency jitters, a jump is a step
+        # the stamp clock against the receive clock: latency jitters and clocks drift
+        # (sim time vs wall time), a jump is one step of the offset between samples
         offset = t - alt
-        moved = np.flatnonzero(np.abs(offset - offset[0]) > limit)
+        moved = np.flatnonzero(np.abs(np.diff(offset)) > limit)
         if moved.size:
-            i = int(moved[0])
+            i = int(moved[0]) + 1
             what = (f"{label}: clock jump, {s.time_source} jumps "
                     f"{(offset[i] - offset[i - 1]) * 1e-9:.3f} s against the receive time "
                     f"at t={rel(alt[i]):.3f} s (sample {i})")
