@@ -47,8 +47,16 @@ The canonical table
   zero lag), warnings (every repair made: salvaged files, sorted or duplicated stamps, clock
   jumps, NaN runs, dropped signals), ingest options.
 
+Decoding: requested fields are read straight from the serialized bytes, vectorised with
+numpy (:mod:`spinid.logs.rawdecode`, proven equal to rosbags' and mcap-ros1-support's
+decoders); indexed MCAP files are read chunk by chunk through the mcap library without a
+Python object per message (:mod:`spinid.logs.sources.mcapchunks`). Raw messages are held
+only a batch at a time, so peak memory stays near the size of the output table.
+
 Bad input raises :class:`spinid.errors.LogError` with one line naming the file, the
-topic/column and what is wrong.
+topic/column and what is wrong; repairs (salvaged prefixes of truncated files, sorted or
+de-duplicated stamps, clock-jump fallbacks, dropped NaN runs) are warnings in the metadata,
+printed by the CLI.
 """
 
 from spinid.logs.ingest import read_log, read_logs

@@ -237,8 +237,8 @@ def load_profile(name_or_path: str | Path) -> Profile:
 def apply_topic_map(base: Profile | None, data: dict, origin: str) -> Profile:
     """Overlay a user topic map (parsed TOML ``data`` from ``origin``) on ``base``.
 
-    With ``base=None`` the map alone must form a profile; its format defaults to ``fmt``
-    in ``data`` or is filled in by the caller.
+    With ``base=None`` the map alone must form a complete profile (``format`` given in
+    ``data``; :func:`spinid.logs.resolve.choose_plan` fills in the log's).
     """
     _check_top(origin, data)
     if base is None:

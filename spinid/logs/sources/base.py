@@ -106,7 +106,6 @@ class RosMessageSource(Source):
     def __init__(self, path: Path) -> None:
         super().__init__(path)
         self.fielddefs: dict = {}          # definitions of this log's types (embedded win)
-        self.missing_types: set[str] = set()
         self._store = None
 
     @property

@@ -23,8 +23,6 @@ from tqdm import tqdm
 from spinid.logs.sources.base import RosMessageSource, TopicData, TopicMeta, ros_type
 from spinid.logs.typestore import completed_definitions
 
-MAGIC = b"\x89MCAP0\r\n"
-
 
 def mcap_profile(path: Path) -> str | None:
     """The profile string of an MCAP file's header record (None if not MCAP)."""
@@ -85,7 +83,7 @@ class McapSource(RosMessageSource):
                 raise self.fail(f"schema {schema.name}: cannot parse embedded definition "
                                 f"({exc})") from None
         needed = {ros_type(s.name) for s in self.schemas.values()}
-        self.fielddefs, self.missing_types = completed_definitions(embedded, needed, msg_dirs,
+        self.fielddefs, _missing = completed_definitions(embedded, needed, msg_dirs,
                                                              ros1=self.ros1)
         for cid, ch in self.channels.items():
             schema = self.schemas.get(ch.schema_id)

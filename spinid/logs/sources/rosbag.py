@@ -63,7 +63,7 @@ class RosbagSource(RosMessageSource):
         conns = self.reader.connections
         embedded = any(c.msgdef.format != MessageDefinitionFormat.NONE for c in conns)
         needed = {ros_type(c.msgtype) for c in conns}
-        self.fielddefs, self.missing_types = completed_definitions(
+        self.fielddefs, _missing = completed_definitions(
             dict(self.reader.typestore.fielddefs) if embedded else {}, needed, msg_dirs,
             ros1=self.ros1, base=base)
         self._conns: dict[str, list] = {}
