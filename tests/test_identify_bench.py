@@ -71,3 +71,17 @@ def test_motor_time_constant_from_command_vs_rotor_speed():
     assert est.score(tab) > 0.99
     with pytest.raises(LogError, match="lacks thrust_cmd"):
         MotorLagEstimator(PAPER_II).fit(tab.drop(columns=[f"thrust_cmd_{i}_n" for i in (1, 2, 3)]))
+
+
+def test_fit_bench_cli(tmp_path, capsys):
+    import json
+
+    from spinid.cli import main
+
+    p = write_bench(tmp_path / "bench.csv")
+    assert main(["fit", "bench", str(p), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["thrust_coefficient_n_s2"] == pytest.approx(K_T, rel=0.01)
+    assert out["torque_coefficient_m"] == pytest.approx(KAPPA, rel=0.02)
+    assert main(["fit", "bench", str(tmp_path / "nope.csv")]) == 2
+    assert "nope.csv: no such file" in capsys.readouterr().err

@@ -16,7 +16,9 @@ every result says which one it used:
   simulate-and-recover study, while fixed-b intervals cover at about their nominal rate.
 * ``"bootstrap"``: moving-block bootstrap (Kunsch 1989) with blocks of the same length
   ``b n`` that never straddle a segment boundary; its variance is asymptotically the
-  Bartlett HAC's with that bandwidth, so the same fixed-b critical value is used.
+  Bartlett HAC's with that bandwidth, so the same fixed-b critical value is used. Huber
+  replicates take 5 IRLS steps from the full-sample estimate (a few-step M-estimator has
+  the same limit distribution as the fully iterated one).
 
 Autocovariances never cross a segment boundary (separate logs/segments are independent).
 Optional Huber loss (iteratively reweighted least squares, MAD scale, ``k = 1.345``; the
@@ -119,36 +121,49 @@ def hac_meat(scores: np.ndarray, slices: list[slice], lags: list[int]) -> np.nda
 
 
 def _solve(X: np.ndarray, y: np.ndarray, w: np.ndarray, lower: np.ndarray | None) -> np.ndarray:
-    sw = np.sqrt(w)
+    """Weighted least squares, optionally with lower bounds (cvxpy). Unconstrained problems
+    use the normal equations of the column-scaled regressors (fast for many refits)."""
+    scale = np.sqrt(np.mean(w[:, None] * X * X, axis=0))
+    scale[scale == 0] = 1.0
+    Xs = X / scale
     if lower is None or not np.any(np.isfinite(lower)):
-        return np.linalg.lstsq(X * sw[:, None], y * sw, rcond=None)[0]
+        A = Xs.T @ (w[:, None] * Xs)
+        rhs = Xs.T @ (w * y)
+        try:
+            return np.linalg.solve(A, rhs) / scale
+        except np.linalg.LinAlgError:
+            sw = np.sqrt(w)
+            return np.linalg.lstsq(Xs * sw[:, None], y * sw, rcond=None)[0] / scale
     import cvxpy as cp
 
-    scale = np.sqrt(np.mean((X * sw[:, None]) ** 2, axis=0)) + 1e-300   # conditioning
+    sw = np.sqrt(w)
     b = cp.Variable(X.shape[1])
     cons = [b[i] >= lower[i] * scale[i] for i in range(X.shape[1]) if np.isfinite(lower[i])]
-    prob = cp.Problem(cp.Minimize(cp.sum_squares((X * sw[:, None] / scale) @ b - y * sw)), cons)
+    prob = cp.Problem(cp.Minimize(cp.sum_squares((Xs * sw[:, None]) @ b - y * sw)), cons)
     prob.solve(solver=cp.CLARABEL)
     if b.value is None:
         raise RuntimeError(f"constrained least squares failed ({prob.status})")
     return np.asarray(b.value) / scale
 
 
-def _fit_column(X, y, loss: str, huber_k: float, lower) -> tuple[np.ndarray, np.ndarray]:
-    """Coefficients and final IRLS weights for one output column."""
+def _fit_column(X, y, loss: str, huber_k: float, lower, start=None, max_iter: int = 100
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Coefficients and final IRLS weights for one output column (``start``: initial
+    coefficients for the Huber iterations, e.g. the full-sample fit in a bootstrap)."""
     w = np.ones(X.shape[0])
-    b = _solve(X, y, w, lower)
     if loss == "ols":
-        return b, w
-    for _ in range(50):
+        return _solve(X, y, w, lower), w
+    b = _solve(X, y, w, lower) if start is None else start
+    for _ in range(max_iter):
         r = y - X @ b
         s = 1.4826 * np.median(np.abs(r - np.median(r))) or 1.0
         a = np.abs(r) / (huber_k * s)
         w = np.where(a <= 1.0, 1.0, 1.0 / np.maximum(a, 1e-12))
         b_new = _solve(X, y, w, lower)
-        converged = np.allclose(b_new, b, rtol=1e-9, atol=1e-14)
+        step = np.max(np.abs(b_new - b) / (np.abs(b_new) + 1e-12 * np.max(np.abs(b_new))
+                                            + 1e-300))
         b = b_new
-        if converged:
+        if step < 1e-7:
             break
     return b, w
 
@@ -226,7 +241,8 @@ def fit_linear(X: np.ndarray, Y: np.ndarray, *, segments: np.ndarray | None = No
             idx = _block_indices(rng, slices, lags, n)
             for j in range(k):
                 reps[r, :, j] = _fit_column(X[idx], Y[idx, j], loss, huber_k,
-                                            None if low is None else low[:, j])[0]
+                                            None if low is None else low[:, j],
+                                            start=coef[:, j], max_iter=5)[0]
         for j in range(k):
             cov[j] = np.atleast_2d(np.cov(reps[:, :, j], rowvar=False))
         how = (f"moving-block bootstrap ({n_boot} replications, blocks of "
@@ -234,6 +250,8 @@ def fit_linear(X: np.ndarray, Y: np.ndarray, *, segments: np.ndarray | None = No
                "critical value)")
     if loss == "huber":
         how += f", Huber loss (k={huber_k:g}, IRLS)"
+        if uncertainty == "bootstrap":
+            how += " (replicates: 5 IRLS steps from the full-sample fit)"
     if low is not None and np.any(np.isfinite(low)):
         how += ", sign-constrained (cvxpy; covariance ignores the bounds)"
     return LinearFit(coef=coef, cov=cov, residual=resid, uncertainty=how, bandwidth=max(lags),
