@@ -253,7 +253,8 @@ def _fit_report(rep, tables, paths: list[Path], path: Path) -> None:
     doc.summary(
         f"Identified {', '.join(ident) or 'nothing'} from {len(rep.logs)} log(s). "
         + "; ".join(f"{k}: {g.reason}" for k, g in rep.groups.items() if not g.identified),
-        {"samples": f"{rep.selection.n_selected:,}", "uncertainty": rep.uncertainty(),
+        {"samples": f"{rep.selection.n_selected:,}",
+         "uncertainty": rep.uncertainty().split(" (")[0],     # full text under Coefficients
          "spin": (f"{rep.spin.omega_z_mean_radps:.3f} rad/s, T_s {rep.spin.T_s_s:.3f} s"
                   if rep.spin else "not determined")})
     doc.inputs(paths)
@@ -307,6 +308,32 @@ def _prediction_figures(doc, res, label: str) -> None:
         doc.figure(plots.predicted_vs_measured(
             t, meas, {TIER_LABELS[k]: p for k, p in zip(tiers, pred, strict=True)},
             units=units, quantity=sym), caption=caption)
+        # at 500 Hz the full record is a band; a close-up shows measured against predicted
+        z = _busiest_window(t, meas, ZOOM_S)
+        if z is not None:
+            doc.figure(plots.predicted_vs_measured(
+                t[z], meas[z], {TIER_LABELS[k]: p[z] for k, p in zip(tiers, pred, strict=True)},
+                units=units, quantity=sym),
+                caption=f"{caption}: close-up of the {ZOOM_S:g} s with the largest measured "
+                        f"RMS (t = {np.nanmin(t[z]):.1f}-{np.nanmax(t[z]):.1f} s)")
+
+
+#: length of the predicted-vs-measured close-up [s]
+ZOOM_S = 3.0
+
+
+def _busiest_window(t: np.ndarray, y: np.ndarray, length_s: float) -> slice | None:
+    """Slice of ``t`` spanning ``length_s`` with the largest mean ``|y|^2`` (NaN rows count
+    as zero); ``None`` when the record is not much longer than the window."""
+    ok = np.isfinite(t)
+    if ok.sum() < 3 or np.nanmax(t) - np.nanmin(t) < 2 * length_s:
+        return None
+    step = float(np.nanmedian(np.diff(t)))
+    n = max(int(round(length_s / step)), 2)
+    power = np.nan_to_num(np.sum(np.asarray(y, dtype=float) ** 2, axis=1))
+    csum = np.concatenate([[0.0], np.cumsum(power)])
+    start = int(np.argmax(csum[n:] - csum[:-n]))
+    return slice(start, start + n)
 
 
 # ------------------------------------------------------------------ fit bench / motor
@@ -393,6 +420,7 @@ def held_out_cmd(
 
 def _heldout_report(res, paths: list[Path], params: Path, path: Path) -> None:
     from spinid.report import Report
+    from spinid.validate.heldout import TIER_LABELS
 
     doc = Report("spinid validate held-out")
     v = {q: {k: r["vector"] for k, r in getattr(res, q).items()} for q in
@@ -408,7 +436,9 @@ def _heldout_report(res, paths: list[Path], params: Path, path: Path) -> None:
                 "Euclidean error norm over all samples).")
     frame = res.to_frame()
     for q in ("translational", "angular"):
-        doc.table(frame[frame["quantity"] == q].drop(columns="quantity").set_index("model"),
+        table = frame[frame["quantity"] == q].drop(columns="quantity")
+        table["model"] = table["model"].map(lambda k: TIER_LABELS.get(k, k))
+        doc.table(table.set_index("model"),
                   caption=f"{q} acceleration RMSE", highlight_min=["vector"])
     _prediction_figures(doc, res, "held-out")
     doc.write(path)
