@@ -11,8 +11,19 @@ from spinid.errors import DesignError
 
 
 def register(app: typer.Typer) -> None:
-    """Add ``sweep-alpha`` to the root app."""
+    """Add ``sweep-alpha`` and ``calibrate-uncertainty`` to the root app."""
     app.command("sweep-alpha")(sweep_alpha)
+    app.command("calibrate-uncertainty")(calibrate_uncertainty)
+
+
+def _floats(text: str, option: str, scale: float = 1.0) -> tuple[float, ...]:
+    try:
+        values = tuple(round(scale * float(v), 12) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise DesignError(f"{option}: expected comma-separated numbers (got {text!r})") from None
+    if not values:
+        raise DesignError(f"{option}: empty list")
+    return values
 
 
 def sweep_alpha(
@@ -51,6 +62,10 @@ def sweep_alpha(
                                "selected alpha."),
     progress: bool = typer.Option(None, "--progress/--no-progress", help="Progress bar on "
                                   "stderr [default: when stderr is a terminal]."),
+    uncertainty: str = typer.Option("default", "--uncertainty", help="Simulator uncertainty "
+                                    "profile: default (the simulator's own settings), "
+                                    "calibrated (datasets/uncertainty_prototype_II.toml, "
+                                    "written by calibrate-uncertainty) or a profile TOML."),
 ) -> None:
     """Sweep the rear-arm parameter alpha and select it (paper Sec. VI-B, Table II)."""
     from spinid.design.executor import ExecutorConfig
@@ -81,10 +96,11 @@ def sweep_alpha(
     sel_rule = SelectionRule(kind=rule, e_rmse_margin=e_rmse_margin, u95_margin=u95_margin)
     calibration = parse_calibration(spin_calibration)
     check_spin_law(spin_law)
-    from spinid.design.sweep import run_sweep  # imports the simulator: after validation
+    from spinid.design.sweep import resolve_uncertainty, run_sweep  # imports the simulator
 
+    profile = resolve_uncertainty(uncertainty)
     result = run_sweep(plan, sel_rule, config, gates=gates, spin_law=spin_law,
-                       calibration=calibration)
+                       calibration=calibration, uncertainty=profile)
 
     output.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(output, result.table.to_csv(index=False).encode())
@@ -97,3 +113,51 @@ def sweep_alpha(
     else:
         typer.echo(result.text())
         typer.echo(f"wrote {output}" + (f" and {report}" if report else ""))
+
+
+def calibrate_uncertainty(
+    prototype: str = typer.Option("II", "--prototype", help="The ONE prototype of the paper's "
+                                  "measured Table II whose row is the calibration target."),
+    latency_ms: str = typer.Option("4,12,20,26,30,34", "--latency-ms", help="Estimator "
+                                   "latencies to try [ms, multiples of 2]."),
+    turbulence: str = typer.Option("0,0.5,1", "--turbulence", help="Turbulence intensities "
+                                   "to try [m/s]."),
+    drag_ratio: str = typer.Option("1,2,3,4", "--drag-ratio", help="Truth/nominal drag ratios "
+                                   "to try."),
+    seeds: int = typer.Option(1, "--seeds", help="Seeds per run (as in sweep-alpha)."),
+    base_seed: int = typer.Option(0, "--base-seed", help="Folded into every run's seed."),
+    airframe: str = typer.Option("II", "--airframe", help="Base tricopter (as in sweep-alpha)."),
+    duration: float = typer.Option(None, "--duration", help="Lemniscate run length [s] "
+                                   "[default: the simulator's]."),
+    hover_duration: float = typer.Option(20.0, "--hover-duration", help="Hover run length [s]."),
+    jobs: int = typer.Option(None, "--jobs", help="Worker processes [default: CPU count]."),
+    output: str = typer.Option(None, "-o", "--output", help="Profile TOML to write "
+                               "[default: datasets/uncertainty_prototype_<P>.toml]."),
+    grid_csv: str = typer.Option(None, "--grid-csv", help="Also write every grid point's "
+                                 "metrics and loss as CSV."),
+    progress: bool = typer.Option(None, "--progress/--no-progress", help="Progress bar on "
+                                  "stderr [default: when stderr is a terminal]."),
+) -> None:
+    """Fit the simulator's uncertainty profile to one prototype's measured Table II row."""
+    from spinid.design.calibration import CalibrationGrid
+    from spinid.design.calibration import calibrate_uncertainty as calibrate
+    from spinid.design.executor import ExecutorConfig
+    from spinid.design.sweep import calibrated_profile_path
+    from spinid.model.airframe import load_airframe
+    from spinid.report.atomic import atomic_write_bytes
+    from spinid.sim.uncertainty import save_profile
+
+    grid = CalibrationGrid(_floats(latency_ms, "--latency-ms", 1e-3),
+                           _floats(turbulence, "--turbulence"),
+                           _floats(drag_ratio, "--drag-ratio"))
+    grid.profiles()                                  # validate every point before simulating
+    target = Path(output) if output else calibrated_profile_path(prototype)
+    result = calibrate(prototype, grid, base=load_airframe(airframe), n_seeds=seeds,
+                       base_seed=base_seed, flight_duration_s=duration,
+                       hover_duration_s=hover_duration,
+                       executor=ExecutorConfig(jobs=jobs, progress=progress))
+    save_profile(result.profile, target)
+    if grid_csv:
+        atomic_write_bytes(Path(grid_csv), result.grid.to_csv(index=False).encode())
+    typer.echo(result.text())
+    typer.echo(f"wrote {target}" + (f" and {grid_csv}" if grid_csv else ""))

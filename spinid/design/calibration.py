@@ -34,6 +34,8 @@ from spinid.design.spin_model import spin_model_from_paper
 from spinid.design.table import sweep_table
 from spinid.errors import DesignError, SpinidError
 from spinid.model.airframe import Airframe, load_airframe
+from spinid.sim.inner import LoopRates
+from spinid.sim.sensors import SensorConfig
 from spinid.sim.uncertainty import PARAMETERS, UncertaintyProfile
 
 #: measured quantities the loss compares (columns of the paper's reference table)
@@ -59,6 +61,9 @@ class CalibrationGrid:
         for name in PARAMETERS:
             if not getattr(self, name):
                 raise DesignError(f"calibration grid: no value for {name}")
+        tick_hz = LoopRates().indi_hz
+        for lat in self.estimator_latency_s:
+            SensorConfig(odom_latency_s=float(lat)).latency_ticks(tick_hz)
 
     def profiles(self) -> list[UncertaintyProfile]:
         """Every grid point as a profile (validated), in lexicographic order."""
@@ -171,6 +176,7 @@ def calibrate_uncertainty(prototype: str = "II", grid: CalibrationGrid | None = 
         raise DesignError("calibration: no grid point gave measurable runs")
     best = int(table["loss"].to_numpy().argmin())
     provenance = {
+        "prototype": prototype,
         "method": "exhaustive grid search, loss = mean over targets of ln(sim/measured)^2",
         "calibrated_against": f"paper Table II, prototype {prototype} (alpha = {alpha:g}) "
                               "lemniscate row ONLY; other prototypes are out-of-sample",

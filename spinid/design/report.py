@@ -60,6 +60,7 @@ def sweep_report(result: SweepResult, command: list[str] | None = None) -> Repor
         {"selected alpha": f"{sel.alpha:g}", "T_s": f"{chosen['T_s_s']:.2f} s",
          f"e_RMSE at {top} m/s": f"{chosen[f'e_rmse_{top}_m']:.3f} m",
          f"U95 at {top} m/s": f"{chosen[f'u95_{top}']:.3f}",
+         "uncertainty profile": result.uncertainty.name,
          "runs": f"{len(result.outcomes)} in {result.elapsed_s:.0f} s "
                  f"(efficiency {result.efficiency:.0%})"})
     inputs = [PAPER_TABLE, CALIBRATION_TABLE]
@@ -79,6 +80,20 @@ def sweep_report(result: SweepResult, command: list[str] | None = None) -> Repor
               "selected row marked).", float_fmt="{:.3f}",
               highlight_min=[f"df_rms_{top}_n", f"u95_{top}", "T_s_s", *e_cols],
               highlight_rows=[_label(LEMNISCATE, sel.alpha)])
+
+    u = result.uncertainty
+    rep.section("Uncertainty profile", "Simulator imperfections applied to every run "
+                "(spinid.sim.uncertainty): " + u.describe() + ". "
+                + (f"Set by {u.provenance.get('method')} against "
+                   f"{u.provenance.get('calibrated_against')}."
+                   if u.provenance.get("prototype") else
+                   "The simulator's own stated settings, not fitted to the paper."
+                   if u.is_default() else "Given by the user, with no calibration record."))
+    if u.provenance.get("simulated_at_best"):
+        fit = pd.DataFrame({"measured": u.provenance["targets"],
+                            "simulated": u.provenance["simulated_at_best"]})
+        rep.table(fit, caption="Calibration fit at the chosen grid point (in-sample).",
+                  float_fmt="{:.3f}")
 
     rep.section("Selection", sel.reason + " " + result.sensitivity())
     labels = [f"α={a:g}" for a in lem["alpha"]]

@@ -3,7 +3,9 @@
 Hover runs are measured exactly as a real log would be: the spin rate comes from
 :func:`spinid.identify.spin.estimate_spin_rate` applied to the simulated canonical flight
 table over a ``spin_window_s`` steady-hover window (paper: 12 s), not from the simulator's
-own metric. Flight runs keep the simulator's closed-loop metrics (e_RMSE, df_RMS, U95).
+own metric (a hover that never settles falls back to the gyro statistics of its last 12 s,
+flagged ``steady=False``). Flight runs keep the simulator's closed-loop metrics (e_RMSE,
+df_RMS, U95).
 The truth airframe is the task's, given the identified prototype-II aerodynamic coefficients
 when it has none (:func:`spinid.sim.models.truth_airframe`); the controller's nominal model
 is the simulator's documented mismatch of it (:func:`spinid.sim.models.nominal_airframe`).
@@ -14,8 +16,10 @@ from __future__ import annotations
 import numpy as np
 
 from spinid.design.plan import HOVER, RunOutcome, RunTask
+from spinid.errors import IdentificationError
 from spinid.identify.spin import estimate_spin_rate
 from spinid.logs import schema
+from spinid.sim.metrics import SPIN_WINDOW_S
 from spinid.sim.models import truth_airframe
 from spinid.sim.runner import ScenarioSpec, run_scenario
 from spinid.sim.trajectories import make_trajectory
@@ -43,6 +47,17 @@ def _trace(table, task: RunTask) -> dict[str, np.ndarray]:
             "error_m": error[t >= start][::step]}
 
 
+def _unsteady_spin(metrics: dict[str, float]) -> dict:
+    """Spin figures of a hover that never settles (the estimator finds no steady window, e.g.
+    a latency-driven yaw/tilt oscillation): the gyro yaw-rate mean and deviation over the
+    simulator's last 12 s (:data:`spinid.sim.metrics.SPIN_WINDOW_S`), flagged ``steady=False``.
+    """
+    mean, end = metrics["omega_z_mean_radps"], metrics["duration_s"]
+    return {"omega_z_mean_radps": mean, "omega_z_std_radps": metrics["omega_z_std_radps"],
+            "T_s_s": 2.0 * np.pi / abs(mean) if mean else float("inf"),
+            "window": (max(end - SPIN_WINDOW_S, 0.0), end), "steady": False}
+
+
 def run_task(task: RunTask, uncertainty: UncertaintyProfile | None = None) -> RunOutcome:
     """Simulate one run of the sweep plan and return its :class:`RunOutcome`.
 
@@ -57,8 +72,11 @@ def run_task(task: RunTask, uncertainty: UncertaintyProfile | None = None) -> Ru
                if isinstance(v, int | float | np.floating | np.integer)}
     spin = None
     if task.key.task == HOVER:
-        est = estimate_spin_rate(result.table, window_s=task.spin_window_s)
-        spin = {"omega_z_mean_radps": float(est.omega_z_mean_radps),
-                "omega_z_std_radps": float(est.omega_z_std_radps), "T_s_s": float(est.T_s_s),
-                "window": tuple(float(x) for x in est.window)}
+        try:
+            est = estimate_spin_rate(result.table, window_s=task.spin_window_s)
+            spin = {"omega_z_mean_radps": float(est.omega_z_mean_radps),
+                    "omega_z_std_radps": float(est.omega_z_std_radps), "T_s_s": float(est.T_s_s),
+                    "window": tuple(float(x) for x in est.window)}
+        except IdentificationError:
+            spin = _unsteady_spin(metrics)
     return RunOutcome(task.key, task.seed, metrics, spin, _trace(result.table, task))

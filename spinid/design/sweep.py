@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from functools import partial
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -35,7 +37,10 @@ from spinid.design.spin_model import (
     spin_model_from_paper,
 )
 from spinid.design.table import criterion_label, spin_statistics, sweep_table, table_json
+from spinid.errors import DesignError
 from spinid.perception.metrics import perception_metrics
+from spinid.sim.uncertainty import DEFAULT as DEFAULT_UNCERTAINTY
+from spinid.sim.uncertainty import UncertaintyProfile, load_profile
 
 #: perception columns added per alpha (from :func:`spinid.perception.metrics.perception_metrics`)
 PERCEPTION_COLUMNS = ("swept_vfov_deg", "envelope_lower_deg", "envelope_upper_deg", "s_fov",
@@ -43,6 +48,26 @@ PERCEPTION_COLUMNS = ("swept_vfov_deg", "envelope_lower_deg", "envelope_upper_de
 
 #: the paper's rows used to calibrate the truth yaw damping by default: one prototype only
 DEFAULT_CALIBRATION = ("II",)
+#: where ``spinid calibrate-uncertainty`` writes its profiles
+DATASETS_DIR = Path(__file__).resolve().parents[2] / "datasets"
+
+
+def calibrated_profile_path(prototype: str = "II") -> Path:
+    """``datasets/uncertainty_prototype_<P>.toml``."""
+    return DATASETS_DIR / f"uncertainty_prototype_{prototype}.toml"
+
+
+def resolve_uncertainty(name: str) -> UncertaintyProfile:
+    """``default``, ``calibrated`` (the shipped prototype-II profile) or a profile TOML path."""
+    if name == "default":
+        return DEFAULT_UNCERTAINTY
+    path = calibrated_profile_path() if name == "calibrated" else Path(name)
+    if not path.is_file():
+        hint = (" (run `spinid calibrate-uncertainty` to create it)" if name == "calibrated"
+                else "")
+        raise DesignError(f"--uncertainty: {path} not found{hint}; choose default, calibrated "
+                          "or a profile TOML")
+    return load_profile(path)
 
 
 @dataclass(frozen=True)
@@ -60,6 +85,7 @@ class SweepResult:
     sim_spin_model: SpinRateModel
     outcomes: dict[RunKey, RunOutcome] = field(repr=False)
     executions: tuple[Execution, ...] = field(repr=False)
+    uncertainty: UncertaintyProfile = DEFAULT_UNCERTAINTY
 
     @property
     def elapsed_s(self) -> float:
@@ -94,6 +120,8 @@ class SweepResult:
                                            ("simulated", self.sim_spin_model))},
             "spin_calibration": list(self.calibration),
             "calibration_statement": self.calibration_statement(),
+            "uncertainty": {"name": self.uncertainty.name, **self.uncertainty.values,
+                            "provenance": self.uncertainty.provenance},
             "comparison": self.comparison.to_dict(orient="records"),
             "seeds": {k.label(): o.seed for k, o in self.outcomes.items()},
             "timing": {"elapsed_s": self.elapsed_s, "parallel_efficiency": self.efficiency,
@@ -112,6 +140,7 @@ class SweepResult:
                  fmt(self.table.drop(columns=list(PERCEPTION_COLUMNS))), "",
                  "Swept FoV at each alpha's simulated spin rate (spinid.perception):",
                  fmt(self.table[self.table["task"] == LEMNISCATE][perception]), "",
+                 "Uncertainty profile: " + self.uncertainty.describe(), "",
                  "Selection: " + self.selection.reason,
                  self.sensitivity(), "",
                  "Spin-rate model Omega_z(alpha) (eq. 3 against the yaw-damping law):",
@@ -142,16 +171,31 @@ class SweepResult:
                  f"{', '.join(others)} out-of-sample predictions" if others else
                  "Omega_z and T_s are in-sample for every prototype (marked *); the "
                  "leave-one-out error above is their out-of-sample figure")
-        return (f"Simulator calibration against the paper: only the truth yaw-damping law "
+        spin = (f"Simulator calibration against the paper: the truth yaw-damping law "
                 f"({law.describe()}), fitted to the measured hover rate of prototype(s) {used}; "
                 f"{split}. The law's form ({law.kind}) is the one spinid.model.yaw_damping finds "
                 "best by leave-one-out over all three measured rates, so the form is not "
-                "independent of them. Not set from Table II: sensor noise and estimator "
-                "latency (spinid.sim.sensors, stated typical values), the nominal/truth "
-                "mismatch (spinid.sim.models: roll/pitch residual unknown to the controller, "
-                "inertia 10 % low), prototype II's identified aerodynamic coefficients at "
-                "every alpha, and no gusts in the sweep flights; so sigma, df_RMS, U95 and "
-                "e_RMSE are out-of-sample for every prototype.")
+                "independent of them.")
+        fixed = ("the nominal/truth mismatch of spinid.sim.models (roll/pitch residual "
+                 "unknown to the controller, inertia 10 % low), sensor noise levels "
+                 "(spinid.sim.sensors, stated typical values) and prototype II's identified "
+                 "aerodynamic coefficients at every alpha are not set from Table II.")
+        u = self.uncertainty
+        if u.is_default():
+            return (spin + " Uncertainty profile 'default': estimator latency, turbulence "
+                    "(none) and drag (truth = nominal) are the simulator's stated defaults; "
+                    + fixed + " So sigma, df_RMS, U95 and e_RMSE are out-of-sample for every "
+                    "prototype.")
+        target = u.provenance.get("prototype")
+        if target is None:
+            return (spin + f" Uncertainty profile '{u.name}' ({u.describe()}) was given by "
+                    "the user, with no calibration record; " + fixed)
+        rest = ", ".join(p for p in paper_prototypes() if p != target)
+        return (spin + f" Uncertainty profile ({u.describe()}): "
+                f"{u.provenance.get('method', 'calibrated')}, against "
+                f"{u.provenance.get('calibrated_against', target)}; so sigma, df_RMS, U95 and "
+                f"e_RMSE of prototype {target} are in-sample (marked *) and those of {rest} are "
+                "out-of-sample predictions. Also " + fixed)
 
 
 def _indent(text: str) -> str:
@@ -176,7 +220,8 @@ def _per_alpha_columns(plan: SweepPlan, outcomes: dict[RunKey, RunOutcome],
 def run_sweep(plan: SweepPlan, rule: SelectionRule | None = None,
               executor: ExecutorConfig | None = None, gates: bool = True,
               spin_law: str = "auto",
-              calibration: tuple[str, ...] = DEFAULT_CALIBRATION) -> SweepResult:
+              calibration: tuple[str, ...] = DEFAULT_CALIBRATION,
+              uncertainty: UncertaintyProfile | None = None) -> SweepResult:
     """Run a sweep plan and select alpha.
 
     Parameters
@@ -193,15 +238,21 @@ def run_sweep(plan: SweepPlan, rule: SelectionRule | None = None,
         Yaw-damping law kind of the spin-rate models (``auto`` = smallest leave-one-out).
     calibration : tuple of str
         Prototypes of the paper's measured hover table the truth yaw damping is fitted to.
+    uncertainty : UncertaintyProfile, optional
+        Simulator imperfections of every run (:mod:`spinid.sim.uncertainty`); ``None`` =
+        :data:`~spinid.sim.uncertainty.DEFAULT`, the simulator's own settings.
     """
     rule = rule or SelectionRule()
     executor = executor or ExecutorConfig()
+    uncertainty = uncertainty or DEFAULT_UNCERTAINTY
+    task_fn = run_task if uncertainty.is_default() else partial(run_task,
+                                                                uncertainty=uncertainty)
     check_spin_law(spin_law)
     truth_model = spin_model_from_paper(plan.base, spin_law, calibration)
     paper_model = spin_model_from_paper(plan.base, spin_law)
     plan = dataclasses.replace(plan, yaw_law=truth_model.law)
     with TaskRunner(executor) as runner:
-        survey = runner.run(run_task, plan.survey_tasks(), key=lambda t: t.key, desc="survey")
+        survey = runner.run(task_fn, plan.survey_tasks(), key=lambda t: t.key, desc="survey")
         outcomes: dict[RunKey, RunOutcome] = dict(survey.results)
         sim_model = fit_spin_rate_model(
             plan.base, plan.alphas,
@@ -216,12 +267,15 @@ def run_sweep(plan: SweepPlan, rule: SelectionRule | None = None,
                         for kind in RULES if kind != rule.kind}
         executions = (survey,)
         if gates:
-            gate = runner.run(run_task, plan.gate_tasks(selection.alpha), key=lambda t: t.key,
+            gate = runner.run(task_fn, plan.gate_tasks(selection.alpha), key=lambda t: t.key,
                               desc="gates")
             outcomes = dict(sorted({**outcomes, **gate.results}.items()))
             table = sweep_table(outcomes, plan, extra)
             executions += (gate,)
     calibrated = {"omega_z_mean_radps": calibration, "T_s_s": calibration}
+    target = uncertainty.provenance.get("prototype")
+    if target is not None:
+        calibrated.update({q: (target,) for q in uncertainty.provenance.get("targets", {})})
     comparison = compare_with_paper(table, load_paper_table(), calibrated)
     return SweepResult(plan, table, selection, alternatives, comparison, tuple(calibration),
-                       truth_model, paper_model, sim_model, outcomes, executions)
+                       truth_model, paper_model, sim_model, outcomes, executions, uncertainty)

@@ -26,7 +26,11 @@ at different spin rates, the third equally at every alpha):
     tricopter also meets forces the model lacks (rotor-wake interaction, speed-dependent
     blade flapping and induced drag, quadratic parasitic drag). INDI corrects moments only,
     so an unmodelled *force* goes straight into the position error, roughly in proportion to
-    the speed. It is the same at every alpha: it cannot by itself favour any prototype.
+    the speed. The paper's own held-out check (Table III) shows how large the real residual
+    is: with the identified drag the NMPC's translational-acceleration prediction still misses
+    by 2.71 m/s^2 RMS on lemniscate logs at 2-5 m/s (drag reduced it from 2.89 only). Here the
+    extra force is modelled as linear drag, ``(ratio - 1) D/m v``, unknown to the controller.
+    It is the same at every alpha: it cannot by itself favour any prototype.
 
 :data:`DEFAULT` reproduces the simulator's defaults exactly (4 ms latency, no turbulence,
 truth drag = nominal drag), and :func:`apply_uncertainty` with it returns the spec unchanged.

@@ -1,0 +1,115 @@
+"""Uncertainty profile: default leaves the simulator untouched; each mechanism acts as stated."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from spinid.errors import SpinidError
+from spinid.model.airframe import load_airframe
+from spinid.sim.disturbances import Gust
+from spinid.sim.models import truth_airframe
+from spinid.sim.runner import ScenarioSpec, run_scenario
+from spinid.sim.uncertainty import (
+    DEFAULT,
+    TURBULENCE_TIME_S,
+    UncertaintyProfile,
+    apply_uncertainty,
+    load_profile,
+    save_profile,
+)
+
+
+def spec(proto="II", traj="lemniscate", speed=5.0, duration=7.0, seed=4):
+    return ScenarioSpec(truth_airframe(load_airframe(proto)), traj, speed, duration, seed=seed)
+
+
+def test_default_profile_returns_the_spec_itself():
+    s = spec()
+    assert apply_uncertainty(s, None) is s
+    assert apply_uncertainty(s, DEFAULT) is s
+    assert apply_uncertainty(s, UncertaintyProfile(name="other name, same values")) is s
+    assert DEFAULT.estimator_latency_s == s.sensors.odom_latency_s
+
+
+def test_profile_sets_latency_turbulence_and_truth_only_drag():
+    s = spec()
+    p = UncertaintyProfile(0.02, 0.7, 2.5)
+    u = apply_uncertainty(s, p)
+    assert u.sensors.odom_latency_s == 0.02
+    assert dataclasses.replace(u.sensors, odom_latency_s=s.sensors.odom_latency_s) == s.sensors
+    (gust,) = u.disturbances
+    assert isinstance(gust, Gust) and gust.turbulence_mps == 0.7
+    assert gust.turbulence_time_s == TURBULENCE_TIME_S and gust.peak_mps == (0.0, 0.0, 0.0)
+    np.testing.assert_allclose(u.airframe.aero.drag_over_mass,
+                               2.5 * s.airframe.aero.drag_over_mass, rtol=0, atol=0)
+    # the controller keeps the identified drag: a truth/nominal mismatch
+    np.testing.assert_array_equal(u.resolved_nominal().aero.drag_over_mass,
+                                  s.resolved_nominal().aero.drag_over_mass)
+    np.testing.assert_array_equal(u.resolved_nominal().inertia_kg_m2,
+                                  s.resolved_nominal().inertia_kg_m2)
+
+
+@pytest.mark.parametrize("kwargs", [dict(estimator_latency_s=-0.002),
+                                    dict(turbulence_mps=-1.0), dict(drag_ratio=-0.5),
+                                    dict(drag_ratio=float("nan"))])
+def test_bad_profile_values_are_errors(kwargs):
+    with pytest.raises(SpinidError, match="uncertainty profile"):
+        UncertaintyProfile(**kwargs)
+
+
+def test_latency_off_the_inner_loop_grid_is_an_error():
+    with pytest.raises(SpinidError, match="multiple of the inner-loop period"):
+        run_scenario(apply_uncertainty(spec(duration=1.0), UncertaintyProfile(0.003)))
+
+
+def test_toml_round_trip_and_bad_files(tmp_path):
+    p = UncertaintyProfile(0.026, 0.5, 3.0, name="cal",
+                           provenance={"prototype": "II", "targets": {"u95_5": 0.834},
+                                       "grid": {"drag_ratio": (1.0, 3.0)}, "skip": None})
+    path = save_profile(p, tmp_path / "sub" / "profile.toml")
+    back = load_profile(path)
+    assert back == p and back.name == "cal"
+    assert back.provenance == {"prototype": "II", "targets": {"u95_5": 0.834},
+                               "grid": {"drag_ratio": [1.0, 3.0]}}
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[uncertainty]\nestimator_latency_s = 0.004\n")
+    with pytest.raises(SpinidError, match="lacks turbulence_mps, drag_ratio"):
+        load_profile(bad)
+    bad.write_text("[uncertainty]\nestimator_latency_s = 0.004\nturbulence_mps = 0\n"
+                   "drag_ratio = 1\ngusty = 3\n")
+    with pytest.raises(SpinidError, match="unknown key"):
+        load_profile(bad)
+    bad.write_text("not = [toml")
+    with pytest.raises(SpinidError, match="not valid TOML"):
+        load_profile(bad)
+    with pytest.raises(SpinidError, match="cannot read"):
+        load_profile(tmp_path / "missing.toml")
+
+
+def _metrics(s, profile):
+    return run_scenario(apply_uncertainty(s, profile)).metrics
+
+
+def test_unmodelled_drag_grows_the_tracking_error_at_speed():
+    s = spec(speed=5.0, duration=7.0)
+    base, dragged = _metrics(s, DEFAULT), _metrics(s, UncertaintyProfile(drag_ratio=3.0))
+    assert dragged["e_rmse_m"] > 2.5 * base["e_rmse_m"]
+
+
+def test_turbulence_moves_a_hover():
+    s = spec(traj="hover", speed=0.0, duration=6.0)
+    still, gusty = _metrics(s, DEFAULT), _metrics(s, UncertaintyProfile(turbulence_mps=1.0))
+    assert gusty["e_rmse_m"] > 3 * still["e_rmse_m"]
+
+
+def test_latency_hurts_the_fast_spinner_more():
+    """Yaw lags by Omega_z * latency: the same 26 ms costs prototype I (11 rad/s) more hover
+    yaw-rate steadiness than prototype III (4.7 rad/s)."""
+    lag = UncertaintyProfile(estimator_latency_s=0.026)
+    ratio = {}
+    for proto in ("I", "III"):
+        s = spec(proto, "hover", 0.0, 6.0)
+        ratio[proto] = (_metrics(s, lag)["omega_z_std_radps"]
+                        / _metrics(s, DEFAULT)["omega_z_std_radps"])
+    assert ratio["I"] > 1.5 * ratio["III"]
