@@ -104,12 +104,12 @@ def test_turbulence_moves_a_hover():
 
 
 def test_latency_hurts_the_fast_spinner_more():
-    """Yaw lags by Omega_z * latency: the same 26 ms costs prototype I (11 rad/s) more hover
+    """Yaw lags by Omega_z * latency: the same 30 ms costs prototype I (11 rad/s) more hover
     yaw-rate steadiness than prototype III (4.7 rad/s)."""
-    lag = UncertaintyProfile(estimator_latency_s=0.026)
+    lag = UncertaintyProfile(estimator_latency_s=0.030)
     ratio = {}
     for proto in ("I", "III"):
         s = spec(proto, "hover", 0.0, 6.0)
         ratio[proto] = (_metrics(s, lag)["omega_z_std_radps"]
                         / _metrics(s, DEFAULT)["omega_z_std_radps"])
-    assert ratio["I"] > 1.5 * ratio["III"]
+    assert ratio["I"] > 5 * ratio["III"]

@@ -135,6 +135,8 @@ def calibrate_uncertainty(
                                "[default: datasets/uncertainty_prototype_<P>.toml]."),
     grid_csv: str = typer.Option(None, "--grid-csv", help="Also write every grid point's "
                                  "metrics and loss as CSV."),
+    note: str = typer.Option(None, "--note", help="Free text stored in the profile's "
+                             "provenance (e.g. how this grid was chosen)."),
     progress: bool = typer.Option(None, "--progress/--no-progress", help="Progress bar on "
                                   "stderr [default: when stderr is a terminal]."),
 ) -> None:
@@ -156,7 +158,10 @@ def calibrate_uncertainty(
                        base_seed=base_seed, flight_duration_s=duration,
                        hover_duration_s=hover_duration,
                        executor=ExecutorConfig(jobs=jobs, progress=progress))
-    save_profile(result.profile, target)
+    profile = result.profile
+    if note:
+        profile.provenance["note"] = note
+    save_profile(profile, target)
     if grid_csv:
         atomic_write_bytes(Path(grid_csv), result.grid.to_csv(index=False).encode())
     typer.echo(result.text())

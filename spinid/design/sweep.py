@@ -10,7 +10,10 @@
 5. Comparison with the paper's measured Table II, each cell labelled with how the simulator
    came to it: the truth yaw damping is fitted to ONE prototype's measured hover rate by
    default (:data:`DEFAULT_CALIBRATION`), so the other prototypes' spin rates are
-   out-of-sample (:meth:`SweepResult.calibration_statement`).
+   out-of-sample (:meth:`SweepResult.calibration_statement`). An uncertainty profile
+   (:mod:`spinid.sim.uncertainty`; ``default`` = the simulator's own settings, ``calibrated``
+   = :func:`calibrated_profile_path`, fitted by :mod:`spinid.design.calibration` to ONE
+   prototype's measured row) applies to every run; its target row is labelled in-sample.
 """
 
 from __future__ import annotations
@@ -122,6 +125,9 @@ class SweepResult:
             "calibration_statement": self.calibration_statement(),
             "uncertainty": {"name": self.uncertainty.name, **self.uncertainty.values,
                             "provenance": self.uncertainty.provenance},
+            "unsteady_hover_alphas": sorted({k.alpha for k, o in self.outcomes.items()
+                                             if o.spin is not None
+                                             and not o.spin.get("steady", True)}),
             "comparison": self.comparison.to_dict(orient="records"),
             "seeds": {k.label(): o.seed for k, o in self.outcomes.items()},
             "timing": {"elapsed_s": self.elapsed_s, "parallel_efficiency": self.efficiency,
@@ -140,7 +146,8 @@ class SweepResult:
                  fmt(self.table.drop(columns=list(PERCEPTION_COLUMNS))), "",
                  "Swept FoV at each alpha's simulated spin rate (spinid.perception):",
                  fmt(self.table[self.table["task"] == LEMNISCATE][perception]), "",
-                 "Uncertainty profile: " + self.uncertainty.describe(), "",
+                 "Uncertainty profile: " + self.uncertainty.describe(), *self._unsteady(),
+                 "",
                  "Selection: " + self.selection.reason,
                  self.sensitivity(), "",
                  "Spin-rate model Omega_z(alpha) (eq. 3 against the yaw-damping law):",
@@ -156,6 +163,16 @@ class SweepResult:
                  f"{self.efficiency:.0%}"]
         return "\n".join(lines)
 
+
+    def _unsteady(self) -> list[str]:
+        """A line naming the alphas whose hover never settled (spin figures from the gyro)."""
+        bad = sorted({k.alpha for k, o in self.outcomes.items()
+                      if o.spin is not None and not o.spin.get("steady", True)})
+        if not bad:
+            return []
+        return [f"No steady {self.plan.spin_window_s:g} s hover window at alpha = "
+                + ", ".join(f"{a:g}" for a in bad) + ": the hover never settles, so its "
+                "omega_z and sigma are the gyro statistics of the last 12 s."]
 
     def sensitivity(self) -> str:
         """What the other selection rules would pick from the same table."""

@@ -150,6 +150,7 @@ def save_profile(profile: UncertaintyProfile, path: str | Path) -> Path:
     try:
         with os.fdopen(fd, "wb") as fh:
             tomli_w.dump(doc, fh)
+        os.chmod(tmp, 0o644)
         os.replace(tmp, p)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
