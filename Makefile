@@ -51,16 +51,24 @@ datasets-sums:
 	cd datasets && sha256sum $(patsubst datasets/%,%,$(DATASET_FILES)) > SHA256SUMS
 
 # The main job on the bundled data: fit -> held-out validation -> alpha sweep, reports in reports/.
+# On your own logs: make reproduce AIRFRAME=my.toml FIT_LOGS="a.mcap b.mcap" HELDOUT_LOGS=c.mcap
+AIRFRAME ?= II
 REPORTS ?= reports
 FIT_LOGS = $(wildcard datasets/fit/II/*.mcap)
 HELDOUT_LOGS = $(wildcard datasets/heldout/II/*.mcap)
-SWEEP_ARGS ?= --alpha-range 0.40:0.90:0.05 --speeds 2,3,4,5 --duration 8 --jobs 2
+BENCH_CSVS = $(wildcard datasets/bench/*.csv)
+SWEEP_ARGS ?= --alpha-range 0.40:0.90:0.05 --speeds 2,3,4,5 --uncertainty calibrated --jobs 2 \
+  --no-progress
 
 reproduce: install
 	@mkdir -p $(REPORTS)
-	$(BIN)/spinid fit logs $(FIT_LOGS) --airframe II -o $(REPORTS)/params_II.toml \
+	@for csv in $(BENCH_CSVS); do echo "== spinid fit bench $$csv"; \
+	  $(BIN)/spinid fit bench $$csv || exit 1; done
+	$(BIN)/spinid fit motor $(FIT_LOGS) --airframe $(AIRFRAME)
+	$(BIN)/spinid fit logs $(FIT_LOGS) --airframe $(AIRFRAME) -o $(REPORTS)/params.toml \
 	  --report $(REPORTS)/fit.html
-	$(BIN)/spinid validate held-out $(HELDOUT_LOGS) --airframe II \
-	  --params $(REPORTS)/params_II.toml -o $(REPORTS)/validate.csv --report $(REPORTS)/validate.html
-	$(BIN)/spinid sweep-alpha $(SWEEP_ARGS) -o $(REPORTS)/sweep.csv --report $(REPORTS)/sweep.html
+	$(BIN)/spinid validate held-out $(HELDOUT_LOGS) --airframe $(AIRFRAME) \
+	  --params $(REPORTS)/params.toml -o $(REPORTS)/validate.csv --report $(REPORTS)/validate.html
+	$(BIN)/spinid sweep-alpha --airframe $(AIRFRAME) $(SWEEP_ARGS) -o $(REPORTS)/sweep.csv \
+	  --report $(REPORTS)/sweep.html
 	@echo "reproduce: reports in $(REPORTS)/ (fit.html, validate.html, sweep.html)"

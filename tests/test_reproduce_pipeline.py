@@ -43,6 +43,7 @@ def test_make_reproduce_writes_the_three_reports_tables_and_params(tmp_path):
         [make, "--no-print-directory", "-o", str(bin_dir / "spinid"), "reproduce",
          f"BIN={bin_dir}", f"REPORTS={tmp_path}", f"FIT_LOGS={fit}",
          "HELDOUT_LOGS=datasets/heldout/II/lemniscate_4.5mps.mcap",
+         "BENCH_CSVS=datasets/bench/rotor_1.csv",
          "SWEEP_ARGS=--alpha 0.5,0.75 --speeds 5 --duration 8 --no-gates --jobs 2 "
          "--no-progress"],
         cwd=ROOT, capture_output=True, text=True, timeout=900)
@@ -57,7 +58,7 @@ def test_make_reproduce_writes_the_three_reports_tables_and_params(tmp_path):
         assert _in_order(titles, want), (name, titles)
         assert page.images and all(u.startswith(("data:", "#")) for u in page.urls), name
 
-    params = tomllib.loads((tmp_path / "params_II.toml").read_text())
+    params = tomllib.loads((tmp_path / "params.toml").read_text())
     truth = tomllib.loads((ROOT / "datasets/truth/prototype_II.toml").read_text())["aero"]
     d_fit = params["aero"]["drag_over_mass_per_s"]
     d_true = [truth["drag_over_mass_per_s"][i][i] for i in range(3)]
