@@ -366,22 +366,49 @@ def tradeoff(T_s, e_rmse, labels: Sequence[str], selected: str | None = None,
         ax = fig.add_subplot()
         order = np.argsort(ts)
         ax.plot(ts[order], e[order], color="#9aa5b1", lw=1.0, zorder=1)
+        notes = {}
         for i, lab in enumerate(labels):
             is_sel = lab == selected
             ax.scatter(ts[i], e[i], s=140 if is_sel else 60, zorder=3,
                        color=PALETTE[1] if is_sel else PALETTE[0],
                        marker="*" if is_sel else "o", edgecolor="#111111", linewidth=0.6)
-            ax.annotate(lab + ("  (selected)" if is_sel else ""), (ts[i], e[i]),
-                        textcoords="offset points", xytext=(8, 6), fontsize=9,
-                        fontweight="bold" if is_sel else "normal")
+            notes[i] = ax.annotate(lab + ("  (selected)" if is_sel else ""), (ts[i], e[i]),
+                                   textcoords="offset points", xytext=(8, 6), fontsize=9,
+                                   fontweight="bold" if is_sel else "normal")
         ax.set_xlabel(r"self-rotation period $T_s$ [s]   (shorter = faster FoV refresh)")
         ax.set_ylabel(r"position tracking $e_\mathrm{RMSE}$ [m]")
         ax.margins(x=0.25, y=0.25)
+        # selected label first, then left to right: each takes the first free offset
+        seq = [i for i, lab in enumerate(labels) if lab == selected]
+        seq += [int(k) for k in order if labels[k] != selected]
+        _separate_labels(fig, [notes[i] for i in seq])
         ax.text(0.99, 0.02, "better ↙", transform=ax.transAxes, ha="right", va="bottom",
                 color="#5b6573")
         if title:
             ax.set_title(title, loc="left")
     return fig
+
+
+#: label offsets [points] tried in turn by :func:`_separate_labels`
+_LABEL_OFFSETS = ((8, 6), (8, -16), (8, 18), (8, -28), (8, 30), (8, -40), (-8, 6), (8, 42))
+
+
+def _separate_labels(fig: Figure, notes: list) -> None:
+    """Move each point annotation (in ``notes`` order) to the first offset of
+    :data:`_LABEL_OFFSETS` whose text box overlaps no label placed before it."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    placed = []
+    for note in notes:
+        for dx, dy in _LABEL_OFFSETS:
+            note.xyann = (dx, dy)
+            note.set_horizontalalignment("left" if dx >= 0 else "right")
+            box = note.get_window_extent(renderer).expanded(1.05, 1.15)
+            if not any(box.overlaps(other) for other in placed):
+                break
+        else:
+            note.xyann, box = _LABEL_OFFSETS[0], note.get_window_extent(renderer)
+        placed.append(box)
 
 
 def fov_envelope(envelopes: Mapping[str, tuple[float, float]],
