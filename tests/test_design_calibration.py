@@ -110,3 +110,20 @@ def test_cli_writes_profile_and_grid_csv(tmp_path, capsys):
     assert csv.read_text().startswith("estimator_latency_s,turbulence_mps,drag_ratio,")
     assert "wrote" in capsys.readouterr().out
     json.dumps(prof.provenance)
+
+
+def test_a_hover_that_never_settles_is_reported_with_flagged_gyro_statistics():
+    """Prototype I (11 rad/s) with 30 ms estimator latency: the yaw-lag rotates its tilt
+    plan by ~0.35 rad and the hover keeps oscillating, so the spin-rate estimator finds no
+    steady window; the run still reports finite, flagged spin figures."""
+    from spinid.design.plan import HOVER, RunKey, RunTask
+    from spinid.design.runs import run_task
+    from spinid.sim.uncertainty import UncertaintyProfile
+
+    task = RunTask(RunKey(HOVER, 0.5, 0.0, 0), load_airframe("I"), 12.5, 7, 12.0)
+    steady = run_task(task)
+    assert "steady" not in steady.spin
+    shaky = run_task(task, UncertaintyProfile(estimator_latency_s=0.03))
+    assert shaky.spin["steady"] is False
+    assert shaky.spin["omega_z_std_radps"] > 10 * steady.spin["omega_z_std_radps"]
+    assert math.isclose(shaky.spin["T_s_s"], 2 * math.pi / abs(shaky.spin["omega_z_mean_radps"]))
