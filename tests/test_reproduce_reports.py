@@ -25,3 +25,11 @@ def test_tradeoff_labels_of_a_crowded_alpha_grid_do_not_overlap():
     assert not overlaps
     selected = [t for t in fig.axes[0].texts if "(selected)" in t.get_text()]
     assert len(selected) == 1 and tuple(selected[0].xyann) == (8, 6)   # keeps its place
+
+
+def test_params_and_table_outputs_are_ordinary_readable_files(tmp_path):
+    from spinid.identify.params import write_atomic
+
+    out = tmp_path / "params.toml"
+    write_atomic(out, "[aero]\n")
+    assert out.stat().st_mode & 0o777 == 0o644
