@@ -44,7 +44,8 @@ dataset-files: $(DATASET_FILES)
 datasets-check: install
 	@tmp=$$(mktemp -d) && $(MAKE) --no-print-directory dataset-files DATASETS=$$tmp \
 	  && cd $$tmp && sha256sum --check --quiet $(CURDIR)/datasets/SHA256SUMS \
-	  && echo "datasets-check: rebuilt in $$tmp, identical to datasets/SHA256SUMS"
+	  && echo "datasets-check: every file rebuilt in $$tmp is identical to datasets/SHA256SUMS" \
+	  && rm -rf $$tmp
 
 # Maintainers: rewrite the checksum manifest after an intended change of the datasets.
 datasets-sums:
