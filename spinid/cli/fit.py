@@ -9,7 +9,6 @@ atomically, and optionally an HTML report (:mod:`spinid.report`).
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Annotated
 
@@ -17,6 +16,7 @@ import numpy as np
 import typer
 
 from spinid.errors import IdentificationError, LogError
+from spinid.jsonsafe import json_safe
 
 fit_app = typer.Typer(help="Identify model parameters (paper Sec. IV-B).", no_args_is_help=True)
 validate_app = typer.Typer(help="Validate identified models on held-out logs (Sec. VI-C).",
@@ -76,41 +76,11 @@ def _parse_window(text: str | None) -> tuple[float, float] | None:
     return t0, t1
 
 
-def _clean(obj):
-    """JSON-safe copy: numpy -> python, non-finite floats -> null."""
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 def _fmt(value, stderr) -> str:
     v, s = np.atleast_1d(value), np.atleast_1d(stderr)
     if v.ndim == 1:
         return "[" + ", ".join(f"{a:+.4g} ± {b:.2g}" for a, b in zip(v, s, strict=True)) + "]"
     return "\n".join("    " + _fmt(a, b) for a, b in zip(v, s, strict=True))
-
-
-def _plot_series(t: np.ndarray, *series: np.ndarray) -> tuple[np.ndarray, ...]:
-    """For plots: concatenated logs laid end to end in time, and a NaN row at every gap
-    (left-out samples, segment or log boundaries) so lines are not drawn across it."""
-    t = np.asarray(t, dtype=float).copy()
-    step = float(np.median(np.diff(t))) if t.size > 1 else 1.0
-    for j in np.flatnonzero(np.diff(t) < 0) + 1:
-        t[j:] += t[j - 1] - t[j] + step
-    gaps = np.flatnonzero(np.diff(t) > 1.5 * step) + 1
-    out = [np.insert(t, gaps, np.nan)]
-    for s in series:
-        s = np.asarray(s, dtype=float)
-        out.append(np.insert(s, gaps, np.nan, axis=0))
-    return tuple(out)
 
 
 # ------------------------------------------------------------------ fit logs
@@ -180,11 +150,13 @@ def fit_logs_cmd(
         raise IdentificationError("--strict: " + "; ".join(missing))
     write_params(rep, output)
     if report is not None:
-        _fit_report(rep, tables, logs, report)
+        from spinid.report.identification import fit_report
+
+        fit_report(rep, tables, logs, report)
     if as_json:
         out = rep.to_json()
         out["params"] = str(output)
-        typer.echo(json.dumps(_clean(out)))
+        typer.echo(json.dumps(json_safe(out)))
         return
     typer.echo(_fit_text(rep, output))
 
@@ -218,124 +190,6 @@ def _fit_text(rep, output: Path) -> str:
     return "\n".join(lines)
 
 
-def _coefficient_rows(rep):
-    import pandas as pd
-
-    rows = []
-    for name, g in rep.groups.items():
-        if not g.identified:
-            rows.append({"group": name, "entry": "-", "value": np.nan, "stderr": np.nan,
-                         "ci95 low": np.nan, "ci95 high": np.nan})
-            continue
-        val = np.atleast_2d(g.value)
-        for idx in np.ndindex(val.shape):
-            if name == "D_over_m" and rep.options.drag_structure == "diagonal" \
-                    and idx[0] != idx[1]:
-                continue
-            pick = idx if np.ndim(g.value) == 2 else idx[1:]
-            rows.append({"group": name, "entry": str(list(pick)),
-                         "value": float(np.asarray(g.value)[pick]),
-                         "stderr": float(np.asarray(g.stderr)[pick]),
-                         "ci95 low": float(np.asarray(g.ci95_low)[pick]),
-                         "ci95 high": float(np.asarray(g.ci95_high)[pick])})
-    return pd.DataFrame(rows)
-
-
-def _fit_report(rep, tables, paths: list[Path], path: Path) -> None:
-    import pandas as pd
-
-    from spinid.logs import schema as S
-    from spinid.report import Report, plots
-    from spinid.validate import held_out
-
-    doc = Report(f"spinid fit logs: {rep.airframe.name}", seeds={"bootstrap": rep.options.seed})
-    ident = [k for k, g in rep.groups.items() if g.identified]
-    doc.summary(
-        f"Identified {', '.join(ident) or 'nothing'} from {len(rep.logs)} log(s). "
-        + "; ".join(f"{k}: {g.reason}" for k, g in rep.groups.items() if not g.identified),
-        {"samples": f"{rep.selection.n_selected:,}",
-         "uncertainty": rep.uncertainty().split(" (")[0],     # full text under Coefficients
-         "spin": (f"{rep.spin.omega_z_mean_radps:.3f} rad/s, T_s {rep.spin.T_s_s:.3f} s"
-                  if rep.spin else "not determined")})
-    doc.inputs(paths)
-    doc.section("Coefficients", "D/m of eq. (10); c, A_v, B_omega of eqs. (8), (11); "
-                "standard errors and 95 % intervals: " + rep.uncertainty() + ".")
-    doc.table(_coefficient_rows(rep), caption="Fitted coefficients")
-    diag = [{"group": d.name, "excitation": d.excitation, "threshold": d.threshold,
-             "unit": d.unit, "lambda_min": d.lambda_min, "condition": d.condition_number,
-             "identifiable": d.identifiable, "reason": d.reason or ""}
-            for g in rep.groups.values() for d in g.diagnostics]
-    doc.section("Identifiability", "Excitation = sqrt of the smallest eigenvalue of each "
-                "group's conditional information matrix per sample.")
-    doc.table(pd.DataFrame(diag), caption="Per-group information")
-    data = rep.data.subset(rep.selection.mask)
-    drag, resid = rep.drag_estimator, rep.residual_estimator
-    t, r_d, r_w = _plot_series(data.t, drag.target(data) - drag.predict(data),
-                               resid.target(data) - resid.predict(data))
-    doc.section("Fit residuals")
-    doc.figure(plots.residuals_over_time(t, {"eta_D - (D/m) v_B (eq. 10)": r_d},
-                                         ylabel="[m/s²]"),
-               caption="Translational residual after the drag fit")
-    doc.figure(plots.residuals_over_time(t, {"eta_omega - tau_aero (eq. 11)": r_w},
-                                         ylabel="[N m]"),
-               caption="Rotational residual after the residual fit")
-    fitted = held_out(tables, rep.airframe.with_aero(rep.aero()), rep.allocation)
-    _prediction_figures(doc, fitted, "in-sample")
-    if rep.spin is not None:
-        k = rep.logs.index(rep.spin_log)
-        tab = tables[k]
-        doc.section("Spin rate", f"Steady-hover window of {rep.spin_log}.")
-        doc.figure(plots.spin_window(tab[S.TIME].to_numpy(), tab[S.ANGULAR_RATE[2]].to_numpy(),
-                                     rep.spin.window, rep.spin.omega_z_mean_radps,
-                                     rep.spin.omega_z_std_radps),
-                   caption="Omega_z(t) and the averaging window")
-    doc.write(path)
-
-
-def _prediction_figures(doc, res, label: str) -> None:
-    from spinid.report import plots
-    from spinid.validate.heldout import TIER_LABELS
-
-    doc.section(f"Predicted vs measured ({label})",
-                f"Model input: {res.input_source}; omega_dot label: {res.label_source}.")
-    # a_B: the residual tier equals the drag tier; omega_dot: the drag tier equals rigid body
-    for key, skip, units, sym, caption in (
-            ("a_B", "drag_residual", "m/s²", "a_B", "Body-frame translational acceleration"),
-            ("omega_dot", "drag", "rad/s²", r"\dot\omega", "Angular acceleration")):
-        tiers = [k for k in res.predicted[key] if k != skip]
-        t, meas, *pred = _plot_series(res.t, res.measured[key],
-                                      *[res.predicted[key][k] for k in tiers])
-        doc.figure(plots.predicted_vs_measured(
-            t, meas, {TIER_LABELS[k]: p for k, p in zip(tiers, pred, strict=True)},
-            units=units, quantity=sym), caption=caption)
-        # at 500 Hz the full record is a band; a close-up shows measured against predicted
-        z = _busiest_window(t, meas, ZOOM_S)
-        if z is not None:
-            doc.figure(plots.predicted_vs_measured(
-                t[z], meas[z], {TIER_LABELS[k]: p[z] for k, p in zip(tiers, pred, strict=True)},
-                units=units, quantity=sym),
-                caption=f"{caption}: close-up of the {ZOOM_S:g} s with the largest measured "
-                        f"RMS (t = {np.nanmin(t[z]):.1f}-{np.nanmax(t[z]):.1f} s)")
-
-
-#: length of the predicted-vs-measured close-up [s]
-ZOOM_S = 3.0
-
-
-def _busiest_window(t: np.ndarray, y: np.ndarray, length_s: float) -> slice | None:
-    """Slice of ``t`` spanning ``length_s`` with the largest mean ``|y|^2`` (NaN rows count
-    as zero); ``None`` when the record is not much longer than the window."""
-    ok = np.isfinite(t)
-    if ok.sum() < 3 or np.nanmax(t) - np.nanmin(t) < 2 * length_s:
-        return None
-    step = float(np.nanmedian(np.diff(t)))
-    n = max(int(round(length_s / step)), 2)
-    power = np.nan_to_num(np.sum(np.asarray(y, dtype=float) ** 2, axis=1))
-    csum = np.concatenate([[0.0], np.cumsum(power)])
-    start = int(np.argmax(csum[n:] - csum[:-n]))
-    return slice(start, start + n)
-
-
 # ------------------------------------------------------------------ fit bench / motor
 
 
@@ -350,7 +204,7 @@ def fit_bench_cmd(
 
     res = fit_bench(read_bench_csv(csv))
     if as_json:
-        typer.echo(json.dumps(_clean(res.as_dict())))
+        typer.echo(json.dumps(json_safe(res.as_dict())))
         return
     kappa = ("n/a (no torque_n_m column)" if res.torque_coefficient_m is None else
              f"{res.torque_coefficient_m:.5g} ± {res.torque_coefficient_stderr:.2g} m")
@@ -370,7 +224,7 @@ def fit_motor_cmd(logs: Logs, airframe: AirframeOpt, profile: Profile = None,
     af = load_airframe(airframe)
     res = MotorLagEstimator(af).fit(_read(logs, profile, topics, msg_dir, rate)).result_
     if as_json:
-        typer.echo(json.dumps(_clean(res.as_dict())))
+        typer.echo(json.dumps(json_safe(res.as_dict())))
         return
     typer.echo(f"tau_m {res.motor_time_constant_s * 1e3:.2f} ± {res.stderr_s * 1e3:.2g} ms "
                f"(thrust scale {res.thrust_scale:.4f}, RMS {res.rms_n:.3g} N); "
@@ -411,34 +265,10 @@ def held_out_cmd(
     if output is not None:
         res.write_csv(output)
     if report is not None:
-        _heldout_report(res, logs, params, report)
+        from spinid.report.identification import heldout_report
+
+        heldout_report(res, logs, params, report)
     if as_json:
-        typer.echo(json.dumps(_clean(res.to_json())))
+        typer.echo(json.dumps(json_safe(res.to_json())))
         return
     typer.echo(res.to_text() + (f"\nwrote {output}" if output is not None else ""))
-
-
-def _heldout_report(res, paths: list[Path], params: Path, path: Path) -> None:
-    from spinid.report import Report
-    from spinid.validate.heldout import TIER_LABELS
-
-    doc = Report("spinid validate held-out")
-    v = {q: {k: r["vector"] for k, r in getattr(res, q).items()} for q in
-         ("translational", "angular")}
-    doc.summary(f"Held-out prediction on {len(res.logs)} log(s), {res.n_samples:,} samples. "
-                f"Model input: {res.input_source}.",
-                {"a_B vector RMSE rigid -> drag": f"{v['translational']['rigid_body']:.3g} -> "
-                 f"{v['translational']['drag']:.3g} m/s²",
-                 "omega_dot vector RMSE rigid -> full": f"{v['angular']['rigid_body']:.3g} -> "
-                 f"{v['angular']['drag_residual']:.3g} rad/s²"})
-    doc.inputs([*paths, params])
-    doc.section("RMSE table", "Per-axis RMSE and pooled vector RMSE (root mean square of the "
-                "Euclidean error norm over all samples).")
-    frame = res.to_frame()
-    for q in ("translational", "angular"):
-        table = frame[frame["quantity"] == q].drop(columns="quantity")
-        table["model"] = table["model"].map(lambda k: TIER_LABELS.get(k, k))
-        doc.table(table.set_index("model"),
-                  caption=f"{q} acceleration RMSE", highlight_min=["vector"])
-    _prediction_figures(doc, res, "held-out")
-    doc.write(path)

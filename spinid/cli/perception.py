@@ -71,7 +71,7 @@ def fov(
                        fractions=fractions, trajectory=traj, start_s=start, turns=turns,
                        ray_step_deg=ray_step)
     if report is not None:
-        from spinid.perception.report import fov_report
+        from spinid.report.perception import fov_report
 
         fov_report(res, af, inputs=[trajectory] if trajectory else []).write(report)
     if as_json:
@@ -157,13 +157,13 @@ def coverage(
                        cloud_topic=cloud_topic, odom_topic=odom_topic) for r in runs]
     rep = coverage_metrics(loaded, voxel_m=voxel, radius_m=radius)
     if report is not None:
-        from spinid.perception.report import coverage_report
+        from spinid.report.perception import coverage_report
 
         coverage_report(rep, loaded, inputs=[*runs, *(trajectory or [])]).write(report)
     if as_json:
         from dataclasses import asdict
 
-        from spinid.perception.analysis import json_safe
+        from spinid.jsonsafe import json_safe
         typer.echo(json.dumps(json_safe(asdict(rep))))
         return
     lines = [f"reference  {rep.n_ref_voxels} voxels of {voxel:g} m (union of {len(runs)} runs), "

@@ -105,7 +105,7 @@ def sweep_alpha(
     output.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(output, result.table.to_csv(index=False).encode())
     if report is not None:
-        from spinid.design.report import sweep_report
+        from spinid.report.sweep import sweep_report
 
         sweep_report(result).write(report)
     if as_json:

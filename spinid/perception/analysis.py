@@ -13,6 +13,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from spinid.errors import LogError
+from spinid.jsonsafe import json_safe
 from spinid.model.airframe import Airframe
 from spinid.model.allocation import residual_yaw_torque
 from spinid.perception import fov
@@ -112,19 +113,6 @@ class FovAnalysis:
     def to_dict(self) -> dict:
         """JSON-ready dict (infinities become ``None``)."""
         return json_safe(asdict(self))
-
-
-def json_safe(x):
-    """``x`` with dataclass dumps, tuples and numpy scalars made JSON-ready; inf/NaN -> None."""
-    if isinstance(x, dict):
-        return {str(k): json_safe(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [json_safe(v) for v in x]
-    if isinstance(x, float | np.floating):
-        return float(x) if math.isfinite(x) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    return x
 
 
 def trajectory_figures(traj: Trajectory, lidar: LidarModel, fractions: tuple[float, ...], *,

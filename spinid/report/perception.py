@@ -1,7 +1,6 @@
 """HTML reports of ``spinid fov --report`` and ``spinid coverage --report``.
 
-Built on :class:`spinid.report.Report` (the only perception module that imports the report
-layer; the analysis modules stay below it).
+The report layer sits above :mod:`spinid.perception`; the analysis modules never import it.
 """
 
 from __future__ import annotations

@@ -1,0 +1,22 @@
+"""Make results JSON-ready for every command's ``--json`` output."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def json_safe(x):
+    """``x`` with numpy arrays/scalars and tuples made JSON-ready; NaN and Inf become ``None``."""
+    if isinstance(x, dict):
+        return {str(k): json_safe(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [json_safe(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return json_safe(x.tolist())
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
