@@ -192,20 +192,25 @@ class TopicDecoder:
         if len(self.raws) >= CHUNK:
             self.flush()
 
+    def _vectorised(self, decode, *data):
+        """Run a vectorised raw-bytes decoder, or return ``None`` when the layout is not
+        supported (the walker is then dropped and rosbags' decoder takes over)."""
+        if not self.requests or self.walker is None:
+            return None
+        try:
+            return decode(*data, self.walker, self.msgtype, self.requests)
+        except Unsupported:
+            self.walker = None
+            return None
+        except Malformed as exc:
+            raise self.source.fail(f"topic {self.topic}: a {self.msgtype} message does "
+                                   f"not match its definition ({exc})") from None
+
     def add_block(self, buf: bytes, offsets: np.ndarray, lengths: np.ndarray,
                   log_ns: np.ndarray) -> None:
         """Decode messages lying in one buffer at ``offsets`` (e.g. an MCAP chunk)."""
         self.flush()
-        values = None
-        if self.requests and self.walker is not None:
-            try:
-                values = decode_block(buf, offsets, lengths, self.walker, self.msgtype,
-                                      self.requests)
-            except Unsupported:
-                self.walker = None
-            except Malformed as exc:
-                raise self.source.fail(f"topic {self.topic}: a {self.msgtype} message does "
-                                       f"not match its definition ({exc})") from None
+        values = self._vectorised(decode_block, buf, offsets, lengths)
         if values is None:
             self.raws = [buf[o:o + n] for o, n in zip(offsets.tolist(), lengths.tolist(),
                                                        strict=True)]
@@ -219,15 +224,7 @@ class TopicDecoder:
         """Decode the queued messages."""
         if not self.raws:
             return
-        values = None
-        if self.requests and self.walker is not None:
-            try:
-                values = decode_vectorised(self.raws, self.walker, self.msgtype, self.requests)
-            except Unsupported:
-                self.walker = None
-            except Malformed as exc:
-                raise self.source.fail(f"topic {self.topic}: a {self.msgtype} message does "
-                                       f"not match its definition ({exc})") from None
+        values = self._vectorised(decode_vectorised, self.raws)
         if values is None:
             try:
                 values = decode_objects(self.raws, self.deserialize, self.requests)
