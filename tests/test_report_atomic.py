@@ -7,7 +7,8 @@ import os
 import pytest
 from matplotlib.figure import Figure
 
-from spinid.report import Report, atomic
+from spinid import atomic
+from spinid.report import Report
 
 
 def _report(title: str) -> Report:

@@ -28,8 +28,8 @@ def test_tradeoff_labels_of_a_crowded_alpha_grid_do_not_overlap():
 
 
 def test_params_and_table_outputs_are_ordinary_readable_files(tmp_path):
-    from spinid.identify.params import write_atomic
+    from spinid.atomic import atomic_write_text
 
     out = tmp_path / "params.toml"
-    write_atomic(out, "[aero]\n")
+    atomic_write_text(out, "[aero]\n")
     assert out.stat().st_mode & 0o777 == 0o644

@@ -68,13 +68,13 @@ def sweep_alpha(
                                     "written by calibrate-uncertainty) or a profile TOML."),
 ) -> None:
     """Sweep the rear-arm parameter alpha and select it (paper Sec. VI-B, Table II)."""
+    from spinid.atomic import atomic_write_bytes
     from spinid.design.executor import ExecutorConfig
     from spinid.design.grid import parse_alpha_list, parse_alpha_range, parse_speeds
     from spinid.design.plan import SweepPlan
     from spinid.design.selection import SelectionRule
     from spinid.design.spin_model import check_spin_law, parse_calibration
     from spinid.model.airframe import PROTOTYPES, load_airframe
-    from spinid.report.atomic import atomic_write_bytes
 
     if alpha is not None and alpha_range is not None:
         raise DesignError("--alpha and --alpha-range are mutually exclusive")
@@ -141,12 +141,12 @@ def calibrate_uncertainty(
                                   "stderr [default: when stderr is a terminal]."),
 ) -> None:
     """Fit the simulator's uncertainty profile to one prototype's measured Table II row."""
+    from spinid.atomic import atomic_write_bytes
     from spinid.design.calibration import CalibrationGrid
     from spinid.design.calibration import calibrate_uncertainty as calibrate
     from spinid.design.executor import ExecutorConfig
     from spinid.design.sweep import calibrated_profile_path
     from spinid.model.airframe import load_airframe
-    from spinid.report.atomic import atomic_write_bytes
     from spinid.sim.uncertainty import save_profile
 
     grid = CalibrationGrid(_floats(latency_ms, "--latency-ms", 1e-3),

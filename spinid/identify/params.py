@@ -20,13 +20,12 @@ ignored by it and read by :func:`read_allocation` / humans)::
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import tomli_w
 
+from spinid.atomic import atomic_write_text
 from spinid.identify.allocation import AllocationModel
 from spinid.identify.pipeline import FitReport
 from spinid.model.airframe import read_toml
@@ -81,25 +80,11 @@ def params_document(report: FitReport) -> dict:
     return {k: v for k, v in doc.items() if v != {} or k == "aero"}
 
 
-def write_atomic(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file in the same folder and ``os.replace``."""
-    p = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=p.parent or Path("."))
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)             # mkstemp creates 0600; outputs are ordinary files
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def write_params(report: FitReport, path: str | Path) -> None:
     """Write the params TOML of ``report`` to ``path`` (atomically)."""
     header = ("# Fitted by `spinid fit logs` (paper Sec. IV-B). [aero] is merged by "
               "--params;\n# the other tables are diagnostics and are ignored when merging.\n")
-    write_atomic(path, header + tomli_w.dumps(params_document(report)))
+    atomic_write_text(path, header + tomli_w.dumps(params_document(report)))
 
 
 def read_allocation(path: str | Path) -> AllocationModel | None:

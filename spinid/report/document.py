@@ -21,8 +21,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from spinid.atomic import atomic_write_bytes
 from spinid.report import markup
-from spinid.report.atomic import atomic_write_bytes
 from spinid.report.provenance import InputFile, Provenance, human_size
 from spinid.report.template import render_page
 

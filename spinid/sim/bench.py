@@ -24,14 +24,13 @@ Deterministic: same airframe, config and seed give the same rows and the same fi
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from spinid.atomic import atomic_write_bytes
 from spinid.errors import SpinidError
 from spinid.model.airframe import Airframe
 
@@ -135,13 +134,5 @@ def write_bench_csv(table: pd.DataFrame, path: str | Path,
         raise SpinidError(f"{target}: is a directory; give the CSV file to write")
     if not target.parent.is_dir():
         raise SpinidError(f"{target.parent}: output directory does not exist")
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(bench_csv_text(table, comments))
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_bytes(target, bench_csv_text(table, comments).encode("utf-8"))
     return target

@@ -42,14 +42,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
-import tempfile
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import tomli_w
 
+from spinid.atomic import atomic_write_bytes
 from spinid.errors import SpinidError
 from spinid.sim.disturbances import Gust
 from spinid.sim.runner import ScenarioSpec
@@ -146,15 +145,7 @@ def save_profile(profile: UncertaintyProfile, path: str | Path) -> Path:
     doc = {"uncertainty": {"name": profile.name, **profile.values},
            "provenance": _plain(profile.provenance)}
     p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            tomli_w.dump(doc, fh)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_bytes(p, tomli_w.dumps(doc).encode("utf-8"))
     return p
 
 

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from spinid.atomic import atomic_write_text
 from spinid.errors import LogError
 from spinid.identify.allocation import AllocationModel
 from spinid.identify.data import FlightData, table_source
@@ -93,9 +94,7 @@ class HeldOutResult:
 
     def write_csv(self, path: str | Path) -> None:
         """The table as CSV (written atomically)."""
-        from spinid.identify.params import write_atomic
-
-        write_atomic(path, self.to_frame().to_csv(index=False, float_format="%.6g"))
+        atomic_write_text(path, self.to_frame().to_csv(index=False, float_format="%.6g"))
 
 
 def held_out(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,

@@ -1,0 +1,61 @@
+"""Atomic file output: write a temporary sibling, fsync, then ``os.replace`` it into place.
+
+Every command's outputs (tables, params, logs, reports, CSVs) go through here, so a failure
+never leaves a half-written file and an existing file is only ever replaced whole.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+
+@contextmanager
+def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; on success it replaces ``path`` atomically.
+
+    The caller writes the complete file to the yielded path (with any library). On leaving
+    the block the file is fsynced, made an ordinary 0644 file (``mkstemp`` creates 0600) and
+    renamed over ``path`` with :func:`os.replace`. On any failure the temporary file is
+    removed and an existing ``path`` is left untouched.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Destination file; its parent directory must exist.
+    """
+    dest = Path(path)
+    fd, tmp_name = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.name}.", suffix=".tmp")
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        yield tmp
+        with tmp.open("rb+") as fh:
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, dest)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` so readers see either the old file or the complete new one.
+
+    Returns
+    -------
+    pathlib.Path
+        The destination path.
+    """
+    with atomic_output(path) as tmp, os.fdopen(os.open(tmp, os.O_WRONLY | os.O_TRUNC),
+                                               "wb") as fh:
+        fh.write(data)
+    return Path(path)
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+    """:func:`atomic_write_bytes` of UTF-8 ``text`` with ``\\n`` line endings."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
