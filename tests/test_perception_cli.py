@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -155,3 +156,12 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     missing = tmp_path / "nope.parquet"
     rc, _, err = _run(capsys, "fov", "-a", "II", "--trajectory", str(missing))
     assert rc == 2 and "no such file" in err
+
+
+def test_fov_trajectory_from_a_flight_log(capsys):
+    log = Path(__file__).resolve().parents[1] / "datasets" / "fit" / "II" / "hover.mcap"
+    rc, out, _ = _run(capsys, "fov", "-a", "II", "--trajectory", str(log), "--json")
+    tr = json.loads(out)["trajectory"]
+    assert rc == 0 and 6.5 < tr["mean_yaw_rate_radps"] < 8.5      # the simulated passive spin
+    lo, hi = tr["envelope_deg"]
+    assert lo == pytest.approx(-32.0, abs=1.0) and hi == pytest.approx(77.0, abs=1.0)

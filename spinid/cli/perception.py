@@ -36,8 +36,8 @@ def fov(
     height: Annotated[float, typer.Option("--height", help="Hover height for obstacle "
                                           "capture [m].")] = 1.2,
     trajectory: Annotated[Path | None, typer.Option(
-        "--trajectory", help="Canonical flight table (.parquet/.csv) whose attitudes are "
-        "swept numerically.")] = None,
+        "--trajectory", help="Flight log (any format `spinid inspect` reads) or canonical "
+        "table (.parquet/.csv) whose attitudes are swept numerically.")] = None,
     start: Annotated[float, typer.Option("--start", help="Trajectory window start [s].")] = 0.0,
     turns: Annotated[float, typer.Option("--turns", help="Trajectory window length "
                                          "[turns].")] = 2.0,

@@ -162,20 +162,24 @@ def trajectory_from_table(df: pd.DataFrame, source: str = "<table>") -> Trajecto
 
 
 def read_trajectory(path: str | Path) -> Trajectory:
-    """Read a trajectory from a canonical flight table saved as Parquet or CSV."""
+    """Read a trajectory from a flight log (any format :func:`spinid.logs.read_log` reads), a
+    canonical table saved by ``spinid ingest`` (.parquet) or a CSV with canonical columns."""
+    from spinid.logs import read_log, read_table
+
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise LogError(f"{p}: no such file")
     suffix = p.suffix.lower()
-    try:
-        if suffix == ".parquet":
-            df = pd.read_parquet(p)
-        elif suffix == ".csv":
-            df = pd.read_csv(p, comment="#")
-        else:
-            raise LogError(f"{p}: trajectory must be a canonical table (.parquet or .csv)")
-    except LogError:
-        raise
-    except Exception as exc:  # pyarrow / pandas parser errors
-        raise LogError(f"{p}: cannot read table ({type(exc).__name__}: {exc})") from None
+    if suffix == ".parquet":
+        df = read_table(p)
+    elif suffix == ".csv" and _has_canonical_columns(p):
+        df = pd.read_csv(p, comment="#")
+    else:
+        df = read_log(p)
     return trajectory_from_table(df, source=str(p))
+
+
+def _has_canonical_columns(path: Path) -> bool:
+    """Whether a CSV's header already names the canonical time and attitude columns."""
+    header = pd.read_csv(path, comment="#", nrows=0).columns
+    return schema.TIME in header and all(c in header for c in schema.QUATERNION)
