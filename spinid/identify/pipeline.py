@@ -3,7 +3,8 @@
 :func:`fit_logs` runs, in order: sample selection (airborne, excited; :mod:`.excitation`),
 the allocation (airframe, or identified ``k_t`` / moment map; :mod:`.allocation`), the
 translational drag ``D/m`` (eq. 10; :mod:`.drag`), the rotational residual ``c, A_v,
-B_omega`` (eqs. 8, 11; :mod:`.residual`) and the steady spin rate (:mod:`.spin`). Groups the
+B_omega`` (eqs. 8, 11; :mod:`.residual`) and the steady spin rate (:mod:`.spin`), after
+aligning the attitude/velocity stream with the gyro (:mod:`.timing`). Groups the
 logs cannot determine come back as ``None`` with a reason. :class:`FitReport` renders the
 ``--json`` object and the params TOML (:mod:`.params`).
 """
@@ -26,6 +27,7 @@ from spinid.identify.excitation import Selection, select_excited, usable_mask
 from spinid.identify.regression import fit_linear
 from spinid.identify.residual import RotationalResidualEstimator
 from spinid.identify.spin import SpinRateResult, estimate_spin_rate
+from spinid.identify.timing import TimeOffset, align_tables
 from spinid.logs import schema as S
 from spinid.model.airframe import AeroCoefficients, Airframe
 
@@ -48,6 +50,9 @@ class FitOptions:
     min_velocity_mps: float = 0.2          #: identifiability threshold, velocity groups
     min_rate_radps: float = 0.1            #: identifiability threshold, rate groups
     seed: int = 0                          #: bootstrap seed
+    #: lag of the attitude/velocity stream behind the gyro: "auto" (estimate and compensate,
+    #: :mod:`.timing`), "off", or a number of seconds to compensate
+    time_offset: str | float = "auto"
 
 
 @dataclass
@@ -71,6 +76,7 @@ class FitReport:
     scores: dict[str, float] = field(default_factory=dict)
     drag_estimator: DragEstimator | None = None
     residual_estimator: RotationalResidualEstimator | None = None
+    time_alignment: TimeOffset | None = None
 
     @property
     def groups(self) -> dict[str, GroupEstimate]:
@@ -120,6 +126,8 @@ class FitReport:
                             "n_usable": self.selection.n_usable}
         out["input"] = "rotor_speed"
         out["scores_r2"] = self.scores
+        out["time_alignment"] = (None if self.time_alignment is None
+                                 else self.time_alignment.as_dict())
         out["notes"] = self.notes
         out["logs"] = self.logs
         out["airframe"] = self.airframe.source
@@ -168,7 +176,9 @@ def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
         Too little airborne data, or an explicit spin window that is not in the log.
     """
     tables = [tables] if isinstance(tables, pd.DataFrame) else list(tables)
-    data = FlightData.from_tables(tables, airframe.n_rotors, need_rotors=True)
+    FlightData.from_tables(tables, airframe.n_rotors, need_rotors=True)  # input errors first
+    aligned, offset = align_tables(tables, options.time_offset)
+    data = FlightData.from_tables(aligned, airframe.n_rotors, need_rotors=True)
     data.require("acc_world", "eta_D of eq. (10)")
     data.require("omega_dot", "eta_omega of eq. (11)")
     usable = usable_mask(data)
@@ -196,7 +206,7 @@ def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
     else:
         raise IdentificationError(f"allocation must be auto, airframe, thrust or full "
                                   f"(got {options.allocation!r})")
-    notes = [f"selection: {selection.note}"]
+    notes = [f"selection: {selection.note}", offset.note()]
     if alloc.rotor_inertia is None:
         notes.append("tau_ip omitted: rotor inertia unknown (rotors.rotor_inertia_kg_m2)")
     elif data.rotor_accel is None:
@@ -221,4 +231,4 @@ def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
         options=options, data=data, selection=selection, allocation=alloc,
         allocation_fit=alloc_fit, drag=drag.drag_, residual=resid.groups_, spin=spin,
         spin_stderr=spin_se, spin_reason=spin_reason, spin_log=spin_log, notes=notes,
-        scores=scores, drag_estimator=drag, residual_estimator=resid)
+        scores=scores, drag_estimator=drag, residual_estimator=resid, time_alignment=offset)
