@@ -116,3 +116,39 @@ def test_fixed_offset_and_off_are_honoured(tmp_path):
     assert given.applied and given.offset_s == 0.004
     v0, v1 = tables[0][S.VELOCITY[0]].to_numpy(), moved[0][S.VELOCITY[0]].to_numpy()
     np.testing.assert_allclose(v1[:-2], v0[2:], atol=1e-12)   # 4 ms = 2 samples at 500 Hz
+
+
+#: the bundled prototype-II fit set (datasets/datasets.mk): (trajectory, speed, duration, seed)
+BUNDLED = (("hover", 0.0, 20.0, 200), ("lemniscate", 2.0, 6.0, 220),
+           ("lemniscate", 3.0, 7.0, 230), ("lemniscate", 4.0, 8.0, 240),
+           ("lemniscate", 5.0, 9.0, 250))
+
+
+@pytest.mark.slow
+def test_default_latency_a_v_intervals_cover_over_seeds(tmp_path):
+    """Over repeated seeds of the bundled fit set (default 4 ms odometry latency), the 95 %
+    intervals of the latency-sensitive A_v[x, x], A_v[x, y], A_v[y, y] cover the truth at
+    about the nominal rate once aligned; unaligned they (almost) never do."""
+    truth_af = truth_airframe(load_airframe("II"))
+    truth = load_airframe("II").aero.residual_velocity
+    entries = ((0, 0), (0, 1), (1, 1))
+    covered = {"auto": 0, "off": 0}
+    n = 0
+    for rep_seed in range(4):
+        tables = []
+        for traj, speed, duration, seed in BUNDLED:
+            spec = ScenarioSpec(truth_af, trajectory=traj, speed_mps=speed,
+                                duration_s=duration, seed=seed + 1000 * rep_seed)
+            path = tmp_path / f"{rep_seed}_{traj}{speed:g}.mcap"
+            write_log(run_scenario(spec), path)
+            tables.append(read_log(path))
+        for mode in covered:
+            rep = fit_logs(tables, load_airframe("II"), FitOptions(time_offset=mode))
+            g = rep.groups["A_v"]
+            if mode == "auto":
+                assert rep.time_alignment.offset_s == pytest.approx(0.004, abs=0.5e-3)
+            covered[mode] += sum(bool(g.ci95_low[e] <= truth[e] <= g.ci95_high[e])
+                                 for e in entries)
+        n += len(entries)
+    assert covered["auto"] >= 0.75 * n, covered
+    assert covered["off"] <= 0.25 * n, covered
