@@ -127,3 +127,19 @@ def test_a_hover_that_never_settles_is_reported_with_flagged_gyro_statistics():
     assert shaky.spin["steady"] is False
     assert shaky.spin["omega_z_std_radps"] > 10 * steady.spin["omega_z_std_radps"]
     assert math.isclose(shaky.spin["T_s_s"], 2 * math.pi / abs(shaky.spin["omega_z_mean_radps"]))
+
+
+def test_grid_spans_the_optional_axes_only_when_asked():
+    plain = CalibrationGrid((0.004, 0.03), (0.0,), (1.0,))
+    assert set(plain.as_dict()) == {"estimator_latency_s", "turbulence_mps", "drag_ratio"}
+    assert all(p.attitude_latency_s is None and p.rotor_thrust_noise == 0.0
+               for p in plain.profiles())
+    grid = CalibrationGrid((0.03,), (0.0,), (2.5,), (0.004,), (0.05, 0.1))
+    points = grid.profiles()
+    assert [(p.attitude_latency_s, p.rotor_thrust_noise) for p in points] == [(0.004, 0.05),
+                                                                             (0.004, 0.1)]
+    assert grid.as_dict()["rotor_thrust_noise"] == [0.05, 0.1]
+    with pytest.raises(SpinidError, match="multiple of the inner-loop period"):
+        CalibrationGrid(attitude_latency_s=(0.005,))
+    with pytest.raises(DesignError, match="no value for rotor_thrust_noise"):
+        CalibrationGrid(rotor_thrust_noise=())

@@ -113,3 +113,50 @@ def test_latency_hurts_the_fast_spinner_more():
         ratio[proto] = (_metrics(s, lag)["omega_z_std_radps"]
                         / _metrics(s, DEFAULT)["omega_z_std_radps"])
     assert ratio["I"] > 5 * ratio["III"]
+
+
+def test_optional_fields_at_their_defaults_change_nothing(tmp_path):
+    s = spec()
+    same = UncertaintyProfile(attitude_latency_s=None, rotor_thrust_noise=0.0)
+    assert same.is_default() and apply_uncertainty(s, same) is s
+    assert set(same.values) == {"estimator_latency_s", "turbulence_mps", "drag_ratio"}
+    p = UncertaintyProfile(0.03, 0.0, 2.5, attitude_latency_s=0.004, rotor_thrust_noise=0.08)
+    u = apply_uncertainty(s, p)
+    assert u.sensors.odom_latency_s == 0.03 and u.attitude_latency_s == 0.004
+    assert u.rotor_thrust_noise == 0.08
+    assert "attitude 4 ms" in p.describe() and "8 %" in p.describe()
+    back = load_profile(save_profile(p, tmp_path / "p.toml"))
+    assert back == p
+    with pytest.raises(SpinidError, match="rotor_thrust_noise"):
+        UncertaintyProfile(rotor_thrust_noise=-0.1)
+    with pytest.raises(SpinidError, match="attitude_latency_s"):
+        UncertaintyProfile(attitude_latency_s=-0.002)
+
+
+def test_imu_propagated_attitude_removes_the_fast_spinner_collapse():
+    """30 ms on position AND attitude: prototype I's hover spin never settles (yaw lag
+    Omega_z * latency = 0.35 rad); with the attitude only 4 ms old it stays within a few
+    times the default's sigma."""
+    s = spec("I", "hover", 0.0, 6.0)
+    late = _metrics(s, UncertaintyProfile(estimator_latency_s=0.030))["omega_z_std_radps"]
+    fresh = _metrics(s, UncertaintyProfile(estimator_latency_s=0.030,
+                                           attitude_latency_s=0.004))["omega_z_std_radps"]
+    base = _metrics(s, DEFAULT)["omega_z_std_radps"]
+    assert late > 20 * fresh
+    assert fresh < 3 * base
+
+
+def test_rotor_thrust_noise_jitters_the_spin_and_loads_the_indi():
+    """Thrust fluctuations the speed telemetry cannot see: INDI corrects them (larger
+    Delta f) and the unbalanced drag torques spread the passive spin rate."""
+    s = spec("II", "hover", 0.0, 6.0)
+    quiet = run_scenario(s)
+    noisy = run_scenario(apply_uncertainty(s, UncertaintyProfile(rotor_thrust_noise=0.1)))
+    assert noisy.metrics["omega_z_std_radps"] > 4 * quiet.metrics["omega_z_std_radps"]
+    assert noisy.metrics["df_rms_n"] > 2 * quiet.metrics["df_rms_n"]
+    eff = noisy.truth[[c for c in noisy.truth if c.startswith("efficiency_")]].to_numpy()
+    assert 0.07 < eff.std() < 0.13 and abs(eff.mean() - 1.0) < 0.05
+    again = run_scenario(apply_uncertainty(s, UncertaintyProfile(rotor_thrust_noise=0.1)))
+    timing = {k for k in noisy.metrics if k.startswith("solver_ms")}
+    assert ({k: v for k, v in again.metrics.items() if k not in timing}
+            == {k: v for k, v in noisy.metrics.items() if k not in timing})

@@ -124,6 +124,11 @@ def calibrate_uncertainty(
                                    "to try [m/s]."),
     drag_ratio: str = typer.Option("1,2,3,4", "--drag-ratio", help="Truth/nominal drag ratios "
                                    "to try."),
+    attitude_latency_ms: str = typer.Option(None, "--attitude-latency-ms", help="Attitude / "
+                                            "body-rate latencies to try [ms, multiples of 2] "
+                                            "[default: as the estimator latency]."),
+    rotor_noise: str = typer.Option("0", "--rotor-thrust-noise", help="Relative rotor-thrust "
+                                    "fluctuations to try (0.1 = 10 %)."),
     seeds: int = typer.Option(1, "--seeds", help="Seeds per run (as in sweep-alpha)."),
     base_seed: int = typer.Option(0, "--base-seed", help="Folded into every run's seed."),
     airframe: str = typer.Option("II", "--airframe", help="Base tricopter (as in sweep-alpha)."),
@@ -151,7 +156,10 @@ def calibrate_uncertainty(
 
     grid = CalibrationGrid(_floats(latency_ms, "--latency-ms", 1e-3),
                            _floats(turbulence, "--turbulence"),
-                           _floats(drag_ratio, "--drag-ratio"))
+                           _floats(drag_ratio, "--drag-ratio"),
+                           (None,) if attitude_latency_ms is None
+                           else _floats(attitude_latency_ms, "--attitude-latency-ms", 1e-3),
+                           _floats(rotor_noise, "--rotor-thrust-noise"))
     grid.profiles()                                  # validate every point before simulating
     target = Path(output) if output else calibrated_profile_path(prototype)
     result = calibrate(prototype, grid, base=load_airframe(airframe), n_seeds=seeds,

@@ -35,8 +35,8 @@ from spinid.design.table import sweep_table
 from spinid.errors import DesignError, SpinidError
 from spinid.model.airframe import Airframe, load_airframe
 from spinid.sim.inner import LoopRates
-from spinid.sim.sensors import SensorConfig
-from spinid.sim.uncertainty import PARAMETERS, UncertaintyProfile
+from spinid.sim.sensors import latency_ticks
+from spinid.sim.uncertainty import OPTIONAL, PARAMETERS, UncertaintyProfile
 
 #: measured quantities the loss compares (columns of the paper's reference table)
 TARGETS = ("e_rmse_2_m", "e_rmse_3_m", "e_rmse_4_m", "e_rmse_5_m", "df_rms_5_n", "u95_5",
@@ -56,24 +56,40 @@ class CalibrationGrid:
     estimator_latency_s: tuple[float, ...] = (0.004, 0.012, 0.020, 0.026, 0.030, 0.034)
     turbulence_mps: tuple[float, ...] = (0.0, 0.5, 1.0)
     drag_ratio: tuple[float, ...] = (1.0, 2.0, 3.0, 4.0)
+    attitude_latency_s: tuple[float | None, ...] = (None,)
+    rotor_thrust_noise: tuple[float, ...] = (0.0,)
 
     def __post_init__(self) -> None:
-        for name in PARAMETERS:
+        for name in self.axes:
             if not getattr(self, name):
                 raise DesignError(f"calibration grid: no value for {name}")
         tick_hz = LoopRates().indi_hz
-        for lat in self.estimator_latency_s:
-            SensorConfig(odom_latency_s=float(lat)).latency_ticks(tick_hz)
+        for lat in (*self.estimator_latency_s,
+                    *(v for v in self.attitude_latency_s if v is not None)):
+            latency_ticks(float(lat), tick_hz)
+
+    @property
+    def axes(self) -> tuple[str, ...]:
+        """Every profile parameter the grid spans: required, then optional."""
+        return (*PARAMETERS, *OPTIONAL)
 
     def profiles(self) -> list[UncertaintyProfile]:
         """Every grid point as a profile (validated), in lexicographic order."""
-        axes = [getattr(self, name) for name in PARAMETERS]
-        return [UncertaintyProfile(*map(float, point), name=f"grid#{i}")
+        axes = [getattr(self, name) for name in self.axes]
+        return [UncertaintyProfile(**{k: None if v is None else float(v)
+                                      for k, v in zip(self.axes, point, strict=True)},
+                                   name=f"grid#{i}")
                 for i, point in enumerate(itertools.product(*axes))]
 
     def as_dict(self) -> dict[str, list[float]]:
-        """The grid's axes by parameter name."""
-        return {name: [float(v) for v in getattr(self, name)] for name in PARAMETERS}
+        """The grid's axes by parameter name (optional axes only when they vary from the
+        default; ``None`` entries are left out)."""
+        out = {}
+        for name in self.axes:
+            vals = getattr(self, name)
+            if name in PARAMETERS or tuple(vals) != (OPTIONAL[name],):
+                out[name] = [float(v) for v in vals if v is not None]
+        return out
 
 
 @dataclass(frozen=True)
@@ -89,7 +105,7 @@ class CalibrationResult:
     def text(self) -> str:
         """Plain-text summary: target, best point, the ten best grid points."""
         best = self.grid.nsmallest(10, "loss")
-        cols = [*PARAMETERS, *TARGETS, "loss"]
+        cols = [c for c in (*PARAMETERS, *OPTIONAL) if c in self.grid] + [*TARGETS, "loss"]
         loss = self.profile.provenance["loss"]
         lines = [f"Calibration of the uncertainty profile against prototype {self.prototype}'s "
                  "MEASURED Table II row only:",

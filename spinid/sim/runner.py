@@ -6,7 +6,8 @@ frozen, picklable dataclass, so it can be shipped to process pools or Dask worke
 Schedule (:class:`~spinid.sim.inner.LoopRates`, default NMPC 100 Hz, INDI/IMU/rotor speeds
 500 Hz, plant RK4 1 kHz). At each NMPC tick ``t_k``:
 
-1. odometry = truth at ``t_k - latency`` + estimator errors (:mod:`spinid.sim.sensors`);
+1. odometry = truth at ``t_k - latency`` (attitude and body rate at ``t_k - attitude
+   latency``) + estimator errors (:mod:`spinid.sim.sensors`);
    the controller state is ``[p, q, v, omega]`` of the odometry and the thrusts from the
    latest measured rotor speeds (nominal ``k_t``);
 2. the NMPC gets the reference at ``t_k + i dt`` (``i = 0..N``) and returns ``u_NMPC``;
@@ -22,6 +23,7 @@ from typing import Protocol
 
 import numpy as np
 import pandas as pd
+from scipy.signal import lfilter
 from scipy.spatial.transform import Rotation, Slerp
 
 from spinid.errors import SpinidError
@@ -45,6 +47,7 @@ from spinid.sim.plant import hover_state, model_parameters, state_size, truth_pa
 from spinid.sim.sensors import (
     SensorConfig,
     imu_errors,
+    latency_ticks,
     odometry_errors,
     rotor_speed_errors,
 )
@@ -80,6 +83,15 @@ class ScenarioSpec:
     yaw_law : truth yaw damping (``None``: the law calibrated on the paper's hover rates).
     initial_spin_radps : yaw rate at t = 0 (``None``: the passive rate of the law).
     initial_offset_m : start position minus the reference start [m, world].
+    attitude_latency_s : latency of the odometry's attitude and body rate [s] (``None``: the
+        sensors' ``odom_latency_s``, like position and velocity). A LiDAR-inertial EKF
+        propagates attitude with the gyro at IMU rate, so its attitude can be far fresher than
+        its scan-corrected position and velocity.
+    rotor_thrust_noise : relative standard deviation of each rotor's thrust fluctuation at a
+        given rotor speed (unsteady rotor aerodynamics, wake recirculation): the delivered
+        thrust and drag torque are ``(1 + e_i(t))`` times the speed's, ``e_i`` first-order
+        Gauss-Markov with correlation time ``rotor_thrust_noise_time_s``; the controller's
+        thrust estimate from the measured speeds does not see it (0: none).
     """
 
     airframe: Airframe
@@ -96,6 +108,9 @@ class ScenarioSpec:
     indi: IndiConfig = field(default_factory=IndiConfig)
     initial_spin_radps: float | None = None
     initial_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    attitude_latency_s: float | None = None
+    rotor_thrust_noise: float = 0.0
+    rotor_thrust_noise_time_s: float = 0.2
 
     def resolved_yaw_law(self) -> YawDampingLaw:
         """The truth's yaw damping law."""
@@ -145,6 +160,9 @@ def _check(spec: ScenarioSpec) -> None:
     require_hoverable(af)
     if spec.seed < 0:
         raise SpinidError(f"seed must be >= 0 (got {spec.seed})")
+    if not (spec.rotor_thrust_noise >= 0 and spec.rotor_thrust_noise_time_s > 0):
+        raise SpinidError("rotor_thrust_noise must be >= 0 and rotor_thrust_noise_time_s > 0 "
+                          f"(got {spec.rotor_thrust_noise}, {spec.rotor_thrust_noise_time_s})")
 
 
 def run_scenario(spec: ScenarioSpec) -> SimResult:
@@ -183,6 +201,11 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
                               rng_dist)
     for key, val in dist.items():
         tin[:, li[key]] = val
+    if spec.rotor_thrust_noise > 0:
+        rng_thrust = np.random.default_rng(np.random.SeedSequence(spec.seed).spawn(6)[5])
+        tin[:, li["efficiency"]] *= 1.0 + _gauss_markov(
+            rng_thrust, n_ticks, n, spec.rotor_thrust_noise,
+            spec.rotor_thrust_noise_time_s, 1.0 / rates.indi_hz)
     odo_err = odometry_errors(spec.sensors, n_k, 1.0 / rates.nmpc_hz, rng_odom)
     tout = np.zeros((n_ticks, max(s.stop for s in lo.values())))
 
@@ -198,6 +221,8 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
                                       x0[10:13], f0)
 
     lat = spec.sensors.latency_ticks(rates.indi_hz)
+    lat_att = (lat if spec.attitude_latency_s is None
+               else latency_ticks(spec.attitude_latency_s, rates.indi_hz))
     k_t_nom = float(nominal.thrust_coefficient_n_s2)
     u_lo, u_hi = nominal.thrust_min_n, nominal.thrust_max_n
     sl_state, sl_speed = lo["state"], lo["speed_meas"]
@@ -208,12 +233,12 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
     f_meas = f0.copy()
     done = n_k
     for k in range(n_k):
-        j = k * K - lat
-        src = x0 if j < 0 else (loop.x if j == k * K else tout[j, sl_state])
+        src, att = (_delayed(k * K - d, k * K, x0, loop.x, tout, sl_state)
+                    for d in (lat, lat_att))
         x_c[0:3] = src[0:3] + odo_err.position_m[k]
-        x_c[3:7] = quat_multiply(src[3:7], odo_err.attitude_quat[k])
+        x_c[3:7] = quat_multiply(att[3:7], odo_err.attitude_quat[k])
         x_c[7:10] = src[7:10] + odo_err.velocity_mps[k]
-        x_c[10:13] = src[10:13] + odo_err.rate_radps[k]
+        x_c[10:13] = att[10:13] + odo_err.rate_radps[k]
         if k:
             f_meas = k_t_nom * np.square(tout[k * K - 1, sl_speed])
         x_c[13:] = f_meas
@@ -250,6 +275,23 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
               "omega_z_passive_radps": passive_rate(truth_af, law),
               "indi_hz": rates.indi_hz, "plant_hz": rates.plant_hz, "nmpc_hz": rates.nmpc_hz})
     return SimResult(table, truth, m, streams, spec)
+
+
+def _gauss_markov(rng: np.random.Generator, n: int, dims: int, sigma: float, tau_s: float,
+                  dt: float) -> np.ndarray:
+    """Stationary first-order Gauss-Markov samples ``(n, dims)`` of standard deviation
+    ``sigma`` and correlation time ``tau_s``."""
+    phi = math.exp(-dt / tau_s)
+    drive = rng.normal(0.0, sigma * math.sqrt(1 - phi**2), (n, dims))
+    start = rng.normal(0.0, sigma, (1, dims))
+    return lfilter([1.0], [1.0, -phi], drive, axis=0, zi=phi * start)[0]
+
+
+def _delayed(j: int, now: int, x0: np.ndarray, x_now: np.ndarray, tout: np.ndarray,
+             sl_state: slice) -> np.ndarray:
+    """True state at inner-loop tick ``j`` (``x0`` before the start, the live state at
+    ``now``)."""
+    return x0 if j < 0 else (x_now if j == now else tout[j, sl_state])
 
 
 def _cols(prefix: str, unit: str, axes: str = "xyz") -> list[str]:

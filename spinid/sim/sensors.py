@@ -8,7 +8,8 @@ inside the compiled loop (IMU, rotor speeds) or at each NMPC tick (odometry):
   once + a random walk;
 * **rotor speeds** (inner-loop rate): white noise [rad/s];
 * **odometry** (NMPC rate, like FAST-LIVO2 + EKF, IMU-propagated so only a processing step
-  behind): the truth delayed by ``odom_latency_s`` (default 4 ms) plus white noise on
+  behind): the truth delayed by ``odom_latency_s`` (default 4 ms; the runner can give the
+  attitude and body rate their own latency) plus white noise on
   position, velocity, attitude (small rotation vector) and body rate, and a
   first-order Gauss-Markov position error (the slow drift of a LiDAR-inertial estimate).
 
@@ -49,11 +50,16 @@ class SensorConfig:
 
     def latency_ticks(self, tick_hz: float) -> int:
         """Odometry latency as a whole number of inner-loop ticks."""
-        ticks = self.odom_latency_s * tick_hz
-        if self.odom_latency_s < 0 or abs(ticks - round(ticks)) > 1e-6:
-            raise SpinidError(f"odometry latency {self.odom_latency_s} s must be a non-negative "
-                              f"multiple of the inner-loop period {1e3 / tick_hz:g} ms")
-        return int(round(ticks))
+        return latency_ticks(self.odom_latency_s, tick_hz)
+
+
+def latency_ticks(latency_s: float, tick_hz: float) -> int:
+    """A latency [s] as a whole number of inner-loop ticks (error off the tick grid)."""
+    ticks = latency_s * tick_hz
+    if latency_s < 0 or abs(ticks - round(ticks)) > 1e-6:
+        raise SpinidError(f"odometry latency {latency_s} s must be a non-negative "
+                          f"multiple of the inner-loop period {1e3 / tick_hz:g} ms")
+    return int(round(ticks))
 
 
 def _walk(rng: np.random.Generator, n: int, dims: int, offset: float, density: float,

@@ -1,5 +1,6 @@
 """Uncertainty profile: the few physical imperfections that separate the real vehicle from the
-simulator's benign defaults, as three numbers applied to a :class:`ScenarioSpec`.
+simulator's benign defaults, as three numbers (plus two optional ones) applied to a
+:class:`ScenarioSpec`.
 
 The simulator's defaults (:mod:`spinid.sim.sensors`, :mod:`spinid.sim.models`) give a nearly
 ideal vehicle: a 4 ms estimator delay, millimetre odometry noise, still air and a truth drag
@@ -32,6 +33,22 @@ at different spin rates, the third equally at every alpha):
     extra force is modelled as linear drag, ``(ratio - 1) D/m v``, unknown to the controller.
     It is the same at every alpha: it cannot by itself favour any prototype.
 
+Optional (their defaults leave the three-number profile's simulation untouched):
+
+``attitude_latency_s`` (IMU-propagated attitude)
+    A LiDAR-inertial EKF (FAST-LIVO2 + EKF) propagates attitude and body rate with the gyro at
+    IMU rate, so only position and velocity carry the scan-processing delay; the attitude is
+    one processing step old. ``None`` delays the attitude as much as the position (the
+    three-number profile), which at 30 ms turns the yaw lag ``Omega_z * latency`` of a fast
+    spinner into an abrupt loss of the hover.
+``rotor_thrust_noise`` (unsteady rotor thrust)
+    Relative standard deviation of each rotor's delivered thrust and drag torque at a given
+    speed (wake recirculation, blade flapping, inflow turbulence), Gauss-Markov with
+    correlation time ``ScenarioSpec.rotor_thrust_noise_time_s`` (0.2 s). The controller's
+    thrust estimate from the measured rotor speeds cannot see it: INDI corrects the resulting
+    roll/pitch moments (``Delta f``), and the unbalanced ``kappa_tau`` torques jitter the
+    uncontrolled spin (``sigma(Omega_z)``).
+
 :data:`DEFAULT` reproduces the simulator's defaults exactly (4 ms latency, no turbulence,
 truth drag = nominal drag), and :func:`apply_uncertainty` with it returns the spec unchanged.
 Calibrated profiles are stored as TOML (:func:`save_profile`, :func:`load_profile`) with a
@@ -56,13 +73,16 @@ from spinid.sim.sensors import SensorConfig
 
 #: correlation time of the turbulence [s] (fixed, not calibrated)
 TURBULENCE_TIME_S = 0.5
-#: the profile's calibratable parameters, in order
+#: the profile's required calibratable parameters, in order
 PARAMETERS = ("estimator_latency_s", "turbulence_mps", "drag_ratio")
+#: optional parameters and the values that leave the simulator as :data:`PARAMETERS` alone do
+#: (``None``: attitude as late as position)
+OPTIONAL = {"attitude_latency_s": None, "rotor_thrust_noise": 0.0}
 
 
 @dataclass(frozen=True)
 class UncertaintyProfile:
-    """Three physical uncertainty parameters (module docstring) plus where they came from.
+    """Physical uncertainty parameters (module docstring) plus where they came from.
 
     Attributes
     ----------
@@ -72,6 +92,12 @@ class UncertaintyProfile:
         Turbulence standard deviation per world axis [m/s], >= 0.
     drag_ratio : float
         Truth drag ``D/m`` over the controller's (identified) one, >= 0.
+    attitude_latency_s : float or None
+        Latency of the odometry's attitude and body rate [s] (``None``: the same as
+        ``estimator_latency_s``), a non-negative multiple of 2 ms.
+    rotor_thrust_noise : float
+        Relative standard deviation of each rotor's thrust fluctuation at a given speed
+        (correlation time :data:`~spinid.sim.runner.ScenarioSpec` default 0.2 s), >= 0.
     name : str
         Short label printed by the sweep (``default``, ``calibrated``, ...).
     provenance : dict
@@ -81,11 +107,13 @@ class UncertaintyProfile:
     estimator_latency_s: float = SensorConfig().odom_latency_s
     turbulence_mps: float = 0.0
     drag_ratio: float = 1.0
+    attitude_latency_s: float | None = None
+    rotor_thrust_noise: float = 0.0
     name: str = "default"
     provenance: dict = field(default_factory=dict, compare=False, hash=False)
 
     def __post_init__(self) -> None:
-        for key in PARAMETERS:
+        for key in self.values:
             v = getattr(self, key)
             if not (isinstance(v, int | float) and math.isfinite(v)):
                 raise SpinidError(f"uncertainty profile {self.name!r}: {key} must be a finite "
@@ -96,21 +124,32 @@ class UncertaintyProfile:
         if self.drag_ratio < 0:
             raise SpinidError(f"uncertainty profile {self.name!r}: drag_ratio must be >= 0 "
                               f"(got {self.drag_ratio})")
+        if self.attitude_latency_s is not None and self.attitude_latency_s < 0:
+            raise SpinidError(f"uncertainty profile {self.name!r}: attitude_latency_s must be "
+                              f">= 0 (got {self.attitude_latency_s})")
+        if self.rotor_thrust_noise < 0:
+            raise SpinidError(f"uncertainty profile {self.name!r}: rotor_thrust_noise must be "
+                              f">= 0 (got {self.rotor_thrust_noise})")
 
     @property
     def values(self) -> dict[str, float]:
-        """The three parameters by name."""
-        return {k: float(getattr(self, k)) for k in PARAMETERS}
+        """The required parameters and the optional ones set away from their defaults."""
+        keys = [*PARAMETERS, *(k for k, d in OPTIONAL.items() if getattr(self, k) != d)]
+        return {k: float(getattr(self, k)) for k in keys}
 
     def is_default(self) -> bool:
         """True when the profile leaves the simulator's defaults untouched."""
         return self.values == DEFAULT.values
 
     def describe(self) -> str:
-        """One line: name and values with units."""
-        return (f"{self.name}: estimator latency {1e3 * self.estimator_latency_s:g} ms, "
+        """One line: name and values with units (optional ones only when set)."""
+        att = ("" if self.attitude_latency_s is None
+               else f" (attitude {1e3 * self.attitude_latency_s:g} ms)")
+        rotor = ("" if self.rotor_thrust_noise == 0.0
+                 else f", rotor thrust fluctuation {100 * self.rotor_thrust_noise:g} %")
+        return (f"{self.name}: estimator latency {1e3 * self.estimator_latency_s:g} ms{att}, "
                 f"turbulence {self.turbulence_mps:g} m/s (tau {TURBULENCE_TIME_S:g} s), "
-                f"truth drag {self.drag_ratio:g} x the controller's")
+                f"truth drag {self.drag_ratio:g} x the controller's{rotor}")
 
 
 DEFAULT = UncertaintyProfile()
@@ -136,7 +175,9 @@ def apply_uncertainty(spec: ScenarioSpec, profile: UncertaintyProfile | None) ->
                               turbulence_mps=profile.turbulence_mps,
                               turbulence_time_s=TURBULENCE_TIME_S),)
     return dataclasses.replace(spec, airframe=truth, nominal=nominal, sensors=sensors,
-                               disturbances=disturbances)
+                               disturbances=disturbances,
+                               attitude_latency_s=profile.attitude_latency_s,
+                               rotor_thrust_noise=profile.rotor_thrust_noise)
 
 
 def save_profile(profile: UncertaintyProfile, path: str | Path) -> Path:
@@ -161,13 +202,13 @@ def load_profile(path: str | Path) -> UncertaintyProfile:
     table = doc.get("uncertainty")
     if not isinstance(table, dict):
         raise SpinidError(f"{p}: missing [uncertainty] table")
-    unknown = sorted(set(table) - {"name", *PARAMETERS})
+    unknown = sorted(set(table) - {"name", *PARAMETERS, *OPTIONAL})
     if unknown:
         raise SpinidError(f"{p}: [uncertainty] has unknown key(s) {', '.join(unknown)}")
     missing = [k for k in PARAMETERS if k not in table]
     if missing:
         raise SpinidError(f"{p}: [uncertainty] lacks {', '.join(missing)}")
-    return UncertaintyProfile(**{k: table[k] for k in PARAMETERS},
+    return UncertaintyProfile(**{k: table[k] for k in (*PARAMETERS, *OPTIONAL) if k in table},
                               name=str(table.get("name", p.stem)),
                               provenance=doc.get("provenance", {}))
 
