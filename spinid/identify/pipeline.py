@@ -164,6 +164,25 @@ def _spin_stderr(table: pd.DataFrame, res: SpinRateResult, uncertainty: str) -> 
     return {"omega_z_mean": se, "T_s": 2.0 * math.pi * se / om**2 if om > 0 else None}
 
 
+def _omega_dot_smoother(tables: Sequence[pd.DataFrame]) -> tuple[tuple[int, int] | None, str]:
+    """The Savitzky-Golay ``(window, polyorder)`` that differentiated ``omega_dot`` in every
+    table (from the ingest metadata), for consistent filtering of eq. (11), and a note."""
+    found = set()
+    for tab in tables:
+        d = (tab.attrs.get("spinid", {}).get("derivatives") or {}).get("omega_dot_b") or {}
+        if "window_samples" not in d or "polyorder" not in d:
+            return None, ("terms of eq. (11) unfiltered: the table does not say how omega_dot "
+                          "was differentiated")
+        found.add((int(d["window_samples"]), int(d["polyorder"])))
+    if len(found) != 1:
+        return None, ("terms of eq. (11) unfiltered: the logs' omega_dot differentiators "
+                      "differ")
+    window, order = found.pop()
+    return (window, order), (f"tau, tau_ip, omega x J omega and the regressors smoothed by "
+                             f"omega_dot's Savitzky-Golay filter ({window} samples, "
+                             f"order {order})")
+
+
 def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
              options: FitOptions = FitOptions()) -> FitReport:
     """Identify ``D/m``, ``c``, ``A_v``, ``B_omega`` and the spin rate from canonical tables.
@@ -216,8 +235,10 @@ def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
               min_velocity_mps=options.min_velocity_mps)
     drag = DragEstimator(airframe, alloc, structure=options.drag_structure,
                          nonnegative=options.nonnegative_drag, **kw).fit(data, selection.mask)
+    smoothing, why = _omega_dot_smoother(aligned)
+    notes.append(f"rotational residual: {why}")
     resid = RotationalResidualEstimator(airframe, alloc, min_rate_radps=options.min_rate_radps,
-                                        **kw).fit(data, selection.mask)
+                                        smoothing=smoothing, **kw).fit(data, selection.mask)
     sel = data.subset(selection.mask)
     scores = {"drag": drag.score(sel), "residual": resid.score(sel)}
 

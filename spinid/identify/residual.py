@@ -10,16 +10,26 @@ thresholds of :mod:`spinid.identify.identifiability` (given the other regressors
 the data cannot determine is left out of the fit and reported with its reason: with a
 steady spin rate, ``B_omega``'s ``omega_z`` column is indistinguishable from ``c``, and a
 hover log cannot determine ``A_v`` at all.
+
+``omega_dot`` is a smoothing (Savitzky-Golay) derivative while ``tau``, ``tau_ip``,
+``omega x J omega`` and the regressors are raw; with ``smoothing=(window, polyorder)`` - the
+differentiator's own window - every other term and the regressors are passed through the
+matching Savitzky-Golay smoother before the fit, so both sides of eq. (11) have the same
+bandwidth (consistent filtering of an equation-error regression; the linear model is
+unchanged because the filter is linear). Without it the content the differentiator
+attenuates biases the pitch row (simulated prototype II, 50 ms window: c_y, A_v[y, x],
+B_omega[y, z] about 3 standard errors off).
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.signal import savgol_filter
 
 from spinid.identify.allocation import AllocationModel
 from spinid.identify.base import Estimator, GroupEstimate
 from spinid.identify.identifiability import GroupSpec, assess_groups
-from spinid.identify.regression import fit_linear
+from spinid.identify.regression import fit_linear, segment_slices
 from spinid.model import dynamics as dyn
 from spinid.model.airframe import Airframe
 
@@ -38,6 +48,9 @@ class RotationalResidualEstimator(Estimator):
         As :func:`~spinid.identify.regression.fit_linear`.
     min_velocity_mps, min_rate_radps : float
         Identifiability thresholds for ``A_v`` and ``B_omega``.
+    smoothing : (int, int), optional
+        ``(window samples, polyorder)`` of the Savitzky-Golay differentiator that produced
+        ``omega_dot``: filter the other terms and the regressors alike (module docstring).
 
     Attributes (after fit)
     ----------------------
@@ -47,8 +60,10 @@ class RotationalResidualEstimator(Estimator):
 
     def __init__(self, airframe: Airframe, allocation: AllocationModel | None = None, *,
                  loss: str = "ols", uncertainty: str = "hac", min_velocity_mps: float = 0.2,
-                 min_rate_radps: float = 0.1, seed: int = 0):
+                 min_rate_radps: float = 0.1, seed: int = 0,
+                 smoothing: tuple[int, int] | None = None):
         super().__init__(airframe)
+        self.smoothing = smoothing
         self.allocation = allocation
         self.loss, self.uncertainty, self.seed = loss, uncertainty, seed
         self.min_velocity_mps, self.min_rate_radps = min_velocity_mps, min_rate_radps
@@ -84,11 +99,27 @@ class RotationalResidualEstimator(Estimator):
         c, A, B = self.coefficients()
         return dyn.aero_residual_moment(data.v_body, data.omega, c, A, B)
 
+    def _smooth(self, x: np.ndarray, segment: np.ndarray) -> np.ndarray:
+        """Savitzky-Golay smoothing per run of finite rows within a segment (the ``omega_dot``
+        differentiator's window; shorter runs stay raw, the usable mask trims edges anyway)."""
+        window, order = self.smoothing
+        out = np.array(x, dtype=float, copy=True)
+        finite = np.all(np.isfinite(out.reshape(out.shape[0], -1)), axis=1)
+        runs = np.where(finite, segment, -1)
+        for sl in segment_slices(runs, out.shape[0]):
+            if finite[sl.start] and sl.stop - sl.start > window:
+                out[sl] = savgol_filter(out[sl], window, order, axis=0, mode="interp")
+        return out
+
     def fit(self, data, mask: np.ndarray | None = None) -> RotationalResidualEstimator:
         """Fit on the rows of ``data`` selected by ``mask``."""
         data = self._data(data)
         eta = self.target(data)
         X = self.regressors(data)
+        if self.smoothing is not None:
+            J_wd = data.omega_dot @ self.airframe.inertia_kg_m2.T
+            eta = self._smooth(eta + J_wd, data.segment) - J_wd
+            X = self._smooth(X, data.segment)
         ok = np.ones(data.n, bool) if mask is None else mask.copy()
         ok &= np.all(np.isfinite(eta), 1) & np.all(np.isfinite(X), 1)
         X, Y, seg = X[ok], eta[ok], data.segment[ok]
