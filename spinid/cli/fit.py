@@ -33,6 +33,9 @@ Topics = Annotated[Path | None, typer.Option(
 MsgDirs = Annotated[list[Path] | None, typer.Option(
     "--msg-dir", help="Directory of extra .msg definitions (<pkg>/msg/<Name>.msg).")]
 Rate = Annotated[float | None, typer.Option("--rate", help="Table rate [Hz] for raw logs.")]
+TimeOffsetOpt = Annotated[str, typer.Option(
+    "--time-offset", help="Lag of the attitude/velocity stream behind the gyro: auto "
+    "(estimate and compensate), off, or seconds (e.g. 0.004).")]
 ReportOpt = Annotated[Path | None, typer.Option("--report", help="Write an HTML report.")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
 
@@ -76,6 +79,16 @@ def _parse_window(text: str | None) -> tuple[float, float] | None:
     return t0, t1
 
 
+def _parse_time_offset(text: str) -> str | float:
+    if text in ("auto", "off"):
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise IdentificationError(f"--time-offset {text!r}: expected auto, off or seconds") \
+            from None
+
+
 def _fmt(value, stderr) -> str:
     v, s = np.atleast_1d(value), np.atleast_1d(stderr)
     if v.ndim == 1:
@@ -111,6 +124,7 @@ def fit_logs_cmd(
     select: Annotated[str, typer.Option(
         "--select", help="excited (2 s blocks with enough excitation) or all.")] = "excited",
     seed: Annotated[int, typer.Option("--seed", help="Bootstrap seed.")] = 0,
+    time_offset: TimeOffsetOpt = "auto",
     strict: Annotated[bool, typer.Option(
         "--strict", help="Fail if any group (D/m, c, A_v, B_omega, spin) cannot be "
         "determined.")] = False,
@@ -136,11 +150,12 @@ def fit_logs_cmd(
         if val not in allowed:
             raise IdentificationError(f"{name} must be one of {', '.join(allowed)} "
                                       f"(got {val!r})")
+    offset = _parse_time_offset(time_offset)
     _guard_output(output, logs)
     af = load_airframe(airframe)
     opts = FitOptions(drag_structure=drag, nonnegative_drag=nonneg_drag, loss=loss,
                       uncertainty=uncertainty, allocation=allocation, select=select,
-                      window=_parse_window(window), seed=seed)
+                      window=_parse_window(window), seed=seed, time_offset=offset)
     tables = _read(logs, profile, topics, msg_dir, rate)
     rep = fit_logs(tables, af, opts)
     missing = [f"{k}: {g.reason}" for k, g in rep.groups.items() if not g.identified]
@@ -246,6 +261,7 @@ def held_out_cmd(
     topics: Topics = None,
     msg_dir: MsgDirs = None,
     rate: Rate = None,
+    time_offset: TimeOffsetOpt = "auto",
     report: ReportOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
@@ -259,9 +275,11 @@ def held_out_cmd(
     from spinid.model.airframe import load_airframe
     from spinid.validate import held_out
 
+    offset = _parse_time_offset(time_offset)
     _guard_output(output, logs)
     af = load_airframe(airframe, params)
-    res = held_out(_read(logs, profile, topics, msg_dir, rate), af, read_allocation(params))
+    res = held_out(_read(logs, profile, topics, msg_dir, rate), af, read_allocation(params),
+                   time_offset=offset)
     if output is not None:
         res.write_csv(output)
     if report is not None:

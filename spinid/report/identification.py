@@ -87,7 +87,9 @@ def fit_report(rep, tables, paths: list[Path], path: Path) -> None:
     doc.figure(plots.residuals_over_time(t, {"eta_omega - tau_aero (eq. 11)": r_w},
                                          ylabel="[N m]"),
                caption="Rotational residual after the residual fit")
-    fitted = held_out(tables, rep.airframe.with_aero(rep.aero()), rep.allocation)
+    applied = rep.time_alignment.offset_s if rep.time_alignment.applied else "off"
+    fitted = held_out(tables, rep.airframe.with_aero(rep.aero()), rep.allocation,
+                      time_offset=applied)
     _prediction_figures(doc, fitted, "in-sample")
     if rep.spin is not None:
         k = rep.logs.index(rep.spin_log)

@@ -31,6 +31,7 @@ from spinid.errors import LogError
 from spinid.identify.allocation import AllocationModel
 from spinid.identify.data import FlightData, table_source
 from spinid.identify.excitation import usable_mask
+from spinid.identify.timing import align_tables
 from spinid.model import dynamics as dyn
 from spinid.model.airframe import Airframe
 from spinid.model.allocation import GRAVITY_MPS2
@@ -98,15 +99,20 @@ class HeldOutResult:
 
 
 def held_out(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
-             allocation: AllocationModel | None = None) -> HeldOutResult:
+             allocation: AllocationModel | None = None,
+             time_offset: str | float = "auto") -> HeldOutResult:
     """The held-out table for ``airframe`` (its ``aero`` coefficients) on ``tables``.
 
     ``allocation`` overrides the airframe's (e.g. the identified one of a params file).
+    ``time_offset`` aligns the attitude/velocity stream to the gyro exactly as ``spinid fit
+    logs`` does (:func:`spinid.identify.timing.align_tables`: ``"auto"``, ``"off"`` or
+    seconds), so that a model fitted on aligned data is validated on aligned data.
     """
     tables = [tables] if isinstance(tables, pd.DataFrame) else list(tables)
+    tables, offset = align_tables(tables, time_offset)
     data = FlightData.from_tables(tables, airframe.n_rotors, need_rotors=False)
     acc = data.require("acc_world", "the a_B labels")
-    notes = []
+    notes = [offset.note()]
     if data.omega_dot_logged is not None:
         wd_meas, label = data.omega_dot_logged, "logged (source's filtered omega_dot)"
     else:
