@@ -1,6 +1,6 @@
 """Held-out validation of identified models (paper Sec. VI-C, Table III).
 
-``held_out(tables, airframe, allocation=None) -> HeldOutResult``: translational (``a_B``)
+``held_out(tables, airframe, allocation=None, time_offset="auto") -> HeldOutResult``: translational (``a_B``)
 and angular (``omega_dot``) acceleration RMSE per axis and pooled vector RMSE for the tiers
 rigid body / + drag / + drag + rotational residual.
 """
