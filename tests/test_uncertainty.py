@@ -160,3 +160,13 @@ def test_rotor_thrust_noise_jitters_the_spin_and_loads_the_indi():
     timing = {k for k in noisy.metrics if k.startswith("solver_ms")}
     assert ({k: v for k, v in again.metrics.items() if k not in timing}
             == {k: v for k, v in noisy.metrics.items() if k not in timing})
+
+
+def test_loaded_profile_remembers_its_file_for_the_report_inputs(tmp_path):
+    from spinid.sim.uncertainty import UncertaintyProfile, load_profile, save_profile
+
+    path = save_profile(UncertaintyProfile(estimator_latency_s=0.01, name="x"),
+                        tmp_path / "u.toml")
+    loaded = load_profile(path)
+    assert loaded.source == str(path)
+    assert loaded == UncertaintyProfile(estimator_latency_s=0.01, name="x")  # source not compared

@@ -66,6 +66,8 @@ def sweep_report(result: SweepResult, command: list[str] | None = None) -> Repor
     inputs = [PAPER_TABLE, CALIBRATION_TABLE]
     if Path(plan.base.source).is_file():
         inputs.insert(0, Path(plan.base.source))
+    if result.uncertainty.source is not None:
+        inputs.append(Path(result.uncertainty.source))
     rep.inputs(inputs)
 
     rep.section("Sweep table", "Simulated closed-loop runs in the layout of the paper's Table "

@@ -102,6 +102,9 @@ class UncertaintyProfile:
         Short label printed by the sweep (``default``, ``calibrated``, ...).
     provenance : dict
         Free-form description of how the numbers were set (calibration target, grid, loss).
+    source : str or None
+        The TOML file the profile was loaded from (``None`` when built in code); reports list
+        it among their inputs.
     """
 
     estimator_latency_s: float = SensorConfig().odom_latency_s
@@ -111,6 +114,7 @@ class UncertaintyProfile:
     rotor_thrust_noise: float = 0.0
     name: str = "default"
     provenance: dict = field(default_factory=dict, compare=False, hash=False)
+    source: str | None = field(default=None, compare=False, hash=False)
 
     def __post_init__(self) -> None:
         for key in self.values:
@@ -210,7 +214,7 @@ def load_profile(path: str | Path) -> UncertaintyProfile:
         raise SpinidError(f"{p}: [uncertainty] lacks {', '.join(missing)}")
     return UncertaintyProfile(**{k: table[k] for k in (*PARAMETERS, *OPTIONAL) if k in table},
                               name=str(table.get("name", p.stem)),
-                              provenance=doc.get("provenance", {}))
+                              provenance=doc.get("provenance", {}), source=str(p))
 
 
 def _plain(obj):
