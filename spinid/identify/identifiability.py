@@ -132,11 +132,3 @@ def assess_groups(X: np.ndarray, groups: list[GroupSpec],
         result[spec.name] = _diagnose(X, spec, others, names)
     cols = sorted(set(always) | {c for spec in excited for c in spec.columns})
     return {g.name: result[g.name] for g in groups}, cols
-
-
-def normalized_condition_number(X: np.ndarray) -> float:
-    """Condition number of ``X^T X`` with columns scaled to unit RMS (overall collinearity)."""
-    scale = np.sqrt(np.mean(X * X, axis=0))
-    scale[scale == 0] = 1.0
-    s = np.linalg.svd(X / scale, compute_uv=False)
-    return float((s[0] / s[-1]) ** 2) if s[-1] > 0 else float("inf")

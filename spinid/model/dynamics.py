@@ -17,7 +17,6 @@ from spinid.model.allocation import GRAVITY_MPS2
 from spinid.model.rotations import (
     E3,
     quat_multiply,
-    quat_to_rotmat,
     rotate_body_to_world,
     rotate_world_to_body,
 )
@@ -138,8 +137,3 @@ def motor_lag_derivative(thrust_n: np.ndarray, command_n: np.ndarray,
                          time_constant_s: float) -> np.ndarray:
     """First-order rotor response of eq. (13): ``f_dot = (u - f) / tau_m``."""
     return (np.asarray(command_n) - np.asarray(thrust_n)) / time_constant_s
-
-
-def thrust_axis_world(q: np.ndarray) -> np.ndarray:
-    """``R e3``: the body thrust axis in W."""
-    return quat_to_rotmat(q)[..., :, 2]

@@ -100,9 +100,3 @@ def yaw_of(q: np.ndarray) -> np.ndarray:
     """Heading angle [rad] of the body x axis projected on the world xy plane."""
     R = quat_to_rotmat(q)
     return np.arctan2(R[..., 1, 0], R[..., 0, 0])
-
-
-def skew(v: np.ndarray) -> np.ndarray:
-    """Cross-product matrix ``[v]_x`` with ``[v]_x w = v x w``."""
-    x, y, z = np.asarray(v, dtype=float)
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])

@@ -89,15 +89,6 @@ class LidarModel:
         """``R_WS = R_WB R_BS`` for a stack of body attitudes ``(n, 3, 3)``."""
         return np.asarray(body_to_world) @ self.body_from_sensor
 
-    def in_vertical_fov(self, dirs_sensor: np.ndarray) -> np.ndarray:
-        """Whether unit sensor-frame directions satisfy ``theta_l <= theta_S <= theta_u``.
-
-        Compared through ``sin theta_S = u_z`` (monotone on [-90, 90] deg), no arcsin needed.
-        """
-        z = np.asarray(dirs_sensor)[..., 2]
-        return (z >= math.sin(math.radians(self.lower_deg))) & \
-            (z <= math.sin(math.radians(self.upper_deg)))
-
     def ray_grid(self, vertical_step_deg: float, azimuth_step_deg: float) -> np.ndarray:
         """Unit ray directions in the sensor frame on a regular angular grid ``(n, 3)``.
 

@@ -26,7 +26,7 @@ import numpy as np
 from scipy.signal import lfilter
 
 from spinid.errors import SpinidError
-from spinid.model.rotations import quat_multiply, quat_normalize
+from spinid.model.rotations import quat_normalize
 
 
 @dataclass(frozen=True)
@@ -110,8 +110,3 @@ def odometry_errors(cfg: SensorConfig, n: int, dt: float,
     dq = quat_normalize(np.column_stack([np.ones(n), 0.5 * rot]))
     return OdometryErrors(position, v_rng.normal(0.0, cfg.odom_velocity_noise_mps, (n, 3)), dq,
                           w_rng.normal(0.0, cfg.odom_rate_noise_radps, (n, 3)))
-
-
-def perturb_attitude(q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-    """``q ⊗ dq``: a body-frame attitude error applied to the truth quaternion(s)."""
-    return quat_multiply(q, dq)
