@@ -1,4 +1,4 @@
-"""Bench coefficients k_t, kappa_tau from a thrust-stand CSV; motor tau_m of eq. (13)."""
+"""Bench coefficients k_t, kappa_tau from a thrust-stand CSV; motor tau_m of eq. (11)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Simulate-and-recover: D/m (eq. 10) and c, A_v, B_omega (eqs. 8, 11) from noisy flights.
+"""Simulate-and-recover: D/m (eq. 9) and c, A_v, B_omega (eqs. 8, 10) from noisy flights.
 
 Tolerances (issue 4): D/m within 5 % per diagonal entry; every entry of c, A_v, B_omega within
 10 % of the largest entry of its group. Flights are closed-loop, with gusts (process noise),

@@ -2,7 +2,7 @@
 
 :func:`simulate` flies a batch of airframes in closed loop (position PD, tilt PD, optional yaw-
 rate loop for N >= 4 rotors; the tricopter spins passively) through the model of
-:mod:`spinid.model.dynamics`: eqs. (5)-(8) with first-order motor lag (eq. 13), rotor inertia,
+:mod:`spinid.model.dynamics`: eqs. (5)-(8) with first-order motor lag (eq. 11), rotor inertia,
 Ornstein-Uhlenbeck gust forces/moments as process noise. The logged signals get realistic
 sensor noise (position, velocity, attitude, gyro, rotor speeds) and the derivatives are
 computed from the NOISY logged signals by the ingester's own centred Savitzky-Golay
@@ -233,7 +233,7 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
             u = np.column_stack([F_des, tau_des[:, :2]]) @ Minv.T
         u = np.clip(u, af.thrust_min_n, af.thrust_max_n)
         # explicit midpoint (RK2) step of the plant with u and gusts held over the step;
-        # the first-order motor lag (eq. 13) is integrated exactly
+        # the first-order motor lag (eq. 11) is integrated exactly
         v_dot, w_dot, rs = plant(v, R, w, f, u, gust_f, gust_m)
         if k % every == 0 and t >= settle_s - 1e-9:
             rec["t"].append(t - settle_s)

@@ -138,7 +138,7 @@ def test_default_latency_a_v_intervals_cover_over_seeds(tmp_path):
     """Over repeated seeds of the bundled fit set (default 4 ms odometry latency), the 95 %
     intervals of the latency-sensitive A_v[x, x], A_v[x, y], A_v[y, y] cover the truth at
     about the nominal rate once aligned; unaligned they (almost) never do. With alignment and
-    the consistent filtering of eq. (11), all 14 roll/pitch entries of c, A_v, B_omega cover
+    the consistent filtering of eq. (10), all 14 roll/pitch entries of c, A_v, B_omega cover
     at about the nominal rate too (measured 0.89 over 8 seeds; before both fixes 0.61)."""
     truth_af = truth_airframe(load_airframe("II"))
     truth = load_airframe("II").aero.residual_velocity

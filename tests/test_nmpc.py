@@ -41,7 +41,7 @@ def _test_airframe():
 
 
 class Plant:
-    """Truth for the tests: eqs. (5)-(8), (13) with tau_ip, plus yaw damping ``-k omega_z``."""
+    """Truth for the tests: eqs. (5)-(8), (11) with tau_ip, plus yaw damping ``-k omega_z``."""
 
     def __init__(self, af, x0):
         self.af, self.x = af, np.array(x0, dtype=float)

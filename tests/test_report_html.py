@@ -34,7 +34,7 @@ def _report(tmp_path) -> Report:
     data.write_bytes(b"\x89MCAP0\r\n" + bytes(range(256)) * 10)
     rep = Report("Fit of prototype II", command=["spinid", "fit", "logs", "log.mcap"],
                  seeds={"bootstrap": 7})
-    rep.section("Coefficients", "Eq. (10) drag, **bold** and `code`.")
+    rep.section("Coefficients", "Eq. (9) drag, **bold** and `code`.")
     rep.table(pd.DataFrame({"c": [0.1, 0.02], "A_v": [1.5, np.nan]},
                            index=pd.Index(["x", "y"], name="axis")), caption="fitted")
     rep.figure(_fig(), caption="residuals")

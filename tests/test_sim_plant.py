@@ -1,4 +1,4 @@
-"""The compiled truth plant against the foundation's numpy dynamics (eqs. 5-8, 13)."""
+"""The compiled truth plant against the foundation's numpy dynamics (eqs. 5-8, 11)."""
 
 import casadi as ca
 import numpy as np

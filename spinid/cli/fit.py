@@ -131,7 +131,7 @@ def fit_logs_cmd(
     report: ReportOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
-    """Fit D/m (eq. 10), c, A_v, B_omega (eqs. 8, 11) and the steady spin rate.
+    """Fit D/m (eq. 9), c, A_v, B_omega (eqs. 8, 10) and the steady spin rate.
 
     --json keys: D_over_m (3 diagonal values or 3x3), c (3), A_v (3x3), B_omega (3x3), spin
     {omega_z_mean, omega_z_std, T_s, window, log}, each with *_stderr, *_ci95 and *_reason
@@ -232,7 +232,7 @@ def fit_bench_cmd(
 def fit_motor_cmd(logs: Logs, airframe: AirframeOpt, profile: Profile = None,
                   topics: Topics = None, msg_dir: MsgDirs = None, rate: Rate = None,
                   as_json: JsonOpt = False) -> None:
-    """Fit the motor time constant tau_m of eq. (13) from thrust commands vs rotor speeds."""
+    """Fit the motor time constant tau_m of eq. (11) from thrust commands vs rotor speeds."""
     from spinid.identify import MotorLagEstimator
     from spinid.model.airframe import load_airframe
 

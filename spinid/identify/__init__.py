@@ -1,12 +1,12 @@
-"""System identification from flight logs (paper Sec. IV-B, eqs. 5-11; Sec. VI-B/C).
+"""System identification from flight logs (paper Sec. IV-B, eqs. 5-10; Sec. VI-B/C).
 
 Estimators (scikit-learn-like ``fit`` / ``predict`` / ``score``, one module each):
 
-* :class:`DragEstimator` - ``D/m`` from eq. (10);
-* :class:`RotationalResidualEstimator` - ``c, A_v, B_omega`` from eqs. (8), (11);
+* :class:`DragEstimator` - ``D/m`` from eq. (9);
+* :class:`RotationalResidualEstimator` - ``c, A_v, B_omega`` from eqs. (8), (10);
 * :class:`SpinRateEstimator` / :func:`estimate_spin_rate` - steady spin rate and ``T_s``;
 * :func:`fit_bench` - ``k_t``, ``kappa_tau`` from a thrust-stand CSV;
-* :class:`MotorLagEstimator` - ``tau_m`` of eq. (13);
+* :class:`MotorLagEstimator` - ``tau_m`` of eq. (11);
 * :class:`AllocationEstimator` - ``k_t`` and the moment map when the geometry is unknown.
 
 :func:`fit_logs` runs them all on canonical flight tables (``spinid fit logs``) and

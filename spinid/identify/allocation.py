@@ -6,7 +6,7 @@ into the body wrench ``[F, tau] = M f`` (eq. 1), and gives the rotor-inertia mom
 ``k_t``) or from flight data through :class:`AllocationEstimator` when the geometry or the
 coefficients are unknown (e.g. the NeuroBEM quadrotor):
 
-* thrust coefficient from the body z force, eqs. (5)/(10):
+* thrust coefficient from the body z force, eqs. (5)/(9):
   ``e3 . R^T (p_ddot + g e3) = k_t / m sum_i varpi_i^2 - (D/m)_zz v_Bz``
   (the vertical drag is a nuisance regressor, so ``k_t`` is not biased by it);
 * moment map from eq. (7) with the residual of eq. (8) as nuisance regressors,

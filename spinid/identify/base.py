@@ -2,7 +2,7 @@
 
 ``est.fit(data)`` returns ``est`` with fitted attributes ending in ``_``;
 ``est.predict(data)`` gives the modelled quantity, ``est.target(data)`` the measured one
-(e.g. ``eta_D`` of eq. 10) and ``est.score(data)`` the coefficient of determination R^2 of
+(e.g. ``eta_D`` of eq. 9) and ``est.score(data)`` the coefficient of determination R^2 of
 the prediction, pooled over axes. ``data`` is a canonical table, a list of them, or a
 :class:`~spinid.identify.data.FlightData`.
 """

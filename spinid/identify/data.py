@@ -2,7 +2,7 @@
 
 :class:`FlightData` concatenates one or more canonical tables (columns of
 :mod:`spinid.logs.schema`), keeps segments of different logs apart (their ids are made
-unique) and exposes the signals of eqs. (5)-(11) as arrays: attitude ``q``, world and body
+unique) and exposes the signals of eqs. (5)-(10) as arrays: attitude ``q``, world and body
 velocity, body rate ``omega``, world acceleration ``p_ddot``, ``omega_dot`` and the rotor
 speeds/accelerations/commands. Missing columns raise one-line :class:`LogError` s that name
 the log and the columns.
@@ -126,7 +126,7 @@ def _one_table(tab: pd.DataFrame, src: str, k: int, n_rotors: int, need_rotors: 
     have = S.count_rotors(tab.columns)
     if need_rotors and have == 0:
         raise LogError(f"{src}: lacks rotor speeds (no {S.rotor_speed(1)[0]} ... columns); "
-                       "F and tau of eqs. (10)-(11) come from rotor speeds")
+                       "F and tau of eqs. (9)-(10) come from rotor speeds")
     if need_rotors and have < n_rotors:
         raise LogError(f"{src}: has {have} rotor-speed columns but the airframe has "
                        f"{n_rotors} rotors")

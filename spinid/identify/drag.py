@@ -1,4 +1,4 @@
-"""Translational drag ``D/m`` from the acceleration residual of eq. (10).
+"""Translational drag ``D/m`` from the acceleration residual of eq. (9).
 
     eta_D = R^T (F/m R e3 - g e3 - p_ddot) = (D/m) v_B,       F = sum_i k_t varpi_i^2,
 
@@ -24,7 +24,7 @@ AXES = "xyz"
 
 
 class DragEstimator(Estimator):
-    """``D/m`` of eq. (5) from eq. (10).
+    """``D/m`` of eq. (5) from eq. (9).
 
     Parameters
     ----------
@@ -62,9 +62,9 @@ class DragEstimator(Estimator):
         return self.allocation or AllocationModel.from_airframe(self.airframe)
 
     def target(self, data) -> np.ndarray:
-        """``eta_D`` of eq. (10) [m/s^2], body frame."""
+        """``eta_D`` of eq. (9) [m/s^2], body frame."""
         data = self._data(data)
-        acc = data.require("acc_world", "eta_D of eq. (10)")
+        acc = data.require("acc_world", "eta_D of eq. (9)")
         F, _ = self._alloc().wrench(self._alloc().thrusts(data.rotor_speed))
         return dyn.drag_residual(data.q, acc, F, self.airframe.mass_kg)
 

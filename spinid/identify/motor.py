@@ -1,9 +1,9 @@
-"""Motor time constant ``tau_m`` of eq. (13) from commanded vs measured rotor thrust.
+"""Motor time constant ``tau_m`` of eq. (11) from commanded vs measured rotor thrust.
 
-Eq. (13), ``f_dot = (u - f) / tau_m``, maps the thrust command after INDI ``u`` (logged
+Eq. (11), ``f_dot = (u - f) / tau_m``, maps the thrust command after INDI ``u`` (logged
 ``thrust_cmd_<i>_n``) to the rotor thrust ``f = k_t varpi^2`` (logged rotor speeds). The fit
 is *output error*: for a candidate ``tau_m`` the command is filtered through the exact
-discretisation of eq. (13) for a command held between samples (zero-order hold, as an ESC
+discretisation of eq. (11) for a command held between samples (zero-order hold, as an ESC
 holds its setpoint), started at the measured thrust of each segment, and a thrust scale
 ``s`` (absorbing an error in ``k_t``) is solved in closed form; ``tau_m`` minimises the
 squared error between ``s * lag(u)`` and the measured ``f``, pooled over rotors. Unlike
@@ -51,7 +51,7 @@ def first_order_lag(u: np.ndarray, f0: np.ndarray, tau_s: float, dt_s: float) ->
 
 
 class MotorLagEstimator(Estimator):
-    """Fit ``tau_m`` of eq. (13); ``k_t`` from the airframe unless given.
+    """Fit ``tau_m`` of eq. (11); ``k_t`` from the airframe unless given.
 
     Attributes (after fit): ``result_`` (:class:`MotorLagResult`), ``fit_``.
     """

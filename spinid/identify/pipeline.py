@@ -2,8 +2,8 @@
 
 :func:`fit_logs` runs, in order: sample selection (airborne, excited; :mod:`.excitation`),
 the allocation (airframe, or identified ``k_t`` / moment map; :mod:`.allocation`), the
-translational drag ``D/m`` (eq. 10; :mod:`.drag`), the rotational residual ``c, A_v,
-B_omega`` (eqs. 8, 11; :mod:`.residual`) and the steady spin rate (:mod:`.spin`), after
+translational drag ``D/m`` (eq. 9; :mod:`.drag`), the rotational residual ``c, A_v,
+B_omega`` (eqs. 8, 10; :mod:`.residual`) and the steady spin rate (:mod:`.spin`), after
 aligning the attitude/velocity stream with the gyro (:mod:`.timing`). Groups the
 logs cannot determine come back as ``None`` with a reason. :class:`FitReport` renders the
 ``--json`` object and the params TOML (:mod:`.params`).
@@ -166,16 +166,16 @@ def _spin_stderr(table: pd.DataFrame, res: SpinRateResult, uncertainty: str) -> 
 
 def _omega_dot_smoother(tables: Sequence[pd.DataFrame]) -> tuple[tuple[int, int] | None, str]:
     """The Savitzky-Golay ``(window, polyorder)`` that differentiated ``omega_dot`` in every
-    table (from the ingest metadata), for consistent filtering of eq. (11), and a note."""
+    table (from the ingest metadata), for consistent filtering of eq. (10), and a note."""
     found = set()
     for tab in tables:
         d = (tab.attrs.get("spinid", {}).get("derivatives") or {}).get("omega_dot_b") or {}
         if "window_samples" not in d or "polyorder" not in d:
-            return None, ("terms of eq. (11) unfiltered: the table does not say how omega_dot "
+            return None, ("terms of eq. (10) unfiltered: the table does not say how omega_dot "
                           "was differentiated")
         found.add((int(d["window_samples"]), int(d["polyorder"])))
     if len(found) != 1:
-        return None, ("terms of eq. (11) unfiltered: the logs' omega_dot differentiators "
+        return None, ("terms of eq. (10) unfiltered: the logs' omega_dot differentiators "
                       "differ")
     window, order = found.pop()
     return (window, order), (f"tau, tau_ip, omega x J omega and the regressors smoothed by "
@@ -198,8 +198,8 @@ def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
     FlightData.from_tables(tables, airframe.n_rotors, need_rotors=True)  # input errors first
     aligned, offset = align_tables(tables, options.time_offset)
     data = FlightData.from_tables(aligned, airframe.n_rotors, need_rotors=True)
-    data.require("acc_world", "eta_D of eq. (10)")
-    data.require("omega_dot", "eta_omega of eq. (11)")
+    data.require("acc_world", "eta_D of eq. (9)")
+    data.require("omega_dot", "eta_omega of eq. (10)")
     usable = usable_mask(data)
     dt = float(np.median(np.diff(data.t))) if data.n > 1 else 0.0
     if usable.sum() * dt < MIN_DURATION_S:

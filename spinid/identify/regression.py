@@ -1,7 +1,7 @@
 """Linear least squares with honest uncertainty for autocorrelated flight residuals.
 
 Every flight fit in :mod:`spinid.identify` is linear in its coefficients,
-``Y = X B + E`` (eqs. 10 and 11 with the models of eqs. 5 and 8). Flight residuals are
+``Y = X B + E`` (eqs. 9 and 10 with the models of eqs. 5 and 8). Flight residuals are
 autocorrelated (filtered derivatives, gusts, unmodelled dynamics at 100-400 Hz), so the
 i.i.d. textbook covariance gives intervals far too narrow. Two estimators are offered and
 every result says which one it used:

@@ -1,4 +1,4 @@
-"""Lumped rotational residual ``c, A_v, B_omega`` of eq. (8) from eq. (11).
+"""Lumped rotational residual ``c, A_v, B_omega`` of eq. (8) from eq. (10).
 
     eta_omega = tau + tau_ip - J omega_dot - omega x J omega  ~  c + A_v v_B + B_omega omega
 
@@ -14,7 +14,7 @@ hover log cannot determine ``A_v`` at all.
 ``omega_dot`` is a smoothing (Savitzky-Golay) derivative while ``tau``, ``tau_ip``,
 ``omega x J omega`` and the regressors are raw; with ``smoothing=(window, polyorder)`` - the
 differentiator's own window - every other term and the regressors are passed through the
-matching Savitzky-Golay smoother before the fit, so both sides of eq. (11) have the same
+matching Savitzky-Golay smoother before the fit, so both sides of eq. (10) have the same
 bandwidth (consistent filtering of an equation-error regression; the linear model is
 unchanged because the filter is linear). Without it the content the differentiator
 attenuates biases the pitch row (simulated prototype II, 50 ms window: c_y, A_v[y, x],
@@ -37,7 +37,7 @@ GROUPS = {"c": (0,), "A_v": (1, 2, 3), "B_omega": (4, 5, 6)}
 
 
 class RotationalResidualEstimator(Estimator):
-    """``c`` [N m], ``A_v`` [N s], ``B_omega`` [N m s] of eq. (8) from eq. (11).
+    """``c`` [N m], ``A_v`` [N s], ``B_omega`` [N m s] of eq. (8) from eq. (10).
 
     Parameters
     ----------
@@ -77,9 +77,9 @@ class RotationalResidualEstimator(Estimator):
         return np.column_stack([np.ones(data.n), data.v_body, data.omega])
 
     def target(self, data) -> np.ndarray:
-        """``eta_omega`` of eq. (11) [N m], body frame."""
+        """``eta_omega`` of eq. (10) [N m], body frame."""
         data = self._data(data)
-        wd = data.require("omega_dot", "eta_omega of eq. (11)")
+        wd = data.require("omega_dot", "eta_omega of eq. (10)")
         alloc = self._alloc()
         _, tau = alloc.wrench(alloc.thrusts(data.rotor_speed))
         tau_ip = alloc.tau_ip(data.omega, data.rotor_speed, data.rotor_accel)

@@ -3,10 +3,10 @@
 A state estimate (odometry, motion capture) usually reaches the log a few milliseconds after
 the IMU sample it describes. While the body spins at ``Omega_z`` (8 rad/s on the paper's
 prototypes), a lag ``delta`` rotates the logged body velocity ``v_B`` by ``Omega_z delta``
-against the IMU and rotor-speed signals of eq. (11); the regression absorbs it as
+against the IMU and rotor-speed signals of eq. (10); the regression absorbs it as
 ``A_v R_z(Omega_z delta)`` - a precisely estimated but biased ``A_v`` whose HAC interval
 does not contain the truth (4 ms at 7.5 rad/s leaks 3 % of each ``A_v`` column into the
-other). The residual of eq. (11) barely sees the lag, so it is estimated kinematically:
+other). The residual of eq. (10) barely sees the lag, so it is estimated kinematically:
 
     R_att(t) = R(t - delta)    (logged attitude)      R_gyro: integral of the gyro omega
 

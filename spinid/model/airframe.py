@@ -15,7 +15,7 @@ An airframe file has four tables (units are in the key names)::
     # layout = "custom": positions_m = [[x, y, z], ...], spin_directions = [+1, -1, ...]
     thrust_coefficient_n_s2 = 1.1e-6   # k_t in f = k_t w^2 (optional)
     torque_coefficient_m = 0.0125      # kappa_tau in tau_z,i = -d_i kappa_tau f_i
-    motor_time_constant_s = 0.02       # tau_m, eq. (13)
+    motor_time_constant_s = 0.02       # tau_m, eq. (11)
     rotor_inertia_kg_m2 = 2.0e-5       # rotor + bell inertia about its axis (optional)
     thrust_min_n = 0.001
     thrust_max_n = 7.0

@@ -36,7 +36,7 @@ def allocation_matrix(af: Airframe) -> np.ndarray:
 
 
 def thrust_roll_pitch_matrix(af: Airframe) -> np.ndarray:
-    """``M_Fxy(alpha)``: the total-thrust, roll and pitch rows of ``M`` (used by INDI, eq. 17)."""
+    """``M_Fxy(alpha)``: the total-thrust, roll and pitch rows of ``M`` (used by INDI, eq. 16)."""
     return allocation_matrix(af)[:3]
 
 

@@ -1,4 +1,4 @@
-"""Self-rotating flight dynamics, eqs. (5)-(8) and (13): the one source of truth.
+"""Self-rotating flight dynamics, eqs. (5)-(8) and (11): the one source of truth.
 
 Every function is vectorised over a leading sample axis: vectors are ``(n, 3)`` (or
 ``(3,)``), quaternions ``(n, 4)`` Hamilton ``[w, x, y, z]`` body -> world, rotor arrays
@@ -6,7 +6,7 @@ Every function is vectorised over a leading sample axis: vectors are ``(n, 3)`` 
 
 Sign convention of the rotational residual: eq. (7) as printed,
 ``J omega_dot = tau + tau_ip - omega x J omega - tau_aero``, so ``tau_aero`` is the moment
-the model *subtracts*; the identification residual ``eta_omega`` of eq. (11) estimates it.
+the model *subtracts*; the identification residual ``eta_omega`` of eq. (10) estimates it.
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ def specific_force_body(v_body: np.ndarray, thrust_n: np.ndarray, mass_kg: float
 
 def drag_residual(q: np.ndarray, accel_world: np.ndarray, thrust_n: np.ndarray, mass_kg: float,
                   gravity: float = GRAVITY_MPS2) -> np.ndarray:
-    """Translational residual of eq. (10): ``eta_D = R^T (F/m R e3 - g e3 - p_ddot)``.
+    """Translational residual of eq. (9): ``eta_D = R^T (F/m R e3 - g e3 - p_ddot)``.
 
     Equals ``(D/m) v_B`` under the model of eq. (5).
     """
@@ -127,7 +127,7 @@ def angular_acceleration(omega_body: np.ndarray, tau: np.ndarray, tau_ip: np.nda
 
 def rotational_residual(omega_body: np.ndarray, omega_dot_body: np.ndarray, tau: np.ndarray,
                         tau_ip: np.ndarray, inertia: np.ndarray) -> np.ndarray:
-    """Identification residual of eq. (11): ``eta_omega = tau + tau_ip - J omega_dot - omega x J
+    """Identification residual of eq. (10): ``eta_omega = tau + tau_ip - J omega_dot - omega x J
     omega``; equals ``tau_aero`` under eq. (7)."""
     return (np.asarray(tau) + tau_ip - np.asarray(omega_dot_body) @ np.asarray(inertia).T
             - gyroscopic_moment(omega_body, inertia))
@@ -135,5 +135,5 @@ def rotational_residual(omega_body: np.ndarray, omega_dot_body: np.ndarray, tau:
 
 def motor_lag_derivative(thrust_n: np.ndarray, command_n: np.ndarray,
                          time_constant_s: float) -> np.ndarray:
-    """First-order rotor response of eq. (13): ``f_dot = (u - f) / tau_m``."""
+    """First-order rotor response of eq. (11): ``f_dot = (u - f) / tau_m``."""
     return (np.asarray(command_n) - np.asarray(thrust_n)) / time_constant_s

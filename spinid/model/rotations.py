@@ -84,7 +84,7 @@ def rotate_body_to_world(q: np.ndarray, v_body: np.ndarray) -> np.ndarray:
 
 
 def rotate_world_to_body(q: np.ndarray, v_world: np.ndarray) -> np.ndarray:
-    """``R(q)^T v_W`` row-wise (e.g. body-frame velocity ``v_B = R^T v``, eq. 10)."""
+    """``R(q)^T v_W`` row-wise (e.g. body-frame velocity ``v_B = R^T v``, eq. 9)."""
     return np.einsum("...ji,...j->...i", quat_to_rotmat(q), v_world)
 
 

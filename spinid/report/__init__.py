@@ -12,7 +12,7 @@ Typical use behind a command's ``--report FILE.html``::
     rep = Report("spinid fit: prototype II", seeds={"bootstrap": seed})  # argv recorded
     rep.summary("Drag and residual terms fitted on 3 logs.", {"samples": f"{n:,}"})
     rep.inputs(log_paths)
-    rep.section("Coefficients", "Eq. (10) drag and eq. (13) residual terms, 95 % intervals.")
+    rep.section("Coefficients", "Eq. (9) drag and eq. (8) residual terms, 95 % intervals.")
     rep.table(coeff_df, caption="Fitted coefficients", highlight_min=["rmse"])
     rep.figure(plots.residuals_over_time(t, {"a_B": res}, ylabel="residual [m/s²]"),
                caption="Fit residuals")

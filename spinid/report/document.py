@@ -57,7 +57,7 @@ class Report:
     >>> rep = Report("Fit of prototype II", seeds={"bootstrap": 7})
     >>> rep.summary("Fitted drag and residual terms.", {"samples": "12 034"})
     >>> rep.section("Coefficients")
-    >>> rep.table(coeff_df, caption="Eq. (10) and (13) coefficients")   # doctest: +SKIP
+    >>> rep.table(coeff_df, caption="Eq. (9) and (8) coefficients")   # doctest: +SKIP
     >>> rep.write("fit.html")                                           # doctest: +SKIP
     """
 

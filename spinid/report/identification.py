@@ -66,7 +66,7 @@ def fit_report(rep, tables, paths: list[Path], path: Path) -> None:
          "spin": (f"{rep.spin.omega_z_mean_radps:.3f} rad/s, T_s {rep.spin.T_s_s:.3f} s"
                   if rep.spin else "not determined")})
     doc.inputs(paths)
-    doc.section("Coefficients", "D/m of eq. (10); c, A_v, B_omega of eqs. (8), (11); "
+    doc.section("Coefficients", "D/m of eq. (9); c, A_v, B_omega of eqs. (8), (10); "
                 "standard errors and 95 % intervals: " + rep.uncertainty() + ".")
     doc.table(_coefficient_rows(rep), caption="Fitted coefficients")
     diag = [{"group": d.name, "excitation": d.excitation, "threshold": d.threshold,
@@ -81,10 +81,10 @@ def fit_report(rep, tables, paths: list[Path], path: Path) -> None:
     t, r_d, r_w = _plot_series(data.t, drag.target(data) - drag.predict(data),
                                resid.target(data) - resid.predict(data))
     doc.section("Fit residuals")
-    doc.figure(plots.residuals_over_time(t, {"eta_D - (D/m) v_B (eq. 10)": r_d},
+    doc.figure(plots.residuals_over_time(t, {"eta_D - (D/m) v_B (eq. 9)": r_d},
                                          ylabel="[m/s²]"),
                caption="Translational residual after the drag fit")
-    doc.figure(plots.residuals_over_time(t, {"eta_omega - tau_aero (eq. 11)": r_w},
+    doc.figure(plots.residuals_over_time(t, {"eta_omega - tau_aero (eq. 10)": r_w},
                                          ylabel="[N m]"),
                caption="Rotational residual after the residual fit")
     applied = rep.time_alignment.offset_s if rep.time_alignment.applied else "off"

@@ -83,8 +83,8 @@ def residuals_over_time(t, residuals: Mapping[str, np.ndarray], ylabel: str,
         Time [s].
     residuals : mapping of str to array
         Name → residual, shape ``(n,)`` or ``(n, k)`` (one line per column, labelled with
-        ``axis_labels``), e.g. the drag residual of eq. (10) or the rotational residual of
-        eq. (13).
+        ``axis_labels``), e.g. the drag residual of eq. (9) or the rotational residual of
+        eq. (10).
     ylabel : str
         Residual label with unit, e.g. ``"a_B residual [m/s²]"``.
     axis_labels : sequence of str

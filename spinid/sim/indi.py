@@ -1,4 +1,4 @@
-"""Incremental nonlinear dynamic inversion of the roll-pitch moment (paper Sec. V-A, eqs. 16-17).
+"""Incremental nonlinear dynamic inversion of the roll-pitch moment (paper Sec. V-A, eqs. 15-16).
 
 At every inner-loop tick (rate ``> NMPC rate``)::
 

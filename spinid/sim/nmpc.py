@@ -6,7 +6,7 @@ Each :meth:`NMPC.step` performs one Gauss-Newton SQP iteration of
     s.t. x_{i+1} = Phi(x_i, u_i),  u_min <= u_i <= u_max,
 
 with ``z = [p - p_ref, (R e3 x b3_ref)_xy, v - v_ref, omega_xy - omega_xy_ref, f - f_ref]``
-(yaw is free), ``du = u - u_ref``, the prediction model of eqs. (5)-(8), (13) with the
+(yaw is free), ``du = u - u_ref``, the prediction model of eqs. (5)-(8), (11) with the
 nominal airframe, and differential-flatness references (:mod:`spinid.sim.flatness`):
 
 1. warm start: the previous input sequence shifted by the control period, by linear
@@ -47,7 +47,7 @@ class NMPCConfig:
     r_u : float
         Diagonal weight of ``R_u`` on ``u - u_ref``.
     substeps : int
-        RK4 sub-steps of the rigid body per interval (the rotor lag, eq. 13, is integrated
+        RK4 sub-steps of the rigid body per interval (the rotor lag, eq. 11, is integrated
         exactly inside each interval, so one sub-step is already stable).
     control_period_s : float
         Time between :meth:`NMPC.step` calls [s]; the warm start is shifted by it.

@@ -18,7 +18,7 @@ along yaw and ``|q|``, the condensed one is not).
 
 Prediction model (state ``x = [p, q, v, omega, f]``, 13 + N_rotors values, 16 for the
 tricopter; input ``u`` the rotor-thrust commands): eqs. (5)-(8) with the rotor thrusts ``f``
-of eq. (13), nominal coefficients, and
+of eq. (11), nominal coefficients, and
 ``tau_ip`` of eq. (7) in full (gyroscopic ``-omega x h_r`` and spin-up reaction ``-h_r_dot``)
 when the airframe gives ``k_t`` and ``I_r`` (zero otherwise). Rotor lag ``tau_m`` is shorter
 than the node spacing, so inside each interval the linear lag (13) is integrated exactly,
@@ -192,7 +192,7 @@ def interval_map(x, u, prm, substeps: int):
     f0 = x[13:]
     h = dt / substeps
 
-    def lag(k):  # thrust and its rate at t = k h / 2 (eq. 13 solved exactly)
+    def lag(k):  # thrust and its rate at t = k h / 2 (eq. 11 solved exactly)
         decay = ca.exp(-(k * h / 2) / tau_m)
         return u + (f0 - u) * decay, (u - f0) * (decay / tau_m)
 

@@ -1,8 +1,8 @@
-"""The truth plant: eqs. (5)-(8) and (13) as one casadi expression, compiled for speed.
+"""The truth plant: eqs. (5)-(8) and (11) as one casadi expression, compiled for speed.
 
 State ``x = [p (3), q (4, w first), v (3), omega (3), f (N)]``: world position [m], attitude
 body -> world, world velocity [m/s], body rate [rad/s] and the rotors' thrust state [N]
-(first-order lag of eq. 13 towards the saturated command ``u``). The right-hand side is
+(first-order lag of eq. 11 towards the saturated command ``u``). The right-hand side is
 
 * ``p_dot = v``; ``q_dot = 1/2 q ⊗ [0, omega]`` (eq. 6);
 * ``v_dot = F/m R e3 - R (D/m) R^T (v - w) - g e3 + F_ext/m`` (eq. 5, drag on the air-relative
@@ -11,7 +11,7 @@ body -> world, world velocity [m/s], body rate [rad/s] and the rotors' thrust st
   ``tau_aero = c + A_v v_B + B_omega omega + [0, 0, D(omega_z)]`` (eq. 8 plus the yaw damping
   law of :mod:`spinid.model.yaw_damping`), ``tau_ip = -omega x h_r - h_r_dot`` with the
   rotors' angular momentum ``h_r = I_r sum d_i varpi_i e3`` and ``varpi_i = sqrt(f_i / k_t)``;
-* ``f_dot = (u - f) / tau_m`` (eq. 13). A rotor efficiency ``eta_i`` in [0, 1] scales the thrust
+* ``f_dot = (u - f) / tau_m`` (eq. 11). A rotor efficiency ``eta_i`` in [0, 1] scales the thrust
   and drag torque a rotor actually delivers (a blade strike), not its speed.
 
 The same function, evaluated with the *nominal* parameters, gives the controller's model
