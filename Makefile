@@ -32,6 +32,8 @@ clean:
 include datasets/datasets.mk
 
 # Rebuild every bundled dataset file from its seed (datasets/datasets.mk), then check the bytes.
+# Byte-for-byte holds on the platform that made them (datasets/README.md); elsewhere the last
+# bits differ and tests/test_datasets_regen.py checks the decoded content with tolerances.
 datasets: install
 	rm -f $(DATASET_FILES)
 	$(MAKE) --no-print-directory dataset-files
