@@ -40,9 +40,9 @@ def _root(
 
 
 def _register_commands() -> None:
-    from spinid.cli import airframe, fit, logs, perception, sim, sweep
+    from spinid.cli import airframe, fit, logs, metrics, perception, sim, sweep
 
-    for module in (airframe, logs, fit, sim, sweep, perception):
+    for module in (airframe, logs, fit, sim, metrics, sweep, perception):
         module.register(app)
 
 

@@ -77,23 +77,35 @@ def solver_timing(timing_ms: np.ndarray) -> dict[str, float]:
             "solver_ms_max": float(np.max(t))}
 
 
+def indi_correction_rms(table: pd.DataFrame, mask: np.ndarray) -> float:
+    """``Delta f_RMS`` [N]: RMS over ``mask`` rows of ``|u_INDI - u_NMPC|`` (Table II)."""
+    n = schema.count_rotors(table.columns, "thrust_cmd_")
+    corr = (table[schema.thrust_command(n)].to_numpy()[mask]
+            - table[schema.nmpc_command(n)].to_numpy()[mask])
+    return rms(np.linalg.norm(corr, axis=1))
+
+
+def thrust_utilisation_p95(table: pd.DataFrame, mask: np.ndarray, *, k_t: float,
+                           u_max: float) -> float:
+    """``U95``: 95th percentile over ``mask`` rows of ``max_i k_t varpi_i^2 / u_max``."""
+    n = schema.count_rotors(table.columns)
+    thrust = k_t * np.square(table[schema.rotor_speed(n)].to_numpy()[mask])
+    return (float(np.percentile(np.max(thrust, axis=1) / u_max, 95)) if mask.any()
+            else float("nan"))
+
+
 def flight_metrics(table: pd.DataFrame, *, k_t: float, u_max: float, metric_start_s: float,
                    onset_s: float | None = None) -> dict[str, float]:
     """Tracking, correction, utilisation and spin metrics of one flight table."""
-    n = schema.count_rotors(table.columns)
     t = table[schema.TIME].to_numpy()
     err = position_error(table)
     win = t >= metric_start_s
-    corr = (table[schema.thrust_command(n)].to_numpy()
-            - table[schema.nmpc_command(n)].to_numpy())
-    thrust = k_t * np.square(table[schema.rotor_speed(n)].to_numpy())
     mean, std = spin_statistics(table)
     out = {
         "e_rmse_m": rms(err[win]),
         "e_max_m": float(np.max(err[win])) if win.any() else float("nan"),
-        "df_rms_n": rms(np.linalg.norm(corr[win], axis=1)),
-        "u95": float(np.percentile(np.max(thrust[win], axis=1) / u_max, 95)) if win.any()
-        else float("nan"),
+        "df_rms_n": indi_correction_rms(table, win),
+        "u95": thrust_utilisation_p95(table, win, k_t=k_t, u_max=u_max),
         "omega_z_mean_radps": mean,
         "omega_z_std_radps": std,
     }

@@ -1,0 +1,107 @@
+"""``spinid metrics LOG...``: Table II's quantities from flight logs, real or simulated."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from spinid.errors import SpinidError
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``metrics`` to the root app."""
+    app.command("metrics")(metrics)
+
+
+def metrics(
+    logs: Annotated[list[Path], typer.Argument(help="Flight logs of ONE prototype: tracking "
+                                               "runs (lemniscate/gates) and hovers.")],
+    airframe: Annotated[str, typer.Option(
+        "--airframe", help="Airframe TOML or I/II/III: alpha, tau_n, k_t and u_max.")] = "II",
+    prototype: Annotated[str | None, typer.Option(
+        "--prototype", help="Row label in the measured table [default: I/II/III as "
+        "given to --airframe, else the airframe's name].")] = None,
+    task: Annotated[str, typer.Option("--task", help="Task column of the row (lemniscate or "
+                                      "gates).")] = "lemniscate",
+    reference: Annotated[Path | None, typer.Option(
+        "--reference", help="Reference trajectory CSV (t_s, ref_pos_w_x_m, ..., times since "
+        "the log start) for logs without a logged reference.")] = None,
+    metric_start: Annotated[float | None, typer.Option(
+        "--metric-start", help="Start of the metric window [s since the log start] "
+        "[default: after the reference's speed ramp, max(2 s, v_peak x 1 s/(m/s))].")] = None,
+    spin_window: Annotated[float, typer.Option(
+        "--spin-window", help="Steady-hover window of hover logs [s].")] = 12.0,
+    profile: Annotated[str | None, typer.Option(
+        "--profile", help="Topic profile name or .toml (default: detect).")] = None,
+    topics: Annotated[Path | None, typer.Option(
+        "--topics", help="Topic-map TOML overriding the profile.")] = None,
+    output: Annotated[Path | None, typer.Option(
+        "-o", "--output", help="Measured-table CSV to write (paper Table II layout).")] = None,
+    append: Annotated[bool, typer.Option(
+        "--append", help="Merge the row into an existing -o table (replacing the same task "
+        "and prototype) instead of writing a new one.")] = False,
+    report: Annotated[Path | None, typer.Option("--report", help="Also write an HTML "
+                                                "report.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Position RMSE, INDI correction, thrust utilisation and hover spin rate (Table II)."""
+    import pandas as pd
+
+    from spinid.atomic import atomic_write_bytes
+    from spinid.jsonsafe import json_safe
+    from spinid.logs import read_log
+    from spinid.model.airframe import PROTOTYPES, load_airframe
+    from spinid.validate.flight_metrics import (
+        log_metrics,
+        measured_table,
+        merge_into,
+        prototype_row,
+        read_reference,
+        with_reference,
+    )
+
+    if task not in ("lemniscate", "gates"):
+        raise SpinidError(f"--task: must be lemniscate or gates (got {task!r})")
+    if append and output is None:
+        raise SpinidError("--append: needs -o, the measured table to merge into")
+    for path in (output, report):
+        if path is not None and path.is_dir():
+            raise SpinidError(f"{path}: is a directory; give the file to write")
+    if output is not None and output.resolve() in {p.resolve() for p in logs}:
+        raise SpinidError(f"{output}: output would overwrite an input log")
+    af = load_airframe(airframe)
+    ref = read_reference(reference) if reference is not None else None
+    results = []
+    for log in logs:
+        table = read_log(log, profile=profile, topic_map=topics)
+        if ref is not None:
+            table = with_reference(table, ref, str(log))
+        results.append(log_metrics(table, af, str(log), metric_start_s=metric_start,
+                                   spin_window_s=spin_window))
+    label = prototype or (airframe if airframe in PROTOTYPES else af.name)
+    row = prototype_row(results, af, label, task)
+    new = measured_table([row])
+    if output is not None:
+        out = new
+        if append and output.is_file():
+            out = merge_into(pd.read_csv(output, comment="#"), new)
+        atomic_write_bytes(output, out.to_csv(index=False).encode())
+    if report is not None:
+        from spinid.report.metrics import metrics_report
+
+        metrics_report(results, new, logs, af.source).write(report)
+    if as_json:
+        typer.echo(json.dumps(json_safe({"row": row, "logs": [r.as_dict() for r in results],
+                                         "output": None if output is None else str(output)})))
+        return
+    typer.echo(new.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+    for r in results:
+        vals = ", ".join(f"{k} {v:.4g}" for k, v in r.values.items())
+        speed = "" if r.speed_mps is None else f" at {r.speed_mps:g} m/s"
+        typer.echo(f"  {r.source}: {r.kind}{speed}: {vals}"
+                   + "".join(f" ({n})" for n in r.notes))
+    if output is not None or report is not None:
+        typer.echo("wrote " + " and ".join(str(p) for p in (output, report) if p is not None))
