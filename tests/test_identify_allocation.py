@@ -21,7 +21,7 @@ def test_full_allocation_recovered_from_flight_without_geometry():
                                 rotor_positions_m=0.7 * af.rotor_positions_m,
                                 rotor_spin_directions=-af.rotor_spin_directions,
                                 aero=AeroCoefficients())
-    rep = fit_logs(list(tables), guess)
+    rep = fit_logs(list(tables), guess, FitOptions(allocation="full"))
     fit = rep.allocation_fit
     assert rep.allocation.source == "identified"
     assert rep.allocation.thrust_coefficient == pytest.approx(af.thrust_coefficient_n_s2,
@@ -43,8 +43,12 @@ def test_thrust_coefficient_only_keeps_the_geometry():
     assert rep.allocation.thrust_coefficient == pytest.approx(1.5e-6, rel=0.01)
     from spinid.model.allocation import allocation_matrix
 
-    np.testing.assert_array_equal(rep.allocation.matrix, allocation_matrix(guess))
-    assert rep.allocation.source == "airframe geometry, identified k_t"
+    M = allocation_matrix(guess)
+    np.testing.assert_array_equal(rep.allocation.matrix[:3], M[:3])   # geometry kept
+    kappa = rep.allocation_fit.torque_coefficient     # yaw row: kappa_tau where determined
+    assert kappa.determined and abs(kappa.value - guess.torque_coefficient_m) < 4 * kappa.stderr
+    np.testing.assert_allclose(rep.allocation.matrix[3], M[3] / M[3, 1] * kappa.value)
+    assert rep.allocation.source == "airframe geometry, identified k_t, kappa_tau"
     np.testing.assert_allclose(np.diag(rep.drag.value), np.diag(PAPER_II.aero.drag_over_mass),
                                rtol=0.05)
     with pytest.raises(IdentificationError, match="thrust_coefficient_n_s2 .* is unknown"):

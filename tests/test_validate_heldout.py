@@ -62,7 +62,8 @@ def test_missing_coefficients_are_noted_and_missing_inputs_fail(flight):
     assert res.translational["drag"] == res.translational["rigid_body"]
     assert any("no D/m" in n for n in res.notes)
     bare = flight.drop(columns=S.thrust_command(3) + S.rotor_speed(3) + S.rotor_accel(3))
-    with pytest.raises(LogError, match="neither thrust_cmd_<i>_n nor rotor_speed"):
+    with pytest.raises(LogError, match="has no model input: no thrust_cmd_<i>_n, "
+                       "rotor_speed_<i>_radps or motor_cmd"):
         held_out(bare, PAPER_II)
     with pytest.raises(LogError, match="acc_w_x_mps2"):
         held_out(flight.drop(columns=S.ACCELERATION), PAPER_II)

@@ -2,14 +2,16 @@
 
 The NeuroBEM quadrotor's geometry and rotor coefficients are unknown: the airframe file only
 gives mass and inertia (README of the data) and a rough X-layout guess; the fit identifies
-k_t and the moment map from the logs (allocation = auto -> full).
+k_t and the moment map from the logs on request (``--allocation full``); the checks of the
+identified map flag what is implausible about it. ``auto`` identifies ``k_t`` (and
+``kappa_tau`` where determined) and keeps the airframe's geometry.
 """
 
 from __future__ import annotations
 
 import pytest
 
-from spinid.identify import fit_logs
+from spinid.identify import FitOptions, fit_logs
 from spinid.logs import read_log
 from spinid.model.airframe import load_airframe
 from spinid.validate import held_out
@@ -41,8 +43,12 @@ def test_neurobem_both_added_tiers_lower_the_held_out_rmse(shared_data, tmp_path
     path = tmp_path / "neurobem.toml"
     path.write_text(AIRFRAME)
     af = load_airframe(path)
-    rep = fit_logs([read_log(folder / name) for name in TRAIN], af)
+    rep = fit_logs([read_log(folder / name) for name in TRAIN], af,
+                   FitOptions(allocation="full"))
     assert rep.allocation.source == "identified"
+    # the identified map is checked against the airframe's arms (0.141 m) and limits
+    assert any("rotor arm(s)" in w for w in rep.warnings), rep.warnings
+    assert rep.to_json()["warnings"] == rep.warnings
     assert all(g.identified for g in rep.groups.values()), {
         k: g.reason for k, g in rep.groups.items()}
     res = held_out([read_log(folder / HELD_OUT)], af.with_aero(rep.aero()), rep.allocation)

@@ -55,7 +55,9 @@ def _read(paths: list[Path], profile, topics, msg_dirs, rate) -> list:
     tables = []
     for p in paths:
         if p.suffix == ".parquet":
-            tables.append(read_table(p))
+            tab = read_table(p)
+            tab.attrs["spinid"]["table_file"] = str(p)   # messages name the file given
+            tables.append(tab)
         else:
             tables.append(read_log(p, profile=profile, topic_map=topics, msg_dirs=msg_dirs or (),
                                    rate_hz=rate))
@@ -161,8 +163,8 @@ def fit_logs_cmd(
     missing = [f"{k}: {g.reason}" for k, g in rep.groups.items() if not g.identified]
     if rep.spin is None:
         missing.append(f"spin: {rep.spin_reason}")
-    if strict and missing:
-        raise IdentificationError("--strict: " + "; ".join(missing))
+    if strict and (missing or rep.warnings):
+        raise IdentificationError("--strict: " + "; ".join(missing + rep.warnings))
     write_params(rep, output)
     if report is not None:
         from spinid.report.identification import fit_report
@@ -197,10 +199,15 @@ def _fit_text(rep, output: Path) -> str:
                      f"{s.window[1]:.2f} s of {rep.spin_log}")
     else:
         lines.append(f"spin      not determined: {rep.spin_reason}")
-    lines.append(f"allocation {rep.allocation.source}, k_t = "
-                 f"{rep.allocation.thrust_coefficient:.4g} N s^2")
+    lines.append(f"allocation {rep.allocation_text()}")
+    rows = rep.scores_rows
+    if rows:
+        lines.append("R^2 per row: " + "; ".join(
+            f"{k} " + ", ".join(f"{a} {v:.3f}" for a, v in r.items())
+            for k, r in rows.items() if r))
     lines.append(f"uncertainty: {rep.uncertainty()}")
     lines += [f"note: {n}" for n in rep.notes]
+    lines += [f"warning: {w}" for w in rep.warnings]
     lines.append(f"wrote {output}")
     return "\n".join(lines)
 

@@ -36,31 +36,16 @@ from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
-from scipy.signal import butter, sosfiltfilt
 
 from spinid.errors import IdentificationError
+from spinid.identify.base import r_squared
+from spinid.identify.commands import CommandThrustModel
 from spinid.identify.data import FlightData
-from spinid.identify.regression import fit_linear, segment_slices
+from spinid.identify.regression import fit_linear, lowpass
 from spinid.model import dynamics as dyn
 from spinid.model.airframe import Airframe
 from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix
 from spinid.model.rotations import E3, rotate_world_to_body
-
-
-def lowpass(x: np.ndarray, data: FlightData, cutoff_hz: float) -> np.ndarray:
-    """Zero-phase 2nd-order Butterworth low-pass of ``x`` (n, ...) within each segment of
-    ``data`` (segments too short to filter are left as they are)."""
-    out = np.array(x, dtype=float, copy=True)
-    for sl in segment_slices(data.segment, data.n):
-        t = data.t[sl]
-        if t.size < 16:
-            continue
-        fs = 1.0 / float(np.median(np.diff(t)))
-        if cutoff_hz >= 0.5 * fs:
-            continue
-        sos = butter(2, cutoff_hz, fs=fs, output="sos")
-        out[sl] = sosfiltfilt(sos, out[sl], axis=0)
-    return out
 
 
 @dataclass(frozen=True)
@@ -81,28 +66,49 @@ class AllocationModel:
         ``"airframe"`` or ``"identified"``.
     """
 
-    thrust_coefficient: float
+    thrust_coefficient: float | None
     matrix: np.ndarray
     spin_directions: np.ndarray
     rotor_inertia: float | None
     source: str
+    #: thrust from motor commands (logs without rotor speeds); ``thrust_coefficient`` unused
+    command: CommandThrustModel | None = None
 
     @classmethod
-    def from_airframe(cls, af: Airframe, thrust_coefficient: float | None = None
-                      ) -> AllocationModel:
-        """The airframe's ``M(alpha)`` and ``k_t`` (or an identified ``k_t`` for it)."""
+    def from_airframe(cls, af: Airframe, thrust_coefficient: float | None = None,
+                      command: CommandThrustModel | None = None,
+                      torque_coefficient: float | None = None) -> AllocationModel:
+        """The airframe's ``M(alpha)`` and ``k_t`` (or an identified ``k_t``, command model
+        or ``kappa_tau`` for its geometry)."""
         kt = thrust_coefficient or af.thrust_coefficient_n_s2
-        if kt is None:
+        if kt is None and command is None:
             raise IdentificationError(
                 f"{af.source}: rotors.thrust_coefficient_n_s2 (k_t) is unknown; give it, fit "
                 "it from a bench CSV, or identify it from the log (--allocation thrust|full)")
-        return cls(float(kt), allocation_matrix(af), np.asarray(af.rotor_spin_directions, float),
-                   af.rotor_inertia_kg_m2, "airframe" if thrust_coefficient is None
-                   else "airframe geometry, identified k_t")
+        M = allocation_matrix(af)
+        if torque_coefficient is not None:
+            M[3] *= torque_coefficient / af.torque_coefficient_m
+        ident = [w for w, v in (("k_t", thrust_coefficient), ("command thrust", command),
+                                ("kappa_tau", torque_coefficient)) if v is not None]
+        return cls(None if kt is None else float(kt), M,
+                   np.asarray(af.rotor_spin_directions, float), af.rotor_inertia_kg_m2,
+                   "airframe" if not ident else f"airframe geometry, identified "
+                   f"{', '.join(ident)}", command)
 
     def thrusts(self, rotor_speed: np.ndarray) -> np.ndarray:
         """``f_i = k_t varpi_i^2`` [N]."""
+        if self.thrust_coefficient is None:
+            raise IdentificationError("the allocation has no k_t (it was identified from "
+                                      "motor commands): rotor speeds cannot be converted")
         return dyn.rotor_thrusts_from_speeds(rotor_speed, self.thrust_coefficient)
+
+    def rotor_thrusts(self, data: FlightData) -> np.ndarray:
+        """Rotor thrusts [N] of ``data``: ``k_t varpi^2`` of the logged rotor speeds, or the
+        command model's thrusts when the allocation was identified from commands."""
+        if self.command is not None and (self.thrust_coefficient is None
+                                         or data.rotor_speed is None):
+            return self.command.thrusts(data)
+        return self.thrusts(data.require("rotor_speed", "the rotor thrusts f = k_t varpi^2"))
 
     def wrench(self, thrusts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``F`` (n,) and ``tau`` (n, 3) from thrusts through ``M`` (eq. 1)."""
@@ -118,11 +124,14 @@ class AllocationModel:
 
     def as_dict(self) -> dict:
         """For the params TOML ``[allocation]`` table (read back by :meth:`from_dict`)."""
-        out = {"source": self.source, "thrust_coefficient_n_s2": self.thrust_coefficient,
-               "matrix": self.matrix.tolist(),
+        out = {"source": self.source, "matrix": self.matrix.tolist(),
                "spin_directions": self.spin_directions.tolist()}
+        if self.thrust_coefficient is not None:
+            out["thrust_coefficient_n_s2"] = self.thrust_coefficient
         if self.rotor_inertia is not None:
             out["rotor_inertia_kg_m2"] = self.rotor_inertia
+        if self.command is not None:
+            out["command"] = self.command.as_dict()
         return out
 
     @classmethod
@@ -131,14 +140,19 @@ class AllocationModel:
         try:
             M = np.array(doc["matrix"], dtype=float)
             d = np.array(doc["spin_directions"], dtype=float)
-            kt = float(doc["thrust_coefficient_n_s2"])
+            command = (CommandThrustModel.from_dict(doc["command"]) if "command" in doc
+                       else None)
+            kt = (float(doc["thrust_coefficient_n_s2"]) if command is None
+                  or "thrust_coefficient_n_s2" in doc else None)
         except (KeyError, TypeError, ValueError) as exc:
             raise IdentificationError(f"{where}: malformed allocation table ({exc})") from None
-        if M.ndim != 2 or M.shape[0] != 4 or d.shape != (M.shape[1],) or kt <= 0:
+        if M.ndim != 2 or M.shape[0] != 4 or d.shape != (M.shape[1],) \
+                or (kt is not None and kt <= 0):
             raise IdentificationError(f"{where}: matrix must be 4 x N with N spin directions "
                                       "and thrust_coefficient_n_s2 > 0")
         ir = doc.get("rotor_inertia_kg_m2")
-        return cls(kt, M, d, None if ir is None else float(ir), str(doc.get("source", "file")))
+        return cls(kt, M, d, None if ir is None else float(ir), str(doc.get("source", "file")),
+                   command)
 
 
 @dataclass(frozen=True)
@@ -153,6 +167,8 @@ class AllocationFit:
     torque_coefficients_m: np.ndarray | None
     rotor_inertia_stderr: float | None
     uncertainty: str
+    moment_map_r2: dict[str, float] | None = None     #: R^2 per moment row (full map)
+    torque_coefficient: TorqueCoefficientFit | None = None   #: kappa_tau on the yaw row
 
     def as_dict(self) -> dict:
         """Diagnostics for the params TOML / JSON."""
@@ -162,7 +178,10 @@ class AllocationFit:
             out.update({"moment_map_n_m_s2": self.moment_map.tolist(),
                         "moment_map_stderr_n_m_s2": self.moment_map_stderr.tolist(),
                         "positions_xy_m": self.positions_m.tolist(),
-                        "torque_coefficients_m": self.torque_coefficients_m.tolist()})
+                        "torque_coefficients_m": self.torque_coefficients_m.tolist(),
+                        "moment_map_r2": self.moment_map_r2})
+        if self.torque_coefficient is not None:
+            out["torque_coefficient"] = self.torque_coefficient.as_dict()
         if self.rotor_inertia_stderr is not None:
             out["rotor_inertia_stderr_kg_m2"] = self.rotor_inertia_stderr
         return out
@@ -243,12 +262,15 @@ class AllocationEstimator:
         # tau_ip needs I_r and d only (not M), so remove it before fitting G
         tau_ip = AllocationModel(kt, np.zeros((4, N)), dirs, ir, "identified").tau_ip(
             data.omega, rs, ra)
-        fit = fit_linear(X, tau_meas - lp(tau_ip), segments=data.segment, **kw)
+        y = tau_meas - lp(tau_ip)
+        fit = fit_linear(X, y, segments=data.segment, **kw)
         G, G_se = fit.coef[:N].T, fit.stderr[:N].T
         model = AllocationModel(kt, np.vstack([np.ones(N), G / kt]), dirs, ir, "identified")
         positions = np.column_stack([-G[1] / kt, G[0] / kt])
+        r2 = {row: r_squared(y[:, j], y[:, j] - fit.residual[:, j])
+              for j, row in enumerate(("roll", "pitch", "yaw"))}
         return AllocationFit(model, kt_se, G, G_se, positions, np.abs(G[2]) / kt, ir_se,
-                             fit.uncertainty)
+                             fit.uncertainty, r2)
 
     def _rotor_inertia(self, data: FlightData, X, tau_meas, dirs, lp) -> tuple[float | None,
                                                                              float | None]:
@@ -267,3 +289,167 @@ class AllocationEstimator:
                          uncertainty=self.uncertainty, seed=self.seed)
         ir, se = float(fit.coef[0, 0]), float(fit.stderr[0, 0])
         return (ir, se) if ir > 2.0 * se else (None, None)
+
+
+# ------------------------------------------------------------------ kappa_tau, checks
+
+#: kappa_tau counts as determined when positive and this many standard errors from zero
+KAPPA_MIN_T = 3.0
+#: plausible bounds of an identified rotor arm [m] and drag-torque coefficient [m]
+ARM_LIMITS_M = (0.03, 3.0)
+KAPPA_LIMITS_M = (4e-3, 0.2)
+#: identified arms outside this ratio of the airframe's are warned about
+ARM_RATIO_LIMITS = (0.5, 2.0)
+#: moment rows explaining less than this R^2 are warned about
+MIN_ROW_R2 = 0.3
+#: a moment map this much worse conditioned than the airframe's is warned about
+MAX_CONDITION_RATIO = 10.0
+
+
+@dataclass(frozen=True)
+class TorqueCoefficientFit:
+    """``kappa_tau`` from the yaw row of eq. (7) with the airframe's spin directions."""
+
+    value: float
+    stderr: float
+    determined: bool
+    note: str
+
+    def as_dict(self) -> dict:
+        """JSON-ready form."""
+        return dict(self.__dict__)
+
+
+class TorqueCoefficientEstimator:
+    """``kappa_tau`` (geometry and spin directions kept) from the yaw row of eq. (7):
+
+    ``(J omega_dot + omega x J omega - tau_ip)_z = kappa_tau sum_i -d_i f_i + c_z + A_v,z v_B
+    + B_omega,z omega``
+
+    with the rotor thrusts ``f_i`` of the allocation (rotor speeds or motor commands) and
+    the residual terms of eq. (8) as nuisance regressors, all pre-filtered like the moment
+    map (:func:`lowpass`). Kept only when positive and at least :data:`KAPPA_MIN_T` standard
+    errors from zero (in closed loop the yaw controller makes the yaw torque small).
+    """
+
+    def __init__(self, airframe: Airframe, uncertainty: str = "hac", seed: int = 0,
+                 prefilter_hz: float = 2.0):
+        self.airframe, self.uncertainty, self.seed = airframe, uncertainty, seed
+        self.prefilter_hz = prefilter_hz
+
+    def fit(self, data: FlightData, mask: np.ndarray, alloc: AllocationModel
+            ) -> TorqueCoefficientFit:
+        """Fit on the samples of ``data`` selected by ``mask``."""
+        af = self.airframe
+        kept = f"kappa_tau = {af.torque_coefficient_m:g} m kept from the airframe"
+        f = alloc.rotor_thrusts(data)
+        wd = data.require("omega_dot", "kappa_tau from the yaw row")
+        tau_ip = alloc.tau_ip(data.omega, data.rotor_speed, data.rotor_accel)
+        y = (wd @ af.inertia_kg_m2.T + dyn.gyroscopic_moment(data.omega, af.inertia_kg_m2)
+             - tau_ip)[:, 2]
+        yaw = -(f * af.rotor_spin_directions).sum(1)
+        cols = [yaw, np.ones(data.n), data.omega]
+        if data.has_velocity:
+            cols.append(data.v_body)
+        X = np.column_stack(cols)
+        ok = mask & np.isfinite(y) & np.all(np.isfinite(X), 1)
+        if ok.sum() < 50:
+            return TorqueCoefficientFit(af.torque_coefficient_m, float("nan"), False,
+                                        f"{kept}: too few samples to identify it")
+        sub = data.subset(ok)
+        lp = partial(lowpass, data=sub, cutoff_hz=self.prefilter_hz)
+        fit = fit_linear(lp(X[ok]), lp(y[ok]), segments=sub.segment,
+                         uncertainty=self.uncertainty, seed=self.seed)
+        k, se = float(fit.coef[0, 0]), float(fit.stderr[0, 0])
+        lo, hi = KAPPA_LIMITS_M
+        if k > KAPPA_MIN_T * se and lo <= k <= hi:
+            return TorqueCoefficientFit(k, se, True, f"kappa_tau = {k:.4g} ± {se:.2g} m "
+                                        "identified on the yaw row (airframe: "
+                                        f"{af.torque_coefficient_m:g} m; geometry kept)")
+        why = ("not significant" if not k > KAPPA_MIN_T * se else
+               f"outside the plausible {lo:g}-{hi:g} m; closed-loop yaw control biases it")
+        return TorqueCoefficientFit(k, se, False, f"{kept}: the yaw row does not determine "
+                                    f"it ({k:.3g} ± {se:.2g} m, {why})")
+
+
+def check_identified_map(fit: AllocationFit, airframe: Airframe) -> list[str]:
+    """Physical checks of an identified moment map; one warning per failed check.
+
+    Arm lengths against the airframe's (and plausible limits), spin directions against the
+    airframe's and able to balance yaw, R^2 per moment row, conditioning against the
+    airframe's map, drag-torque coefficients within plausible limits.
+    """
+    out = []
+    arms = np.hypot(fit.positions_m[:, 0], fit.positions_m[:, 1])
+    ref = np.hypot(airframe.rotor_positions_m[:, 0], airframe.rotor_positions_m[:, 1])
+    lo, hi = ARM_RATIO_LIMITS
+    bad = [i for i in range(arms.size) if not lo <= arms[i] / ref[i] <= hi
+           or not ARM_LIMITS_M[0] <= arms[i] <= ARM_LIMITS_M[1]]
+    if bad:
+        out.append("identified moment map: rotor arm(s) " + ", ".join(
+            f"{i + 1}: {arms[i]:.3g} m" for i in bad) + f" against the airframe's "
+            f"{', '.join(f'{ref[i]:.3g}' for i in bad)} m (outside {lo:g}-{hi:g} x or "
+            f"{ARM_LIMITS_M[0]:g}-{ARM_LIMITS_M[1]:g} m): not a physical rotor layout")
+    d, d_af = fit.model.spin_directions, np.asarray(airframe.rotor_spin_directions)
+    if not np.array_equal(d, d_af):
+        out.append(f"identified moment map: spin directions {d.astype(int).tolist()} differ "
+                   f"from the airframe's {d_af.astype(int).tolist()}")
+    if d.size % 2 == 0 and d.sum() != 0:
+        out.append(f"identified moment map: spin directions {d.astype(int).tolist()} cannot "
+                   "balance yaw (as many rotors must turn each way)")
+    weak = {k: v for k, v in (fit.moment_map_r2 or {}).items() if not v >= MIN_ROW_R2}
+    if weak:
+        out.append("identified moment map: low R^2 of the moment rows (" + ", ".join(
+            f"{k} {v:.3f}" for k, v in weak.items()) + f" < {MIN_ROW_R2:g}): the rotor "
+            "inputs explain little of the measured moments")
+    M_af = allocation_matrix(airframe)[1:]
+    cond = float(np.linalg.cond(fit.model.matrix[1:]))
+    cond_af = float(np.linalg.cond(M_af))
+    if not cond <= MAX_CONDITION_RATIO * cond_af:
+        out.append(f"identified moment map: condition number {cond:.3g} against the "
+                   f"airframe's {cond_af:.3g}: nearly singular")
+    kap = fit.torque_coefficients_m
+    odd = [i for i in range(kap.size) if not KAPPA_LIMITS_M[0] <= kap[i] <= KAPPA_LIMITS_M[1]]
+    if odd:
+        out.append("identified moment map: drag-torque coefficient(s) " + ", ".join(
+            f"{i + 1}: {kap[i]:.3g} m" for i in odd) + f" outside {KAPPA_LIMITS_M[0]:g}-"
+            f"{KAPPA_LIMITS_M[1]:g} m")
+    return out
+
+
+def px4_rotor_geometry(parameters: dict) -> tuple[np.ndarray, np.ndarray] | None:
+    """Rotor positions (N, 3) [m] in the body FLU frame and spin directions (+1 CCW from
+    above) from PX4's ``CA_ROTOR_COUNT`` / ``CA_ROTORi_PX, _PY, _PZ, _KM`` (FRD; KM > 0 turns
+    CCW), or ``None`` when the log does not have them."""
+    n = int(parameters.get("CA_ROTOR_COUNT", 0) or 0)
+    if n <= 0 or any(f"CA_ROTOR{i}_PX" not in parameters for i in range(n)):
+        return None
+    frd = np.array([[parameters[f"CA_ROTOR{i}_P{a}"] for a in "XYZ"] for i in range(n)],
+                   dtype=float)
+    dirs = np.array([1.0 if parameters.get(f"CA_ROTOR{i}_KM", 0.0) >= 0 else -1.0
+                     for i in range(n)])
+    return frd * np.array([1.0, -1.0, -1.0]), dirs
+
+
+#: airframe rotor positions further than this from the log's CA_ROTOR geometry are warned
+GEOMETRY_TOLERANCE_M = 0.01
+
+
+def geometry_warnings(airframe: Airframe, parameters: dict) -> list[str]:
+    """The airframe's rotor layout against the log's own (PX4 CA_ROTOR parameters)."""
+    got = px4_rotor_geometry(parameters)
+    if got is None:
+        return []
+    pos, dirs = got
+    if pos.shape[0] != airframe.n_rotors:
+        return [f"the log's CA_ROTOR_COUNT is {pos.shape[0]} but the airframe has "
+                f"{airframe.n_rotors} rotors"]
+    out = []
+    dist = np.linalg.norm(pos[:, :2] - airframe.rotor_positions_m[:, :2], axis=1)
+    if dist.max() > GEOMETRY_TOLERANCE_M:
+        out.append(f"airframe rotor positions differ from the log's CA_ROTOR parameters by up "
+                   f"to {dist.max():.3g} m (log, FLU: {np.round(pos[:, :2], 3).tolist()})")
+    if not np.array_equal(dirs, airframe.rotor_spin_directions):
+        out.append(f"airframe spin directions {airframe.rotor_spin_directions.astype(int).tolist()}"
+                   f" differ from the log's CA_ROTORi_KM signs {dirs.astype(int).tolist()}")
+    return out

@@ -19,6 +19,14 @@ from spinid.identify.identifiability import GroupDiagnostics
 from spinid.model.airframe import Airframe
 
 
+def r_squared(y: np.ndarray, yhat: np.ndarray) -> float:
+    """Coefficient of determination of ``yhat`` for ``y`` (columns pooled about their own
+    means); NaN when ``y`` does not vary."""
+    y, yhat = np.asarray(y, float), np.asarray(yhat, float)
+    ss_tot = float(np.sum((y - y.mean(0)) ** 2))
+    return 1.0 - float(np.sum((y - yhat) ** 2)) / ss_tot if ss_tot > 0 else float("nan")
+
+
 @dataclass(frozen=True)
 class GroupEstimate:
     """One parameter group (``D_over_m``, ``c``, ``A_v``, ``B_omega``) with its uncertainty.
@@ -70,15 +78,23 @@ class Estimator(ABC):
     def target(self, data) -> np.ndarray:
         """Measured quantity per sample (what :meth:`predict` models)."""
 
-    def score(self, data) -> float:
-        """R^2 of :meth:`predict` against :meth:`target`, pooled over axes (finite rows)."""
+    def _pairs(self, data) -> tuple[np.ndarray, np.ndarray]:
+        """Finite rows of (target, prediction), both (n, k)."""
         data = self._data(data)
         y = np.asarray(self.target(data), float).reshape(data.n, -1)
         yhat = np.asarray(self.predict(data), float).reshape(data.n, -1)
         ok = np.all(np.isfinite(y), 1) & np.all(np.isfinite(yhat), 1)
-        y, yhat = y[ok], yhat[ok]
-        ss_tot = float(np.sum((y - y.mean(0)) ** 2))
-        return 1.0 - float(np.sum((y - yhat) ** 2)) / ss_tot if ss_tot > 0 else float("nan")
+        return y[ok], yhat[ok]
+
+    def score(self, data) -> float:
+        """R^2 of :meth:`predict` against :meth:`target`, pooled over axes (finite rows)."""
+        return r_squared(*self._pairs(data))
+
+    def score_rows(self, data, labels) -> dict[str, float]:
+        """R^2 of :meth:`predict` against :meth:`target` per output row (``labels`` name the
+        columns, e.g. ``"xyz"``)."""
+        y, yhat = self._pairs(data)
+        return {name: r_squared(y[:, j], yhat[:, j]) for j, name in enumerate(labels)}
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "fit_"):

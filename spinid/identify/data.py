@@ -5,7 +5,9 @@
 unique) and exposes the signals of eqs. (5)-(10) as arrays: attitude ``q``, world and body
 velocity, body rate ``omega``, world acceleration ``p_ddot``, ``omega_dot`` and the rotor
 speeds/accelerations/commands. Missing columns raise one-line :class:`LogError` s that name
-the log and the columns.
+the log and the columns. A log without velocity (and without a position to differentiate on
+ingest) gives NaN velocities: :attr:`FlightData.has_velocity` is false and the groups that
+need ``v_B`` say so.
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ SEGMENT_STRIDE = 1_000_000
 def table_source(table: pd.DataFrame, index: int = 0) -> str:
     """The log a canonical table came from (``attrs["spinid"]["sources"]``), for messages."""
     meta = table.attrs.get("spinid", {}) if hasattr(table, "attrs") else {}
+    if meta.get("table_file"):          # a canonical table read from disk: name that file
+        return str(meta["table_file"])
     sources = meta.get("sources") or []
     if sources:
         first = sources[0]
@@ -65,11 +69,24 @@ class FlightData:
     rotor_speed: np.ndarray | None
     rotor_accel: np.ndarray | None
     thrust_cmd: np.ndarray | None
+    motor_cmd: np.ndarray | None = None      #: normalised motor commands (n, N)
+    motor_pwm: np.ndarray | None = None      #: motor output pulse widths [us] (n, channels)
+    specific_force: np.ndarray | None = None  #: IMU specific force, body frame [m/s^2]
 
     @property
     def n(self) -> int:
         """Number of samples."""
         return int(self.t.size)
+
+    @property
+    def has_velocity(self) -> bool:
+        """Whether the logs give a velocity (``v_world`` is NaN otherwise)."""
+        return bool(np.isfinite(self.v_world).any())
+
+    @property
+    def has_commands(self) -> bool:
+        """Whether the logs give motor commands (normalised or PWM)."""
+        return self.motor_cmd is not None or self.motor_pwm is not None
 
     def subset(self, mask: np.ndarray) -> FlightData:
         """The samples where ``mask`` is true."""
@@ -106,7 +123,7 @@ class FlightData:
         names = [f.name for f in dataclasses.fields(cls) if f.name != "source"]
         merged = {}
         for name in names:
-            vals = [p[name] for p in parts]
+            vals = [p.get(name) for p in parts]
             if any(v is None for v in vals):
                 merged[name] = None
             else:
@@ -121,15 +138,22 @@ def _one_table(tab: pd.DataFrame, src: str, k: int, n_rotors: int, need_rotors: 
     seg = (tab[S.SEGMENT].to_numpy(dtype=np.int64) if S.SEGMENT in tab.columns
            else np.zeros(t.size, dtype=np.int64)) + k * SEGMENT_STRIDE
     q = _block(tab, S.QUATERNION, src, "the attitude R")
-    v_w = _block(tab, S.VELOCITY, src, "the body velocity R^T v")
+    v_w = _block(tab, S.VELOCITY, src, None)
+    if v_w is None:
+        v_w = np.full((t.size, 3), np.nan)
     omega = _block(tab, S.ANGULAR_RATE, src, "the body rate omega")
     have = S.count_rotors(tab.columns)
-    if need_rotors and have == 0:
-        raise LogError(f"{src}: lacks rotor speeds (no {S.rotor_speed(1)[0]} ... columns); "
-                       "F and tau of eqs. (9)-(10) come from rotor speeds")
-    if need_rotors and have < n_rotors:
-        raise LogError(f"{src}: has {have} rotor-speed columns but the airframe has "
-                       f"{n_rotors} rotors")
+    n_cmd = S.count_rotors(tab.columns, "motor_cmd_")
+    n_pwm = S.count_rotors(tab.columns, "motor_pwm_")
+    if need_rotors and have == 0 and n_cmd == 0 and n_pwm == 0:
+        raise LogError(f"{src}: lacks rotor speeds (no {S.rotor_speed(1)[0]} ... columns) and "
+                       f"motor commands (no {S.motor_command(1)[0]} or {S.motor_pwm(1)[0]} "
+                       "...); F and tau of eqs. (9)-(10) come from one of them")
+    for what, k in (("rotor-speed", have), ("motor-command", n_cmd),
+                    ("thrust-command", S.count_rotors(tab.columns, "thrust_cmd_"))):
+        if 0 < k < n_rotors or (k > n_rotors and what != "motor-command"):
+            raise LogError(f"{src}: has {k} {what} columns but the airframe has {n_rotors} "
+                           "rotors (wrong airframe for this log?)")
     rs = _block(tab, S.rotor_speed(n_rotors), src, None) if have >= n_rotors else None
     ra = _block(tab, S.rotor_accel(n_rotors), src, None)
     cmd = _block(tab, S.thrust_command(n_rotors), src, None)
@@ -140,6 +164,9 @@ def _one_table(tab: pd.DataFrame, src: str, k: int, n_rotors: int, need_rotors: 
         "omega_dot": _block(tab, S.ANGULAR_ACCELERATION, src, None),
         "omega_dot_logged": _block(tab, S.ANGULAR_ACCELERATION_LOGGED, src, None),
         "rotor_speed": rs, "rotor_accel": ra, "thrust_cmd": cmd,
+        "motor_cmd": _block(tab, S.motor_command(n_rotors), src, None) if n_cmd else None,
+        "motor_pwm": _block(tab, S.motor_pwm(n_pwm), src, None) if n_pwm else None,
+        "specific_force": _block(tab, S.SPECIFIC_FORCE, src, None),
     }
 
 

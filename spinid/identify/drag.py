@@ -17,6 +17,7 @@ from spinid.identify.allocation import AllocationModel
 from spinid.identify.base import Estimator, GroupEstimate
 from spinid.identify.identifiability import GroupSpec, assess_groups
 from spinid.identify.regression import fit_linear
+from spinid.logs import schema as S
 from spinid.model import dynamics as dyn
 from spinid.model.airframe import Airframe
 
@@ -65,19 +66,25 @@ class DragEstimator(Estimator):
         """``eta_D`` of eq. (9) [m/s^2], body frame."""
         data = self._data(data)
         acc = data.require("acc_world", "eta_D of eq. (9)")
-        F, _ = self._alloc().wrench(self._alloc().thrusts(data.rotor_speed))
+        F, _ = self._alloc().wrench(self._alloc().rotor_thrusts(data))
         return dyn.drag_residual(data.q, acc, F, self.airframe.mass_kg)
 
     def predict(self, data) -> np.ndarray:
         """``(D/m) v_B`` [m/s^2] (zeros for an unidentified ``D/m``)."""
         self._check_fitted()
         data = self._data(data)
-        D = self.drag_.value if self.drag_.identified else np.zeros((3, 3))
+        D = np.nan_to_num(self.drag_.value) if self.drag_.identified else np.zeros((3, 3))
         return data.v_body @ D.T
 
     def fit(self, data, mask: np.ndarray | None = None) -> DragEstimator:
         """Fit ``D/m`` on the rows of ``data`` selected by ``mask``."""
         data = self._data(data)
+        self.fit_ = None
+        if not data.has_velocity or data.acc_world is None:
+            self.drag_ = GroupEstimate.missing(
+                "D_over_m", f"the log has no velocity ({', '.join(S.VELOCITY)}) and no "
+                "position to differentiate: eta_D = (D/m) v_B needs v_B")
+            return self
         eta = self.target(data)
         ok = np.ones(data.n, bool) if mask is None else mask.copy()
         ok &= np.all(np.isfinite(eta), 1) & np.all(np.isfinite(data.v_body), 1)
@@ -97,18 +104,29 @@ class DragEstimator(Estimator):
                              ("v_Bx", "v_By", "v_Bz"))
             diags = [assess_groups(X, [spec])[0][spec.name]]
         failed = [d.reason for d in diags if not d.identifiable]
-        if failed:
+        if len(failed) == len(diags):
             self.drag_ = GroupEstimate.missing("D_over_m", "; ".join(failed), diags)
             return self
+        note = None
         if self.structure == "diagonal":
+            # each axis its own regression: axes the data determine are fitted, the others
+            # are NaN with their reason in the note
             value, stderr = np.zeros((3, 3)), np.zeros((3, 3))
             for i in range(3):
+                if not diags[i].identifiable:
+                    value[i, i] = stderr[i, i] = np.nan
+                    continue
                 lo = np.array([[0.0]]) if self.nonnegative else None
                 f = fit_linear(X[:, [i]], Y[:, i], segments=seg, loss=self.loss,
                                uncertainty=self.uncertainty, lower=lo, seed=self.seed)
                 value[i, i], stderr[i, i] = f.coef[0, 0], f.stderr[0, 0]
             self.fit_ = f
             how, crit = f.uncertainty, f.critical_value
+            if failed:
+                note = "only some axes determined: " + "; ".join(failed)
+        elif failed:
+            self.drag_ = GroupEstimate.missing("D_over_m", "; ".join(failed), diags)
+            return self
         else:
             lower = np.where(np.eye(3, dtype=bool), 0.0, -np.inf) if self.nonnegative else None
             f = fit_linear(X, Y, segments=seg, loss=self.loss, uncertainty=self.uncertainty,
@@ -116,5 +134,5 @@ class DragEstimator(Estimator):
             value, stderr, how, crit = f.coef.T, f.stderr.T, f.uncertainty, f.critical_value
             self.fit_ = f
         self.drag_ = GroupEstimate("D_over_m", value, stderr, value - crit * stderr,
-                                   value + crit * stderr, tuple(diags), None, how)
+                                   value + crit * stderr, tuple(diags), None, how, note)
         return self

@@ -46,22 +46,29 @@ def airborne(sum_sq: np.ndarray, ratio: float = 0.2) -> np.ndarray:
     return finite & (np.where(finite, sum_sq, 0.0) > ratio * ref)
 
 
-def usable_mask(data: FlightData, *, edge_s: float = 0.1) -> np.ndarray:
+def usable_mask(data: FlightData, *, edge_s: float = 0.1,
+                activity: np.ndarray | None = None, airborne_ratio: float = 0.2) -> np.ndarray:
     """Finite samples at least ``edge_s`` from a segment edge (where the smoothing
     differentiator is one-sided) and, when rotor speeds are logged, :func:`airborne` (judged
-    per log, so a slow log next to an aggressive one keeps its hover samples)."""
-    ok = np.all(np.isfinite(data.v_body), 1) & np.all(np.isfinite(data.omega), 1)
-    ok &= np.all(np.isfinite(data.q), 1)
+    per log, so a slow log next to an aggressive one keeps its hover samples).
+
+    ``activity`` (n,) replaces ``sum_i varpi_i^2`` in :func:`airborne` for logs without
+    rotor speeds (e.g. the sum of squared normalised motor commands), with ``airborne_ratio``
+    for :func:`airborne`. Velocity must be finite only when the logs have one.
+    """
+    ok = np.all(np.isfinite(data.omega), 1) & np.all(np.isfinite(data.q), 1)
+    if data.has_velocity:
+        ok &= np.all(np.isfinite(data.v_body), 1)
     for sl in segment_slices(data.segment, data.n):
         t = data.t[sl]
         if t.size:
             ok[sl] &= (t >= t[0] + edge_s) & (t <= t[-1] - edge_s)
-    if data.rotor_speed is not None:
-        sq = np.sum(data.rotor_speed**2, axis=1)
+    sq = np.sum(data.rotor_speed**2, axis=1) if data.rotor_speed is not None else activity
+    if sq is not None:
         log = data.segment // SEGMENT_STRIDE
         for k in np.unique(log):
             rows = log == k
-            ok[rows] &= airborne(sq[rows])
+            ok[rows] &= airborne(sq[rows], airborne_ratio)
     return ok
 
 
@@ -91,7 +98,8 @@ def select_excited(data: FlightData, usable: np.ndarray, *, block_s: float = 2.0
             rows = rows[usable[rows]]
             if rows.size < 10:
                 continue
-            speed = np.sqrt(np.mean(np.sum(data.v_body[rows] ** 2, 1)))
+            speed = (np.sqrt(np.mean(np.sum(data.v_body[rows] ** 2, 1))) if data.has_velocity
+                     else 0.0)
             w = data.omega[rows]
             rate = np.sqrt(np.mean(np.sum((w - w.mean(0)) ** 2, 1)))
             if speed >= min_speed_mps or rate >= min_rate_radps:

@@ -20,6 +20,7 @@ ignored by it and read by :func:`read_allocation` / humans)::
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +41,12 @@ def _tolist(a, diagonal: bool) -> list:
     return np.diag(a).tolist() if diagonal else a.tolist()
 
 
+def _zero_nan(g):
+    """``g`` with NaN entries (undetermined axes) set to 0."""
+    z = {k: np.nan_to_num(getattr(g, k)) for k in ("value", "stderr", "ci95_low", "ci95_high")}
+    return replace(g, **z)
+
+
 def params_document(report: FitReport) -> dict:
     """The params TOML of a fit as a dictionary."""
     doc: dict = {"aero": {}, "stderr": {}, "ci95_low": {}, "ci95_high": {}}
@@ -50,6 +57,10 @@ def params_document(report: FitReport) -> dict:
             not_identified[name] = g.reason or "not identifiable"
             continue
         diag = name == "D_over_m" and report.options.drag_structure == "diagonal"
+        if np.isnan(np.diag(g.value) if diag else g.value).any():
+            # axes the data do not determine: no drag modelled on them (0), said below
+            not_identified[f"{name} (axes written as 0)"] = g.note or "not identifiable"
+            g = _zero_nan(g)
         doc["aero"][key] = _tolist(g.value, diag)
         doc["stderr"][key] = _tolist(g.stderr, diag)
         doc["ci95_low"][key] = _tolist(g.ci95_low, diag)
@@ -68,7 +79,7 @@ def params_document(report: FitReport) -> dict:
             doc["allocation"]["fit"] = report.allocation_fit.as_dict()
     diag = {"uncertainty": report.uncertainty(), "selection": report.selection.note,
             "notes": report.notes, "logs": report.logs, "airframe": report.airframe.source,
-            "input": "rotor_speed"}
+            "input": report.input, "warnings": report.warnings}
     if report.spin_reason:
         diag["spin_reason"] = report.spin_reason
     if not_identified:

@@ -13,14 +13,22 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pandas as pd
 
 from spinid.errors import IdentificationError
-from spinid.identify.allocation import AllocationEstimator, AllocationFit, AllocationModel
+from spinid.identify.allocation import (
+    AllocationEstimator,
+    AllocationFit,
+    AllocationModel,
+    TorqueCoefficientEstimator,
+    check_identified_map,
+    geometry_warnings,
+)
 from spinid.identify.base import GroupEstimate
+from spinid.identify.commands import CommandThrustEstimator
 from spinid.identify.data import FlightData, table_source
 from spinid.identify.drag import DragEstimator
 from spinid.identify.excitation import Selection, select_excited, usable_mask
@@ -77,6 +85,11 @@ class FitReport:
     drag_estimator: DragEstimator | None = None
     residual_estimator: RotationalResidualEstimator | None = None
     time_alignment: TimeOffset | None = None
+    #: failed checks (identified allocation, input rates); errors under ``--strict``
+    warnings: list[str] = field(default_factory=list)
+    #: R^2 per row: {"drag": {x, y, z}, "residual": {roll, pitch, yaw}}
+    scores_rows: dict[str, dict[str, float]] = field(default_factory=dict)
+    input: str = "rotor_speed"             #: "rotor_speed" or "motor commands"
 
     @property
     def groups(self) -> dict[str, GroupEstimate]:
@@ -86,8 +99,29 @@ class FitReport:
     def aero(self) -> AeroCoefficients:
         """The identified coefficients (``None`` where not identifiable)."""
         g = self.groups
-        return AeroCoefficients(g["D_over_m"].value, g["c"].value, g["A_v"].value,
-                                g["B_omega"].value)
+        drag = g["D_over_m"].value      # undetermined diagonal axes: no drag modelled (0)
+        return AeroCoefficients(None if drag is None else np.nan_to_num(drag), g["c"].value,
+                                g["A_v"].value, g["B_omega"].value)
+
+    def allocation_text(self) -> str:
+        """One line: where the allocation comes from and its identified coefficients."""
+        a, f = self.allocation, self.allocation_fit
+        parts = [a.source]
+        if a.command is not None:
+            c = a.command
+            parts.append(f"f_max = {c.max_thrust_n:.4g} ± {c.max_thrust_stderr_n:.2g} N per "
+                         f"rotor, a = {c.curve_factor:.3g}, tau_m = "
+                         f"{c.motor_time_constant_s * 1e3:.1f} ms (from {c.signal})")
+        if a.thrust_coefficient is not None:
+            se = f" ± {f.thrust_coefficient_stderr:.2g}" if f is not None else ""
+            parts.append(f"k_t = {a.thrust_coefficient:.4g}{se} N s^2")
+        if f is not None and f.torque_coefficient is not None:
+            parts.append(f.torque_coefficient.note)
+        if f is not None and f.positions_m is not None:
+            parts.append("arms " + ", ".join(f"{np.hypot(*p):.3g}" for p in f.positions_m)
+                         + " m, spin directions "
+                         + str(a.spin_directions.astype(int).tolist()))
+        return "; ".join(parts)
 
     def uncertainty(self) -> str:
         """The covariance method actually used (same for every flight group)."""
@@ -124,8 +158,10 @@ class FitReport:
                              **(self.allocation_fit.as_dict() if self.allocation_fit else {})}
         out["selection"] = {"note": self.selection.note, "n_selected": self.selection.n_selected,
                             "n_usable": self.selection.n_usable}
-        out["input"] = "rotor_speed"
+        out["input"] = self.input
         out["scores_r2"] = self.scores
+        out["scores_r2_rows"] = self.scores_rows
+        out["warnings"] = self.warnings
         out["time_alignment"] = (None if self.time_alignment is None
                                  else self.time_alignment.as_dict())
         out["notes"] = self.notes
@@ -183,6 +219,128 @@ def _omega_dot_smoother(tables: Sequence[pd.DataFrame]) -> tuple[tuple[int, int]
                              f"order {order})")
 
 
+#: airborne when the summed squared motor commands exceed this fraction of their typical
+#: in-flight value (logs without rotor speeds)
+COMMAND_AIRBORNE_RATIO = 0.6
+#: an input logged at less than this fraction of the table rate is warned about
+LOW_INPUT_RATE_FRACTION = 0.1
+
+
+def log_parameters(tables: Sequence[pd.DataFrame]) -> dict:
+    """The log parameters (``attrs["spinid"]["parameters"]``) of the first table that has
+    any (PX4: PWM range, THR_MDL_FAC, CA_ROTOR geometry)."""
+    for tab in tables:
+        params = tab.attrs.get("spinid", {}).get("parameters") or {}
+        if params:
+            return params
+    return {}
+
+
+def input_rate_warnings(tables: Sequence[pd.DataFrame], kind: str) -> list[str]:
+    """Warnings for a model input (rotor speeds or motor commands) logged far below the
+    table rate, with the effect that has on the fit."""
+    out = []
+    for k, tab in enumerate(tables):
+        meta = tab.attrs.get("spinid", {})
+        rate = meta.get("rate_hz")
+        sigs = meta.get("signals", {})
+        names = ("motor_cmd", "motor_pwm") if kind == "motor" else ("rotor_speed",)
+        for name in names:
+            native = sigs.get(name, {}).get("native_rate_hz")
+            if not rate or not native or native >= LOW_INPUT_RATE_FRACTION * rate:
+                continue
+            out.append(f"{table_source(tab, k)}: {name} ({sigs[name].get('topic')}) is logged "
+                       f"at {native:.3g} Hz against the {rate:.4g} Hz table: it is held or "
+                       f"interpolated between samples, so rotor thrusts and moments above "
+                       f"~{native / 2:.2g} Hz are missing; expect the allocation (k_t, moment "
+                       "map, motor lag) biased toward the slow mean, low R^2 of the moment rows "
+                       "and c, A_v, B_omega absorbing the unmodelled fast moments")
+            break
+    return out
+
+
+def _allocation(data: FlightData, usable: np.ndarray, airframe: Airframe,
+                options: FitOptions, tables, commands: bool):
+    """The allocation of the fit (see :class:`FitOptions.allocation`) with its notes and
+    warnings: ``(model, AllocationFit or None, {"notes": [...], "warnings": [...]})``."""
+    mode = options.allocation
+    if mode not in ("auto", "airframe", "thrust", "full"):
+        raise IdentificationError(f"allocation must be auto, airframe, thrust or full "
+                                  f"(got {options.allocation!r})")
+    notes, warns = [], []
+    notes.append("mass and inertia from the airframe"
+                 + (" (PX4 logs do not record them)" if log_parameters(tables) else ""))
+    warns += geometry_warnings(airframe, log_parameters(tables))
+    alloc_fit = None
+    if commands:
+        if mode == "full":
+            raise IdentificationError(
+                f"{data.source}: --allocation full identifies the moment map from rotor "
+                "speeds, and this log has motor commands only; use auto or thrust (geometry "
+                "from the airframe)")
+        rate = _native_rate(tables, ("motor_cmd", "motor_pwm"))
+        cmd = CommandThrustEstimator(airframe.mass_kg, log_parameters(tables),
+                                     options.uncertainty, options.seed).fit(
+            data, usable, airframe.n_rotors, rate)
+        notes.append(cmd.note())
+        lo, hi = GAIN_RATIO_LIMITS
+        if not lo <= cmd.dynamic_gain_ratio <= hi:
+            warns.append(f"thrust from motor commands: the commands' gain on the measured "
+                         f"acceleration's variations is {cmd.dynamic_gain_ratio:.3g} x their "
+                         f"hover gain (outside {lo:g}-{hi:g}): either the thrust curve "
+                         f"({cmd.curve_source}) does not fit this vehicle or, below 1, the "
+                         "logged command is a sparse sample of a faster one (aliased "
+                         "controller activity acts as regressor noise); f_max holds at hover, "
+                         "thrust changes away from it are mis-scaled")
+        if cmd.r2 < MIN_FORCE_R2:
+            warns.append(f"thrust from motor commands: the vertical force balance has R^2 "
+                         f"{cmd.r2:.3f} (< {MIN_FORCE_R2:g}); the commands explain little of "
+                         "the measured vertical acceleration")
+        alloc = AllocationModel.from_airframe(airframe, command=cmd)
+    else:
+        if mode == "auto":
+            mode = "airframe" if airframe.thrust_coefficient_n_s2 is not None else "thrust"
+        if mode == "airframe":
+            alloc = AllocationModel.from_airframe(airframe)
+        else:
+            alloc_fit = AllocationEstimator(airframe, mode, options.uncertainty,
+                                            options.seed).fit(data, usable)
+            alloc = alloc_fit.model
+            if mode == "full":
+                warns += check_identified_map(alloc_fit, airframe)
+    if mode != "airframe" and mode != "full":
+        kappa = TorqueCoefficientEstimator(airframe, options.uncertainty, options.seed).fit(
+            data, usable, alloc)
+        notes.append(kappa.note)
+        if kappa.determined:
+            alloc = replace(alloc, matrix=_with_kappa(alloc.matrix, airframe, kappa.value),
+                            source=alloc.source + ", kappa_tau")
+            alloc_fit = alloc_fit and replace(alloc_fit, model=alloc)
+        alloc_fit = alloc_fit and replace(alloc_fit, torque_coefficient=kappa)
+    return alloc, alloc_fit, {"notes": notes, "warnings": warns}
+
+
+def _with_kappa(M: np.ndarray, airframe: Airframe, kappa: float) -> np.ndarray:
+    out = M.copy()
+    out[3] = -airframe.rotor_spin_directions * kappa
+    return out
+
+
+def _native_rate(tables, names) -> float | None:
+    for tab in tables:
+        sigs = tab.attrs.get("spinid", {}).get("signals", {})
+        for n in names:
+            if sigs.get(n, {}).get("native_rate_hz"):
+                return float(sigs[n]["native_rate_hz"])
+    return None
+
+
+#: below this R^2 the vertical force balance of the command model is warned about
+MIN_FORCE_R2 = 0.3
+#: dynamic / hover gain of the command model outside these limits is warned about
+GAIN_RATIO_LIMITS = (0.7, 1.4)
+
+
 def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
              options: FitOptions = FitOptions()) -> FitReport:
     """Identify ``D/m``, ``c``, ``A_v``, ``B_omega`` and the spin rate from canonical tables.
@@ -198,9 +356,17 @@ def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
     FlightData.from_tables(tables, airframe.n_rotors, need_rotors=True)  # input errors first
     aligned, offset = align_tables(tables, options.time_offset)
     data = FlightData.from_tables(aligned, airframe.n_rotors, need_rotors=True)
-    data.require("acc_world", "eta_D of eq. (9)")
     data.require("omega_dot", "eta_omega of eq. (10)")
-    usable = usable_mask(data)
+    commands = data.rotor_speed is None        # thrust from motor commands
+    activity = None
+    if commands:
+        u = CommandThrustEstimator(airframe.mass_kg, log_parameters(tables)).commands(
+            data, airframe.n_rotors)
+        activity = np.sum(np.clip(u, 0, None) ** 2, axis=1)
+    # commands rise before lift-off (ground contact holds the vehicle): a stricter
+    # airborne threshold keeps take-off and landing out of the force balance
+    usable = usable_mask(data, activity=activity,
+                         airborne_ratio=COMMAND_AIRBORNE_RATIO if commands else 0.2)
     dt = float(np.median(np.diff(data.t))) if data.n > 1 else 0.0
     if usable.sum() * dt < MIN_DURATION_S:
         raise IdentificationError(
@@ -212,24 +378,21 @@ def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
         selection = Selection(usable.copy(), int(usable.sum()), (),
                               f"all {int(usable.sum())} usable samples")
 
-    mode = options.allocation
-    if mode == "auto":
-        mode = "airframe" if airframe.thrust_coefficient_n_s2 is not None else "full"
-    alloc_fit = None
-    if mode == "airframe":
-        alloc = AllocationModel.from_airframe(airframe)
-    elif mode in ("thrust", "full"):
-        alloc_fit = AllocationEstimator(airframe, mode, options.uncertainty,
-                                        options.seed).fit(data, usable)
-        alloc = alloc_fit.model
-    else:
-        raise IdentificationError(f"allocation must be auto, airframe, thrust or full "
-                                  f"(got {options.allocation!r})")
     notes = [f"selection: {selection.note}", offset.note()]
-    if alloc.rotor_inertia is None:
+    notes += [n for tab in tables for n in tab.attrs.get("spinid", {}).get("notes", [])]
+    warnings = input_rate_warnings(tables, "motor" if commands else "rotor_speed")
+    alloc, alloc_fit, more = _allocation(data, usable, airframe, options, tables, commands)
+    notes += more["notes"]
+    warnings += more["warnings"]
+    if commands:
+        notes.append("tau_ip omitted: rotor speeds not logged (eq. 7 needs them)")
+    elif alloc.rotor_inertia is None:
         notes.append("tau_ip omitted: rotor inertia unknown (rotors.rotor_inertia_kg_m2)")
     elif data.rotor_accel is None:
         notes.append("tau_ip without spin-up term: log has no rotor accelerations")
+    if not data.has_velocity:
+        notes.append("no velocity and no position in the log: D/m and A_v cannot be "
+                     "determined; c and B_omega fitted without them")
 
     kw = dict(loss=options.loss, uncertainty=options.uncertainty, seed=options.seed,
               min_velocity_mps=options.min_velocity_mps)
@@ -240,7 +403,10 @@ def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
     resid = RotationalResidualEstimator(airframe, alloc, min_rate_radps=options.min_rate_radps,
                                         smoothing=smoothing, **kw).fit(data, selection.mask)
     sel = data.subset(selection.mask)
-    scores = {"drag": drag.score(sel), "residual": resid.score(sel)}
+    scores = {"drag": drag.score(sel) if drag.drag_.identified else float("nan"),
+              "residual": resid.score(sel)}
+    rows = {"drag": drag.score_rows(sel, "xyz") if drag.drag_.identified else {},
+            "residual": resid.score_rows(sel, ("roll", "pitch", "yaw"))}
 
     spin, spin_idx, spin_reason = _spin(tables, options)
     spin_se = spin_log = None
@@ -252,4 +418,6 @@ def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
         options=options, data=data, selection=selection, allocation=alloc,
         allocation_fit=alloc_fit, drag=drag.drag_, residual=resid.groups_, spin=spin,
         spin_stderr=spin_se, spin_reason=spin_reason, spin_log=spin_log, notes=notes,
-        scores=scores, drag_estimator=drag, residual_estimator=resid, time_alignment=offset)
+        scores=scores, drag_estimator=drag, residual_estimator=resid, time_alignment=offset,
+        warnings=warnings, scores_rows=rows, input="motor commands" if commands
+        else "rotor_speed")

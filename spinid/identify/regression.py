@@ -31,6 +31,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.signal import butter, sosfiltfilt
 
 #: default fixed-b bandwidth fraction ``b = L / n``
 BANDWIDTH_FRACTION = 0.1
@@ -256,3 +257,21 @@ def fit_linear(X: np.ndarray, Y: np.ndarray, *, segments: np.ndarray | None = No
         how += ", sign-constrained (cvxpy; covariance ignores the bounds)"
     return LinearFit(coef=coef, cov=cov, residual=resid, uncertainty=how, bandwidth=max(lags),
                      critical_value=fixed_b_critical_value(bandwidth_fraction), n=n)
+
+
+def lowpass(x: np.ndarray, data, cutoff_hz: float) -> np.ndarray:
+    """Zero-phase 2nd-order Butterworth low-pass of ``x`` (n, ...) within each segment of
+    ``data`` (a :class:`~spinid.identify.data.FlightData`; segments too short to filter are
+    left as they are). A linear relation between filtered series survives a common linear
+    filter, so regressions may be pre-filtered with it."""
+    out = np.array(x, dtype=float, copy=True)
+    for sl in segment_slices(data.segment, data.n):
+        t = data.t[sl]
+        if t.size < 16:
+            continue
+        fs = 1.0 / float(np.median(np.diff(t)))
+        if cutoff_hz >= 0.5 * fs:
+            continue
+        sos = butter(2, cutoff_hz, fs=fs, output="sos")
+        out[sl] = sosfiltfilt(sos, out[sl], axis=0)
+    return out

@@ -81,7 +81,7 @@ class RotationalResidualEstimator(Estimator):
         data = self._data(data)
         wd = data.require("omega_dot", "eta_omega of eq. (10)")
         alloc = self._alloc()
-        _, tau = alloc.wrench(alloc.thrusts(data.rotor_speed))
+        _, tau = alloc.wrench(alloc.rotor_thrusts(data))
         tau_ip = alloc.tau_ip(data.omega, data.rotor_speed, data.rotor_accel)
         return dyn.rotational_residual(data.omega, wd, tau, tau_ip, self.airframe.inertia_kg_m2)
 
@@ -97,7 +97,8 @@ class RotationalResidualEstimator(Estimator):
         """``tau_aero = c + A_v v_B + B_omega omega`` [N m] (eq. 8)."""
         data = self._data(data)
         c, A, B = self.coefficients()
-        return dyn.aero_residual_moment(data.v_body, data.omega, c, A, B)
+        v = data.v_body if data.has_velocity else np.zeros_like(data.omega)
+        return dyn.aero_residual_moment(v, data.omega, c, A, B)
 
     def _smooth(self, x: np.ndarray, segment: np.ndarray) -> np.ndarray:
         """Savitzky-Golay smoothing per run of finite rows within a segment (the ``omega_dot``
@@ -116,6 +117,9 @@ class RotationalResidualEstimator(Estimator):
         data = self._data(data)
         eta = self.target(data)
         X = self.regressors(data)
+        moving = data.has_velocity
+        if not moving:      # no v_B: A_v cannot be fitted, its columns stay out
+            X[:, list(GROUPS["A_v"])] = 0.0
         if self.smoothing is not None:
             J_wd = data.omega_dot @ self.airframe.inertia_kg_m2.T
             eta = self._smooth(eta + J_wd, data.segment) - J_wd
@@ -131,7 +135,7 @@ class RotationalResidualEstimator(Estimator):
         specs = [GroupSpec("A_v", GROUPS["A_v"], self.min_velocity_mps, "m/s",
                            ("v_Bx", "v_By", "v_Bz")),
                  GroupSpec("B_omega", GROUPS["B_omega"], self.min_rate_radps, "rad/s",
-                           ("omega_x", "omega_y", "omega_z"))]
+                           ("omega_x", "omega_y", "omega_z"))][0 if moving else 1:]
         diags, cols = assess_groups(X, specs, always=GROUPS["c"])
         f = fit_linear(X[:, cols], Y, segments=seg, loss=self.loss,
                        uncertainty=self.uncertainty, seed=self.seed)
@@ -141,10 +145,15 @@ class RotationalResidualEstimator(Estimator):
         se = np.full((7, 3), np.nan)
         coef[cols], se[cols] = f.coef, f.stderr
         left_out = [n for n, gc in GROUPS.items() if not set(gc) <= set(cols)]
-        note = (f"fitted without {' and '.join(left_out)} (not excited in these data); its "
+        note = (f"fitted without {' and '.join(left_out)} (not excited or not logged); its "
                 "effect on them is absorbed here" if left_out else None)
         self.groups_ = {}
         for name, gcols in GROUPS.items():
+            if name == "A_v" and not moving:
+                self.groups_[name] = GroupEstimate.missing(
+                    name, "the log has no velocity (and no position to differentiate): "
+                    "A_v v_B needs v_B", (), f.uncertainty)
+                continue
             d = (diags[name],) if name in diags else ()
             if name in diags and not diags[name].identifiable:
                 self.groups_[name] = GroupEstimate.missing(name, diags[name].reason, d,

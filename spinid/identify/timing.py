@@ -83,9 +83,12 @@ class TimeOffset:
         src = self.topic or "attitude stream"
         if self.offset_s is None:
             return f"time alignment: {src} vs gyro not estimated: {self.reason}"
-        per = ", ".join("-" if v is None else f"{v * 1e3:.2f}" for v in self.per_log_s)
-        est = (f"{src} lags the gyro by {self.offset_s * 1e3:.2f} ± "
-               f"{self.stderr_s * 1e3:.2f} ms (per log: {per} ms)")
+        if not self.per_log_s:     # a given offset, not an estimate
+            est = f"{src} lag behind the gyro given as {self.offset_s * 1e3:.2f} ms"
+        else:
+            per = ", ".join("-" if v is None else f"{v * 1e3:.2f}" for v in self.per_log_s)
+            est = (f"{src} lags the gyro by {self.offset_s * 1e3:.2f} ± "
+                   f"{self.stderr_s * 1e3:.2f} ms (per log: {per} ms)")
         if self.applied:
             return f"time alignment: {est}; {', '.join(self.columns)} advanced by it"
         return f"time alignment: {est}; not compensated: {self.reason}"

@@ -58,6 +58,9 @@ SIGNALS: dict[str, SignalKind] = {
                            description="NMPC rotor thrust commands before INDI [N]"),
     "motor_cmd": SignalKind(schema.motor_command, None, interpolation="hold",
                             description="normalised motor commands (e.g. PX4 actuator_motors)"),
+    "motor_pwm": SignalKind(schema.motor_pwm, None, interpolation="hold",
+                            description="motor outputs as pulse widths [us] (e.g. PX4 "
+                                        "actuator_outputs), one per output channel"),
     "battery": SignalKind(_fixed(schema.BATTERY), 1, description="battery voltage [V]"),
     "ref_position": SignalKind(_fixed(schema.REFERENCE_POSITION), 3, WORLD_FRAMES,
                                description="reference position [m], world"),
@@ -71,6 +74,7 @@ UNITS: dict[str, float] = {
     "m/s^2": 1.0, "g": 9.80665, "rad": 1.0, "deg": math.pi / 180.0,
     "rad/s": 1.0, "deg/s": math.pi / 180.0, "rpm": 2.0 * math.pi / 60.0,
     "rad/s^2": 1.0, "deg/s^2": math.pi / 180.0, "N": 1.0, "V": 1.0, "mV": 1e-3, "dV": 0.1,
+    "us": 1.0,
 }
 
 #: nanoseconds per unit of a time field

@@ -21,6 +21,15 @@ from spinid.logs.sources import Source, TopicData, open_source
 
 _KINEMATIC = ("position", "velocity", "quaternion", "angular_rate", "specific_force")
 _ZERO_SUSPECT = ("position", "velocity", "angular_rate", "specific_force", "rotor_speed")
+#: log parameters kept in the table metadata (PX4: rotor geometry, PWM range, thrust curve)
+PARAMETER_PREFIXES = ("CA_ROTOR", "CA_AIRFRAME", "PWM_MAIN_", "PWM_AUX_", "THR_MDL_FAC",
+                      "MPC_THR_HOVER", "SYS_AUTOSTART")
+
+
+def log_parameters(src: Source) -> dict[str, float]:
+    """The log parameters a fit can use (:data:`PARAMETER_PREFIXES`), sorted by name."""
+    return {k: v for k, v in sorted(src.parameters.items())
+            if k.startswith(PARAMETER_PREFIXES)}
 
 
 def sha256_of(path: Path) -> list[dict]:
@@ -75,6 +84,10 @@ def load_streams(src: Source, plan: Plan, *, progress: bool = False, vectorised:
             continue
         warns.extend(s.warnings)
         if sig in _ZERO_SUSPECT and not s.values.any():
+            if sig == "velocity" and "position" in plan.chosen:
+                warns.append(f"{label}: values are identically zero (field not filled by this "
+                             "stack); velocity taken from the position instead")
+                continue
             warns.append(f"{label}: values are identically zero (field probably not filled "
                          "by this stack); map another source with --topics")
         streams[sig] = s
@@ -135,6 +148,7 @@ def _derivative_specs(streams: dict[str, Stream]) -> dict[str, tuple]:
     if "velocity" in streams:
         out["acc_w"] = ("velocity", schema.ACCELERATION, 1, schema.VELOCITY)
     elif "position" in streams:
+        out["vel_w"] = ("position", schema.VELOCITY, 1, schema.POSITION)
         out["acc_w"] = ("position", schema.ACCELERATION, 2, schema.POSITION)
     if "angular_rate" in streams:
         out["omega_dot_b"] = ("angular_rate", schema.ANGULAR_ACCELERATION, 1,
@@ -210,8 +224,16 @@ def build_table(src: Source, plan: Plan, *, rate_hz: float | None = None,
     df.insert(1, schema.SEGMENT, seg)
     segments = [{"id": int(i), "start_s": float(part[0]), "end_s": float(part[-1]),
                  "rows": int(part.size)} for i, part in enumerate(np.split(t, bounds))]
-    n_rotors = max((streams[k].values.shape[1] for k in streams if SIGNALS[k].size is None),
-                   default=0)
+    n_rotors = max((streams[k].values.shape[1] for k in streams
+                    if SIGNALS[k].size is None and k != "motor_pwm"), default=0)
+    notes = []
+    if "vel_w" in derivs:
+        d = derivs["vel_w"]
+        notes.append(f"no velocity logged: {', '.join(schema.VELOCITY)} differentiated from "
+                     f"the position ({streams['position'].topic or 'columns'}) by the ingest "
+                     f"Savitzky-Golay differentiator ({d['window_samples']} samples = "
+                     f"{d['window_s']:.3f} s, order {d['polyorder']}, bandwidth "
+                     f"{d['bandwidth_hz']:g} Hz)")
     df.attrs["spinid"] = {
         "spinid_version": __version__,
         "sources": [{**f, "format": src.format} for f in sha256_of(src.path)],
@@ -229,6 +251,8 @@ def build_table(src: Source, plan: Plan, *, rate_hz: float | None = None,
         "segments": segments,
         "derivatives": derivs,
         "warnings": warns,
+        "notes": notes,
+        "parameters": log_parameters(src),
         "options": dict(opts),
     }
     return df

@@ -130,10 +130,11 @@ def inspect_log(path: str | Path, msg_dirs: Iterable[str | Path] = ()) -> LogIns
                 gaps = df.attrs["spinid"]["gaps"]
                 if gaps:
                     longest = max(gaps, key=lambda g: g["duration_s"])
-                    problems.append(f"{len(gaps)} gap(s) split the table into "
-                                    f"{len(df.attrs['spinid']['segments'])} segment(s); "
-                                    f"longest {longest['duration_s']:.3f} s in "
-                                    f"{longest['signal']} at t={longest['start_s']:.3f} s")
+                    problems.append(f"{len(gaps)} gap(s) in the signals, longest "
+                                    f"{longest['duration_s']:.3f} s in {longest['signal']} "
+                                    f"at t={longest['start_s']:.3f} s; the table keeps "
+                                    f"{len(df.attrs['spinid']['segments'])} gap-free "
+                                    "segment(s)")
             except LogError as exc:
                 problems.append(str(exc))
         for name, meta in src.topics.items():

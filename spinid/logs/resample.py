@@ -19,6 +19,20 @@ def median_period(t_s: np.ndarray) -> float:
     return float(np.median(np.diff(t_s))) if t_s.size > 1 else float("nan")
 
 
+def mean_period(t_s: np.ndarray, max_gap_factor: float = 5.0) -> float:
+    """Mean sample period [s] over the gap-free steps (steps longer than ``max_gap_factor``
+    x the median are gaps and left out); NaN for fewer than two samples.
+
+    Unlike the median, the mean of jittery stamps (a 100.8 Hz IMU stamped on a coarse
+    clock alternates 9 and 11 ms steps) is the true period: rate = samples / time.
+    """
+    if t_s.size < 2:
+        return float("nan")
+    steps = np.diff(t_s)
+    kept = steps[steps <= max_gap_factor * float(np.median(steps))]
+    return float(kept.mean()) if kept.size else float("nan")
+
+
 def coverage(t_s: np.ndarray, max_gap_factor: float, min_gap_s: float
              ) -> tuple[Intervals, Intervals]:
     """``(intervals, gaps)`` of a sorted, duplicate-free time vector [s]."""

@@ -58,6 +58,12 @@ def motor_command(n: int) -> list[str]:
     return [f"motor_cmd_{i}_norm" for i in range(1, n + 1)]
 
 
+def motor_pwm(n: int) -> list[str]:
+    """Motor outputs as pulse widths [us] (e.g. PX4 actuator_outputs), one per output
+    channel, zero-order held; normalised with the log's PWM_MIN/MAX parameters on use."""
+    return [f"motor_pwm_{i}_us" for i in range(1, n + 1)]
+
+
 def count_rotors(columns, prefix: str = "rotor_speed_") -> int:
     """Number of consecutive numbered rotor columns with ``prefix`` present."""
     cols = set(columns)

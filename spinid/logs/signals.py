@@ -17,7 +17,7 @@ import numpy as np
 from spinid.errors import LogError
 from spinid.logs.canonical import SIGNALS, TIME_UNITS
 from spinid.logs.profiles import SignalSpec
-from spinid.logs.resample import interp_slerp, median_period
+from spinid.logs.resample import interp_slerp, mean_period
 from spinid.logs.sources.base import TopicData
 from spinid.model.rotations import quat_multiply, rotate_body_to_world, rotmat_to_quat
 
@@ -51,7 +51,7 @@ class Stream:
 
     @property
     def native_rate_hz(self) -> float:
-        period = median_period(self.t_ns * 1e-9)
+        period = mean_period(self.t_ns * 1e-9)
         return 1.0 / period if period > 0 else float("nan")
 
 
@@ -147,6 +147,8 @@ def build_stream(spec: SignalSpec, topic: str, mode: str, data: TopicData,
         values = values * spec.factor
         notes.append(f"scaled x{spec.factor:.9g}" + (f" ({spec.unit} -> SI)" if spec.unit
                                                       else ""))
+    if spec.signal == "motor_cmd":
+        _check_normalised(values, label)
     body = False
     if spec.signal == "quaternion":
         if spec.frame == "ned_frd":
@@ -165,6 +167,20 @@ def build_stream(spec: SignalSpec, topic: str, mode: str, data: TopicData,
     stream = Stream(spec.signal, topic, spec, t_ns, values, time_source, body, notes, warns,
                     data.log_ns)
     return stream
+
+
+#: largest |value| a normalised motor command may take ([-1, 1], a little slack)
+MAX_NORMALISED_COMMAND = 1.05
+
+
+def _check_normalised(values: np.ndarray, label: str) -> None:
+    """Normalised motor commands lie in [-1, 1]; PWM or rpm mapped here is an error."""
+    peak = np.nanmax(np.abs(values)) if np.isfinite(values).any() else 0.0
+    if peak > MAX_NORMALISED_COMMAND:
+        hint = (" (pulse widths in us? map them as signal motor_pwm)" if 800 <= peak <= 2500
+                else "")
+        raise LogError(f"{label}: motor_cmd values reach {peak:.6g}, outside the normalised "
+                       f"range [-1, 1]{hint}")
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

@@ -121,12 +121,20 @@ def held_out(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
     alloc = allocation or AllocationModel.from_airframe(airframe)
     if data.thrust_cmd is not None:
         thrusts, source = data.thrust_cmd, "thrust_command (rotor-thrust command after INDI)"
-    elif data.rotor_speed is not None:
+    elif data.rotor_speed is not None and alloc.thrust_coefficient is not None:
         thrusts = alloc.thrusts(data.rotor_speed)
         source = "rotor_speed (f = k_t varpi^2 of the measured rotor speeds)"
+    elif alloc.command is not None and data.has_commands:
+        thrusts = alloc.command.thrusts(data)
+        source = (f"motor commands ({alloc.command.signal} through the identified thrust "
+                  "curve and motor lag)")
+    elif data.has_commands:
+        raise LogError(f"{data.source}: has motor commands but no rotor speeds, and the "
+                       "params have no command model (fit them with `spinid fit logs` on a "
+                       "commands-only log)")
     else:
-        raise LogError(f"{data.source}: has neither thrust_cmd_<i>_n nor rotor_speed_<i>_radps "
-                       "columns: no model input")
+        raise LogError(f"{data.source}: has no model input: no thrust_cmd_<i>_n, "
+                       "rotor_speed_<i>_radps or motor_cmd_<i>_norm/motor_pwm_<i>_us columns")
     F, tau = alloc.wrench(thrusts)
     tau_ip = alloc.tau_ip(data.omega, data.rotor_speed, data.rotor_accel)
     if alloc.rotor_inertia is None or data.rotor_accel is None:

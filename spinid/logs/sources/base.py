@@ -62,6 +62,8 @@ class Source(ABC):
         self.path = path
         self.topics: dict[str, TopicMeta] = {}
         self.warnings: list[str] = []
+        #: the log's own parameters (PX4 ULog: initial parameter values), name -> value
+        self.parameters: dict[str, float] = {}
 
     @abstractmethod
     def resolve(self, topic: str, path: str) -> int | None:

@@ -8,6 +8,8 @@ Topics are uORB message names; instance ``i > 0`` of a multi-instance message is
 
 from __future__ import annotations
 
+import contextlib
+import io
 import re
 from pathlib import Path
 
@@ -54,8 +56,10 @@ class ULogSource(Source):
 
     def __init__(self, path: Path, msg_dirs=()) -> None:
         super().__init__(path)
+        said = io.StringIO()   # pyulog prints its own diagnostics; they become warnings
         try:
-            self.ulog = ULog(str(path))
+            with contextlib.redirect_stdout(said):
+                self.ulog = ULog(str(path))
         except Exception as exc:  # pyulog raises assorted errors on garbage
             raise self.fail(f"not a readable ULog file ({type(exc).__name__}: {exc})") from None
         cut = _cut_at(path)
@@ -66,6 +70,7 @@ class ULogSource(Source):
         elif getattr(self.ulog, "file_corruption", False):
             self.warnings.append(f"{path}: ULog is corrupted; pyulog skipped the damaged bytes "
                                  "and recovered the readable messages")
+        self.parameters = dict(self.ulog.initial_parameters)
         self.data = {}
         for d in self.ulog.data_list:
             name = d.name if d.multi_id == 0 else f"{d.name}:{d.multi_id}"
