@@ -52,7 +52,7 @@ def test_fit_then_validate_round_trip(flights, capsys, tmp_path):
         assert key in res and f"{key}_stderr" in res
     assert len(res["D_over_m"]) == 3 and np.shape(res["A_v"]) == (3, 3)
     assert set(res["spin"]) >= {"omega_z_mean", "omega_z_std", "T_s", "window"}
-    assert res["spin"]["log"] == "hover.parquet"
+    assert res["spin"]["log"] == str(hover)        # the table file given, not its source
     assert "HAC" in res["uncertainty"] and res["input"] == "rotor_speed"
     np.testing.assert_allclose(res["D_over_m"], np.diag(TRUTH.drag_over_mass), rtol=0.05)
     doc = tomllib.loads(params.read_text())
