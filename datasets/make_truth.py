@@ -75,7 +75,7 @@ def truth_document(prototype: str) -> dict:
         "yaw_damping": {
             "kind": law.kind, "a_n_m": law.a_n_m, "b_n_m_s": law.b_n_m_s, "k": law.k,
             "n": law.n, "law": law.describe(),
-            "calibration": f"datasets/reference/{Path(CALIBRATION_TABLE).name} "
+            "calibration": f"spinid/data/reference/{Path(CALIBRATION_TABLE).name} "
                            "(paper Table II hover rates), smallest leave-one-out error",
             "loo_rmse_radps": dict(sorted(cal.loo_rmse_radps.items())),
             "residual_yaw_torque_n_m": residual_yaw_torque(af),

@@ -47,8 +47,6 @@ def test_manifest_covers_every_rule_and_matches_the_committed_bytes():
         path = DATASETS / name
         assert hashlib.sha256(path.read_bytes()).hexdigest() == digest, name
     generated = {str(p.relative_to(DATASETS)) for p in DATASETS.rglob("*") if p.is_file()
-                 and p.parent.name != "reference"
-                 and not p.name.startswith("uncertainty_prototype_")    # spinid/design's
                  and p.name not in (
                      "README.md", "SHA256SUMS", "datasets.mk", "make_truth.py")}
     assert generated == set(sums)          # no stray or unlisted file

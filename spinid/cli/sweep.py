@@ -64,8 +64,8 @@ def sweep_alpha(
                                   "stderr [default: when stderr is a terminal]."),
     uncertainty: str = typer.Option("default", "--uncertainty", help="Simulator uncertainty "
                                     "profile: default (the simulator's own settings), "
-                                    "calibrated (datasets/uncertainty_prototype_II.toml, "
-                                    "written by calibrate-uncertainty) or a profile TOML."),
+                                    "calibrated (the shipped profile fitted to prototype II's "
+                                    "row) or a profile TOML (e.g. from calibrate-uncertainty)."),
 ) -> None:
     """Sweep the rear-arm parameter alpha and select it (paper Sec. VI-B, Table II)."""
     from spinid.atomic import atomic_write_bytes
@@ -136,8 +136,8 @@ def calibrate_uncertainty(
                                    "[default: the simulator's]."),
     hover_duration: float = typer.Option(20.0, "--hover-duration", help="Hover run length [s]."),
     jobs: int = typer.Option(None, "--jobs", help="Worker processes [default: CPU count]."),
-    output: str = typer.Option(None, "-o", "--output", help="Profile TOML to write "
-                               "[default: datasets/uncertainty_prototype_<P>.toml]."),
+    output: str = typer.Option(..., "-o", "--output", help="Profile TOML to write (pass it "
+                               "to sweep-alpha as --uncertainty PATH)."),
     grid_csv: str = typer.Option(None, "--grid-csv", help="Also write every grid point's "
                                  "metrics and loss as CSV."),
     note: str = typer.Option(None, "--note", help="Free text stored in the profile's "
@@ -150,7 +150,6 @@ def calibrate_uncertainty(
     from spinid.design.calibration import CalibrationGrid
     from spinid.design.calibration import calibrate_uncertainty as calibrate
     from spinid.design.executor import ExecutorConfig
-    from spinid.design.sweep import calibrated_profile_path
     from spinid.model.airframe import load_airframe
     from spinid.sim.uncertainty import save_profile
 
@@ -161,7 +160,7 @@ def calibrate_uncertainty(
                            else _floats(attitude_latency_ms, "--attitude-latency-ms", 1e-3),
                            _floats(rotor_noise, "--rotor-thrust-noise"))
     grid.profiles()                                  # validate every point before simulating
-    target = Path(output) if output else calibrated_profile_path(prototype)
+    target = Path(output)
     result = calibrate(prototype, grid, base=load_airframe(airframe), n_seeds=seeds,
                        base_seed=base_seed, flight_duration_s=duration,
                        hover_duration_s=hover_duration,

@@ -196,7 +196,7 @@ def calibrate_uncertainty(prototype: str = "II", grid: CalibrationGrid | None = 
         "method": "exhaustive grid search, loss = mean over targets of ln(sim/measured)^2",
         "calibrated_against": f"paper Table II, prototype {prototype} (alpha = {alpha:g}) "
                               "lemniscate row ONLY; other prototypes are out-of-sample",
-        "reference_file": "datasets/reference/prototype_selection_paper.csv",
+        "reference_file": "spinid/data/reference/prototype_selection_paper.csv",
         "targets": target, "grid": grid.as_dict(), "n_grid_points": len(profiles),
         "n_seeds": n_seeds, "base_seed": base_seed, "speeds_mps": list(SPEEDS_MPS),
         "flight_duration_s": flight_duration_s if flight_duration_s is not None

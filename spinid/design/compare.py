@@ -1,6 +1,7 @@
 """The simulated prototype-selection table beside the paper's measured one (Table II).
 
-The paper's table ships as ``datasets/reference/prototype_selection_paper.csv``: real-flight
+The paper's table ships in the package as
+``spinid/data/reference/prototype_selection_paper.csv``: real-flight
 MEASUREMENTS, read here for comparison only and never passed to the simulation. Each compared
 quantity carries a ``basis`` saying how the simulator came to it: ``analytic`` (eq. 3),
 ``calibrated`` (the simulator was tuned against this very measurement, so agreement is
@@ -16,9 +17,9 @@ import numpy as np
 import pandas as pd
 
 from spinid.errors import DesignError
+from spinid.resources import data_path
 
-REFERENCE_DIR = Path(__file__).resolve().parents[2] / "datasets" / "reference"
-PAPER_TABLE = REFERENCE_DIR / "prototype_selection_paper.csv"
+PAPER_TABLE = data_path("reference", "prototype_selection_paper.csv")
 
 #: quantities compared, in the paper's column order (tau_n is analytic, eq. 3)
 QUANTITIES = ("tau_n", "omega_z_mean_radps", "omega_z_std_radps", "T_s_s", "df_rms_5_n",
@@ -31,7 +32,7 @@ def load_paper_table(path: str | Path = PAPER_TABLE) -> pd.DataFrame:
     p = Path(path)
     if not p.is_file():
         raise DesignError(f"{p}: paper reference table not found (it ships in the "
-                          "repository's datasets/reference/)")
+                          "package's spinid/data/reference/)")
     table = pd.read_csv(p, comment="#")
     needed = {"task", "prototype", "alpha", *QUANTITIES}
     missing = sorted(needed - set(table.columns))

@@ -42,6 +42,7 @@ from spinid.design.spin_model import (
 from spinid.design.table import criterion_label, spin_statistics, sweep_table, table_json
 from spinid.errors import DesignError
 from spinid.perception.metrics import perception_metrics
+from spinid.resources import data_path
 from spinid.sim.uncertainty import DEFAULT as DEFAULT_UNCERTAINTY
 from spinid.sim.uncertainty import UncertaintyProfile, load_profile
 
@@ -51,13 +52,11 @@ PERCEPTION_COLUMNS = ("swept_vfov_deg", "envelope_lower_deg", "envelope_upper_de
 
 #: the paper's rows used to calibrate the truth yaw damping by default: one prototype only
 DEFAULT_CALIBRATION = ("II",)
-#: where ``spinid calibrate-uncertainty`` writes its profiles
-DATASETS_DIR = Path(__file__).resolve().parents[2] / "datasets"
 
 
 def calibrated_profile_path(prototype: str = "II") -> Path:
-    """``datasets/uncertainty_prototype_<P>.toml``."""
-    return DATASETS_DIR / f"uncertainty_prototype_{prototype}.toml"
+    """The shipped profile calibrated on ``prototype`` (``spinid/data/uncertainty/``)."""
+    return data_path("uncertainty", f"prototype_{prototype}.toml")
 
 
 def resolve_uncertainty(name: str) -> UncertaintyProfile:
@@ -66,9 +65,7 @@ def resolve_uncertainty(name: str) -> UncertaintyProfile:
         return DEFAULT_UNCERTAINTY
     path = calibrated_profile_path() if name == "calibrated" else Path(name)
     if not path.is_file():
-        hint = (" (run `spinid calibrate-uncertainty` to create it)" if name == "calibrated"
-                else "")
-        raise DesignError(f"--uncertainty: {path} not found{hint}; choose default, calibrated "
+        raise DesignError(f"--uncertainty: {path} not found; choose default, calibrated "
                           "or a profile TOML")
     return load_profile(path)
 

@@ -49,8 +49,9 @@ from pathlib import Path
 
 from spinid.errors import LogError
 from spinid.logs.canonical import QUAT_FRAMES, SIGNALS, TIME_UNITS, UNITS
+from spinid.resources import data_path
 
-PROFILE_DIR = Path(__file__).resolve().parent.parent / "data" / "profiles"
+PROFILE_DIR = data_path("profiles")
 FORMATS = ("ros", "ulog", "csv")
 
 #: ingest tuning, overridable per profile or topic map ``[options]``

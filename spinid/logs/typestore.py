@@ -17,8 +17,9 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 from spinid.errors import LogError
+from spinid.resources import data_path
 
-SHIPPED_MSG_DIR = Path(__file__).resolve().parent.parent / "data" / "msg"
+SHIPPED_MSG_DIR = data_path("msg")
 
 
 def _msg_files(root: Path) -> Iterable[tuple[str, Path]]:

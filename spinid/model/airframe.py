@@ -49,8 +49,9 @@ import numpy as np
 
 from spinid.errors import AirframeError
 from spinid.model.allocation import allocation_matrix
+from spinid.resources import data_path
 
-PROTOTYPE_DIR = Path(__file__).resolve().parent.parent / "data" / "airframes"
+PROTOTYPE_DIR = data_path("airframes")
 PROTOTYPES = {"I": "prototype_I.toml", "II": "prototype_II.toml", "III": "prototype_III.toml"}
 
 

@@ -47,10 +47,10 @@ from scipy.optimize import brentq, least_squares
 from spinid.errors import SpinidError
 from spinid.model.airframe import Airframe, load_airframe
 from spinid.model.allocation import residual_yaw_torque
+from spinid.resources import data_path
 
 KINDS = ("linear", "affine", "quadratic", "power")
-CALIBRATION_TABLE = (Path(__file__).resolve().parents[2] / "datasets" / "reference"
-                     / "hover_spin_rates_paper.csv")
+CALIBRATION_TABLE = data_path("reference", "hover_spin_rates_paper.csv")
 
 
 @dataclass(frozen=True)
