@@ -31,7 +31,7 @@ def metrics_report(results: Sequence[LogMetrics], table: pd.DataFrame, logs: Seq
         inputs.append(Path(airframe_source))
     rep.inputs(inputs)
     rep.section("Measured table", "The row(s) in the layout of the bundled paper table "
-                "(datasets/reference/prototype_selection_paper.csv); `-o` writes them.")
+                "(spinid/data/reference/prototype_selection_paper.csv); `-o` writes them.")
     rep.table(table.set_index("prototype"), caption="Measured prototype-selection row(s).",
               float_fmt="{:.3f}")
     rep.section("Per log")

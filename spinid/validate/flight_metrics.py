@@ -16,7 +16,7 @@ estimate_spin_rate`), so a simulated log gives the simulator's numbers:
   steadiest 12 s steady-hover window (paper Sec. VI-B).
 
 :func:`prototype_row` aggregates a prototype's logs into one row of the measured table in the
-layout of ``datasets/reference/prototype_selection_paper.csv`` (several logs at one speed:
+layout of ``spinid/data/reference/prototype_selection_paper.csv`` (several logs at one speed:
 their mean; several hovers: pooled as the sweep pools seeds), so a designer's own prototypes
 replace the paper's.
 """
