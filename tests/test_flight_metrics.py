@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 
 from spinid.cli import main
+from spinid.design.compare import PAPER_TABLE
 from spinid.identify.spin import estimate_spin_rate
 from spinid.model.airframe import load_airframe
 from spinid.sim.logwriter import write_log
@@ -54,7 +55,7 @@ def test_metrics_of_simulated_logs_equal_the_simulators(flown, capsys):
     assert row["T_s_s"] == pytest.approx(spin.T_s_s, rel=0.005)
     assert row["prototype"] == "I" and row["alpha"] == 0.5
     table = pd.read_csv(out)
-    paper = pd.read_csv("datasets/reference/prototype_selection_paper.csv", comment="#")
+    paper = pd.read_csv(PAPER_TABLE, comment="#")
     # the paper file's layout, with its criterion speed (5) replaced by the highest flown (4)
     layout = [c.replace("_5", "_4") for c in paper.columns if c not in ("e_rmse_3_m",
                                                                         "e_rmse_4_m")]
@@ -86,7 +87,7 @@ def test_bad_reference_file_is_one_line(flown, tmp_path, capsys):
 
 
 def test_append_replaces_the_same_prototype_row():
-    old = pd.read_csv("datasets/reference/prototype_selection_paper.csv", comment="#")
+    old = pd.read_csv(PAPER_TABLE, comment="#")
     new = measured_table([{**old.iloc[0].to_dict(), "e_rmse_5_m": 0.5}])
     merged = merge_into(old, new)
     assert len(merged) == len(old)
