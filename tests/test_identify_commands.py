@@ -123,3 +123,95 @@ def test_pwm_mapped_as_normalised_command_is_an_error():
 
     with pytest.raises(LogError, match=r"reach 1711.*pulse widths"):
         _check_normalised(np.array([[1500.0, 1711.0]]), "x.ulg: topic actuator_outputs")
+
+
+def test_fit_report_shows_allocation_notes_and_r2_per_row(tmp_path):
+    import html
+
+    from spinid.logs import write_table
+    from spinid.report.identification import fit_report
+
+    af, tabs = _flights()
+    tab = _commands_only(tabs[0], "normalised")
+    path = write_table(tab, tmp_path / "cmd.parquet")
+    rep = fit_logs([tab], _guess(af))
+    fit_report(rep, [tab], [path], tmp_path / "r.html")
+    text = html.unescape((tmp_path / "r.html").read_text())
+    assert "Allocation matrix M" in text and "Thrust from motor commands (motor_cmd)" in text
+    assert f"{rep.allocation.command.max_thrust_n:.4g}" in text
+    assert "R^2 per row" in text and "pitch" in text
+    for note in rep.notes:
+        assert note.split(":")[0] in text
+    assert "time alignment" in text and "tau_ip omitted" in text
+
+
+def test_identified_map_checks_flag_an_impossible_map():
+    from spinid.identify.allocation import AllocationFit, AllocationModel, check_identified_map
+
+    af = quad_airframe()
+    N = af.n_rotors
+    pos = 0.01 * af.rotor_positions_m[:, :2]                # 1.5 mm arms
+    dirs = np.array([1.0, -1.0, 1.0, 1.0])                  # cannot balance yaw
+    G = np.vstack([pos[:, 1], -pos[:, 0], -dirs * 0.01])
+    model = AllocationModel(1e-6, np.vstack([np.ones(N), G]), dirs, None, "identified")
+    fit = AllocationFit(model, 1e-8, G * 1e-6, np.zeros((3, N)), pos, np.full(N, 0.01), None,
+                        "HAC", {"roll": 0.9, "pitch": 0.028, "yaw": 0.5})
+    warns = check_identified_map(fit, af)
+    text = " | ".join(warns)
+    assert "rotor arm(s)" in text and "0.0015 m" in text
+    assert "differ from the airframe's" in text and "cannot balance yaw" in text
+    assert "pitch 0.028" in text
+    line = np.array([[0.1, -0.1], [-0.1, 0.1], [0.1, -0.1001], [-0.1, 0.1001]])  # on a line
+    G = np.vstack([line[:, 1], -line[:, 0], -af.rotor_spin_directions * 0.0125])
+    flat = AllocationFit(AllocationModel(1e-6, np.vstack([np.ones(N), G]),
+                                         af.rotor_spin_directions, None, "identified"),
+                         1e-8, G * 1e-6, np.zeros((3, N)), line, np.full(N, 0.0125), None,
+                         "HAC", {"roll": 0.9, "pitch": 0.9, "yaw": 0.9})
+    (warn,) = check_identified_map(flat, af)
+    assert "condition number" in warn and "nearly singular" in warn
+    good = AllocationFit(AllocationModel.from_airframe(af), 1e-8, None, None,
+                         af.rotor_positions_m[:, :2], np.full(N, af.torque_coefficient_m),
+                         None, "HAC", {"roll": 0.9, "pitch": 0.9, "yaw": 0.9})
+    assert check_identified_map(good, af) == []
+
+
+def test_coarse_input_is_warned_and_strict_refuses(tmp_path, capsys):
+    from spinid.cli import main
+    from spinid.logs import write_table
+
+    af, tabs = _flights()
+    tab = _commands_only(tabs[0], "normalised")
+    rate = 1.0 / float(np.median(np.diff(tab[S.TIME])))
+    hold = np.floor(tab[S.TIME].to_numpy() * 8.0)           # commands logged at 8 Hz
+    first = np.concatenate([[0], np.flatnonzero(np.diff(hold)) + 1])
+    idx = first[np.searchsorted(first, np.arange(len(tab)), side="right") - 1]
+    tab[S.motor_command(4)] = tab[S.motor_command(4)].to_numpy()[idx]
+    tab.attrs["spinid"].update(rate_hz=rate, signals={"motor_cmd": {
+        "topic": "actuator_motors", "native_rate_hz": 8.0}})
+    path = write_table(tab, tmp_path / "slow.parquet")
+    (tmp_path / "af.toml").write_text(_airframe_toml(af))
+    args = ["fit", "logs", str(path), "--airframe", str(tmp_path / "af.toml"), "-o",
+            str(tmp_path / "p.toml")]
+    assert main(args + ["--json"]) == 0
+    import json
+
+    out = json.loads(capsys.readouterr().out)
+    assert any("logged at 8 Hz against the 100 Hz table" in w for w in out["warnings"])
+    assert main(args + ["--strict"]) != 0
+    assert "--strict:" in capsys.readouterr().err
+
+
+
+def _airframe_toml(af) -> str:
+    """The airframe as a TOML file's text (no k_t: the fit identifies the command model)."""
+    import tomli_w
+
+    return tomli_w.dumps({"body": {"mass_kg": af.mass_kg,
+                                   "inertia_kg_m2": af.inertia_kg_m2.tolist()},
+                          "rotors": {"layout": "custom",
+                                     "positions_m": af.rotor_positions_m.tolist(),
+                                     "spin_directions": af.rotor_spin_directions.tolist(),
+                                     "torque_coefficient_m": af.torque_coefficient_m,
+                                     "motor_time_constant_s": af.motor_time_constant_s,
+                                     "thrust_min_n": af.thrust_min_n,
+                                     "thrust_max_n": af.thrust_max_n}})

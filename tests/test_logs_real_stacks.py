@@ -107,3 +107,76 @@ def test_ulog_parameters_kept_in_the_table(shared_data):
     pwm = df[schema.motor_pwm(4)].to_numpy()
     airborne = df[schema.motor_command(1)[0]].to_numpy() > 0.3
     assert 1100 < np.median(pwm[airborne]) < 1900
+
+
+# ------------------------------------------------------------- MAVROS ROS 1 / ROS 2 names
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3", "ros1"])
+def test_fast_livo2_mavros_esc_topic_of_ros1_and_ros2(tmp_path, storage):
+    from test_logs_profiles import mavros_messages
+    from test_logs_synth import make_typestore, write_rosbag
+
+    fl = Flight(duration_s=4.0, n_rotors=4)
+    store = make_typestore(ros1=storage == "ros1")
+    msgs = mavros_messages(fl, store)
+    if storage != "ros1":        # ROS 2 MAVROS: ESC telemetry under .../status
+        msgs["/mavros/esc_status/status"] = msgs.pop("/mavros/esc_status")
+    bag = write_rosbag(tmp_path / ("livo.bag" if storage == "ros1" else "livo"), msgs, store,
+                       storage=storage)
+    df = read_log(bag)
+    meta = df.attrs["spinid"]
+    assert meta["profile"] == "fast-livo2-mavros"
+    want = "/mavros/esc_status" if storage == "ros1" else "/mavros/esc_status/status"
+    assert meta["signals"]["rotor_speed"]["topic"] == want
+    t = df[schema.TIME].to_numpy()
+    np.testing.assert_allclose(df[schema.rotor_speed(4)], fl.rotor_speeds(t), atol=0.2)
+
+
+def test_fast_livo2_without_mavros_velocity_differentiates_the_pose(tmp_path):
+    from test_logs_profiles import mavros_messages
+    from test_logs_synth import make_typestore, write_rosbag
+
+    fl = Flight(duration_s=4.0, n_rotors=4)
+    store = make_typestore(ros1=True)
+    msgs = mavros_messages(fl, store)
+    del msgs["/mavros/local_position/velocity_local"], msgs["/mavros/local_position/odom"]
+    df = read_log(write_rosbag(tmp_path / "livo.bag", msgs, store, storage="ros1"))
+    meta = df.attrs["spinid"]
+    assert meta["profile"] == "fast-livo2-mavros" and "velocity" not in meta["signals"]
+    assert any("/aft_mapped_to_init" in n for n in meta["notes"])
+    t = df[schema.TIME].to_numpy()
+    inner = (t > t[0] + 0.2) & (t < t[-1] - 0.2)
+    np.testing.assert_allclose(df[schema.VELOCITY].to_numpy()[inner], fl.velocity(t)[inner],
+                               atol=0.02)
+
+
+# ------------------------------------------------------------- inspect: profile, map, parquet
+
+
+def test_inspect_checks_a_profile_or_map_reads_parquet_and_says_what_can_run(
+        tmp_path, flight, capsys):
+    import json
+
+    path = write_neurobem_csv(tmp_path / "merged_x.csv", flight)
+    (tmp_path / "map.toml").write_text("[signals.velocity]\nenabled = false\n")
+    assert main(["inspect", str(path), "--topics", str(tmp_path / "map.toml"), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["profile"] == "neurobem + map.toml"
+    assert rep["commands"]["fit logs"].startswith("yes: input rotor speeds")
+    assert "velocity differentiated from the position" in rep["commands"]["fit logs"]
+    assert rep["commands"]["fit motor"].startswith("no: lacks thrust_cmd_<i>_n")
+    assert rep["commands"]["validate held-out"].startswith("yes")
+    # a profile of another format: said as a problem, nothing half-built
+    assert main(["inspect", str(path), "--profile", "rotors"]) == 0
+    out = capsys.readouterr().out
+    assert "profile rotors reads ros logs, this is a csv log" in out
+    assert "commands on this log" not in out
+    # the canonical table written by ingest
+    table = tmp_path / "t.parquet"
+    assert main(["ingest", str(path), "-o", str(table)]) == 0
+    capsys.readouterr()
+    assert main(["inspect", str(table)]) == 0
+    out = capsys.readouterr().out
+    assert "parquet (canonical table)" in out and "profile: neurobem" in out
+    assert "fit logs           yes: input rotor speeds" in out

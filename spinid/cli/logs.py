@@ -22,15 +22,26 @@ MsgDirs = Annotated[list[Path] | None, typer.Option("--msg-dir", help=MSG_DIR_HE
 
 
 def inspect(
-    log: Annotated[Path, typer.Argument(help="Log file or ROS 2 bag directory.")],
+    log: Annotated[Path, typer.Argument(help="Log file, ROS 2 bag directory or canonical "
+                                        ".parquet table.")],
+    profile: Annotated[str | None, typer.Option(
+        "--profile", help="Check this topic profile (name or .toml) instead of detecting "
+        "one.")] = None,
+    topics: Annotated[Path | None, typer.Option(
+        "--topics", help="Check this topic-map TOML (as ingest --topics uses it).")] = None,
     msg_dir: MsgDirs = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
 ) -> None:
     """Show topics, types, counts, rates, duration, the detected profile, the canonical
-    signals available and problems found."""
+    signals available, problems found, and whether `fit logs`, `fit motor` and `validate
+    held-out` can run on the log (what is missing if not)."""
+    from spinid.identify.readiness import command_readiness
     from spinid.logs.inspection import inspect_log
 
-    report = inspect_log(log, msg_dirs=msg_dir or ())
+    report = inspect_log(log, msg_dirs=msg_dir or (), profile=profile, topic_map=topics)
+    if report.columns:
+        report.commands = command_readiness(report.columns, {
+            **report.table, "parameters": report.parameters})
     typer.echo(json.dumps(report.to_dict(), indent=2) if as_json else report.to_text())
 
 

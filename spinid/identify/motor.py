@@ -60,14 +60,15 @@ class MotorLagEstimator(Estimator):
                  bounds_s: tuple[float, float] = (1e-3, 0.5), uncertainty: str = "hac"):
         super().__init__(airframe)
         kt = thrust_coefficient or airframe.thrust_coefficient_n_s2
-        if kt is None:
-            raise IdentificationError(f"{airframe.source}: rotors.thrust_coefficient_n_s2 is "
-                                      "unknown; tau_m needs f = k_t varpi^2")
-        self.k_t, self.bounds_s, self.uncertainty = float(kt), bounds_s, uncertainty
+        self.k_t = None if kt is None else float(kt)
+        self.bounds_s, self.uncertainty = bounds_s, uncertainty
 
     def target(self, data) -> np.ndarray:
         """Measured rotor thrusts ``k_t varpi^2`` [N] (n, N)."""
         data = self._data(data)
+        if self.k_t is None:
+            raise IdentificationError(f"{self.airframe.source}: rotors.thrust_coefficient_n_s2 "
+                                      "is unknown; tau_m needs f = k_t varpi^2")
         return self.k_t * data.require("rotor_speed", "tau_m")**2
 
     def _simulate(self, data, tau: float) -> np.ndarray:
@@ -92,6 +93,11 @@ class MotorLagEstimator(Estimator):
         """Fit on ``data``; ``mask`` selects the samples entering the error (the filter runs
         over every sample so that its state stays continuous)."""
         data = self._data(data)
+        if data.rotor_speed is None and data.has_commands:
+            raise IdentificationError(
+                f"{data.source}: has motor commands but no rotor speeds, so the thrust "
+                "response cannot be measured here; `spinid fit logs` identifies tau_m from "
+                "the commands against the measured acceleration")
         f = self.target(data)
         ok = np.ones(data.n, bool) if mask is None else mask.copy()
         ok &= np.all(np.isfinite(f), 1)

@@ -223,7 +223,7 @@ def _omega_dot_smoother(tables: Sequence[pd.DataFrame]) -> tuple[tuple[int, int]
 #: in-flight value (logs without rotor speeds)
 COMMAND_AIRBORNE_RATIO = 0.6
 #: an input logged at less than this fraction of the table rate is warned about
-LOW_INPUT_RATE_FRACTION = 0.1
+LOW_INPUT_RATE_FRACTION = 0.2
 
 
 def log_parameters(tables: Sequence[pd.DataFrame]) -> dict:

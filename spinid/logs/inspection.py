@@ -10,13 +10,17 @@ from pathlib import Path
 import numpy as np
 
 from spinid.errors import LogError
+from spinid.logs import schema
 from spinid.logs.canonical import TIME_UNITS
 from spinid.logs.ingest import build_table, load_streams
 from spinid.logs.profiles import shipped_profiles
-from spinid.logs.resolve import Plan, resolve_profile
+from spinid.logs.resolve import Plan, choose_plan, resolve_profile
 from spinid.logs.sources import open_source
+from spinid.logs.table import read_table
 
 EPOCH_AFTER_NS = 10**17   #: clocks past 1973 are taken as UNIX time, earlier ones as sim/boot
+#: log parameters named in the text report (the rest are in --json)
+SHOWN_PARAMETERS = ("THR_MDL_FAC", "MPC_THR_HOVER", "CA_ROTOR_COUNT", "SYS_AUTOSTART")
 
 
 @dataclass
@@ -57,6 +61,12 @@ class LogInspection:
     signals: list[SignalSummary]
     columns: list[str]
     problems: list[str]
+    #: the log's parameters kept for fits (PX4: PWM range, THR_MDL_FAC, CA_ROTOR geometry)
+    parameters: dict = field(default_factory=dict)
+    #: the table metadata (``attrs["spinid"]``) without parameters, gaps and warnings
+    table: dict = field(default_factory=dict)
+    #: command -> whether it can run on this log and what is missing (filled by the CLI)
+    commands: dict[str, str] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """JSON-ready form."""
@@ -91,8 +101,16 @@ class LogInspection:
                 lines.append(f"  {mark} {s.signal:<21} {s.source}")
         if self.columns:
             lines.append(f"table columns ({len(self.columns)}): {', '.join(self.columns)}")
+        if self.parameters:
+            shown = ", ".join(f"{k}={self.parameters[k]:g}" for k in SHOWN_PARAMETERS
+                              if k in self.parameters)
+            lines.append(f"log parameters kept: {len(self.parameters)}"
+                         + (f" ({shown}; all in --json)" if shown else " (in --json)"))
         lines.append("problems:" if self.problems else "problems: none found")
         lines.extend(f"  - {p}" for p in self.problems)
+        if self.commands:
+            lines.append("commands on this log:")
+            lines.extend(f"  {k:<18} {v}" for k, v in self.commands.items())
         return "\n".join(lines)
 
 
@@ -101,23 +119,68 @@ def _best(plans: list[Plan]) -> Plan | None:
     return max(fitting, key=lambda p: len(p.chosen)) if fitting else None
 
 
-def inspect_log(path: str | Path, msg_dirs: Iterable[str | Path] = ()) -> LogInspection:
-    """Inspect one log; unreadable files raise :class:`LogError`, anything else wrong is
-    listed in :attr:`LogInspection.problems`."""
+def _table_meta(meta: dict) -> dict:
+    return {k: v for k, v in meta.items() if k not in ("parameters", "gaps", "warnings")}
+
+
+def inspect_table(path: str | Path) -> LogInspection:
+    """Inspect a canonical Parquet table written by ``spinid ingest``."""
+    path = Path(path)
+    df = read_table(path)
+    meta = df.attrs["spinid"]
+    t = df[schema.TIME].to_numpy()
+    signals = [SignalSummary(k, True, f"{m.get('topic') or '(csv)'}: "
+                             f"{', '.join(m.get('fields', []))}", m.get("columns", []))
+               for k, m in meta.get("signals", {}).items()]
+    signals += [SignalSummary(k, False, r) for k, r in meta.get("unavailable", {}).items()]
+    topics = [TopicSummary("(table)", "canonical parquet", len(df), meta.get("rate_hz"),
+                           float(t[0]) if t.size else None, float(t[-1]) if t.size else None,
+                           True)]
+    return LogInspection(
+        path=str(path), format="parquet (canonical table)", size_bytes=path.stat().st_size,
+        start_time_ns=meta.get("start_time_ns"),
+        duration_s=float(t[-1] - t[0]) if t.size else None, topics=topics,
+        profile=meta.get("profile"), profiles={}, signals=signals, columns=list(df.columns),
+        problems=list(meta.get("warnings", [])), parameters=meta.get("parameters") or {},
+        table=_table_meta(meta))
+
+
+def inspect_log(path: str | Path, msg_dirs: Iterable[str | Path] = (),
+                profile: str | Path | None = None,
+                topic_map: str | Path | None = None) -> LogInspection:
+    """Inspect one log (or a canonical ``.parquet`` table); unreadable files raise
+    :class:`LogError`, anything else wrong is listed in :attr:`LogInspection.problems`.
+
+    ``profile`` / ``topic_map`` check a topic profile or user map against the log exactly as
+    ``spinid ingest --profile/--topics`` would use it; by default the shipped profiles of
+    the log's format are tried and the best is shown.
+    """
+    if Path(path).suffix == ".parquet":
+        return inspect_table(path)
     src = open_source(path, msg_dirs)
     try:
-        plans = [resolve_profile(src, p) for p in shipped_profiles() if p.format == src.family]
-        plan = _best(plans)
         problems: list[str] = []
+        if profile is not None or topic_map is not None:
+            try:
+                plans = [choose_plan(src, profile, topic_map)]
+            except LogError as exc:
+                plans = []
+                problems.append(str(exc))
+        else:
+            plans = [resolve_profile(src, p) for p in shipped_profiles()
+                     if p.format == src.family]
+        plan = _best(plans)
         verdicts = {p.profile.name: ("fits" if not p.missing_required else
                                      "; ".join(f"{s}: {r}" for s, r in
                                                p.missing_required.items())) for p in plans}
         columns: list[str] = []
         built: dict = {}
+        table_meta: dict = {}
         data = {}
         if plan is None:
-            problems.append("no shipped topic profile matches; ingest needs --profile or "
-                            "--topics MAP.toml")
+            if not problems:
+                problems.append("no shipped topic profile matches; ingest needs --profile or "
+                                "--topics MAP.toml")
             problems.extend(src.warnings)
             data = src.read({t: [] for t in src.topics})
         else:
@@ -125,7 +188,8 @@ def inspect_log(path: str | Path, msg_dirs: Iterable[str | Path] = ()) -> LogIns
                 streams, warns, data = load_streams(src, plan, extra_topics=list(src.topics))
                 df = build_table(src, plan, loaded=(streams, warns))
                 columns = list(df.columns)
-                built = df.attrs["spinid"]["signals"]
+                table_meta = df.attrs["spinid"]
+                built = table_meta["signals"]
                 problems.extend(df.attrs["spinid"]["warnings"])
                 gaps = df.attrs["spinid"]["gaps"]
                 if gaps:
@@ -150,8 +214,11 @@ def inspect_log(path: str | Path, msg_dirs: Iterable[str | Path] = ()) -> LogIns
                 if sig in plan.chosen and (sig in built or not columns):
                     ch = plan.chosen[sig]
                     cols = built.get(sig, {}).get("columns", [])
+                    cands = plan.profile.signals[sig]
+                    which = (f"  [candidate {cands.index(ch.spec) + 1} of {len(cands)}]"
+                             if len(cands) > 1 and ch.spec in cands else "")
                     signals.append(SignalSummary(sig, True, f"{ch.topic or '(csv)'}: "
-                                                 f"{', '.join(ch.spec.fields)}", cols))
+                                                 f"{', '.join(ch.spec.fields)}{which}", cols))
                 else:
                     signals.append(SignalSummary(sig, False, plan.unavailable.get(
                         sig, "in the log but unusable (see problems)")))
@@ -161,7 +228,8 @@ def inspect_log(path: str | Path, msg_dirs: Iterable[str | Path] = ()) -> LogIns
             path=str(src.path), format=src.format, size_bytes=size,
             start_time_ns=first, duration_s=None if first is None else (last - first) * 1e-9,
             topics=topics, profile=None if plan is None else plan.profile.name,
-            profiles=verdicts, signals=signals, columns=columns, problems=problems)
+            profiles=verdicts, signals=signals, columns=columns, problems=problems,
+            parameters=table_meta.get("parameters") or {}, table=_table_meta(table_meta))
     finally:
         src.close()
 

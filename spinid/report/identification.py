@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from spinid.errors import LogError
 from spinid.logs import schema as S
 from spinid.report import Report, plots
 from spinid.validate import held_out
@@ -73,24 +74,42 @@ def fit_report(rep, tables, paths: list[Path], path: Path) -> None:
              "unit": d.unit, "lambda_min": d.lambda_min, "condition": d.condition_number,
              "identifiable": d.identifiable, "reason": d.reason or ""}
             for g in rep.groups.values() for d in g.diagnostics]
+    _allocation_section(doc, rep)
+    doc.section("Fit quality", "R^2 of each row of eq. (9) (drag, m/s^2) and eq. (10) "
+                "(rotational residual, N m) on the selected samples; pooled: "
+                + ", ".join(f"{k} {v:.3f}" for k, v in rep.scores.items()) + ".")
+    doc.table(pd.DataFrame([{"equation": k, "row": a, "R^2": v}
+                            for k, r in rep.scores_rows.items() for a, v in r.items()]),
+              caption="R^2 per row")
+    doc.section("Notes and warnings", "What the fit did with these logs (time alignment, "
+                "input, omitted terms) and every failed check.")
+    doc.table(pd.DataFrame([{"kind": "warning", "text": w} for w in rep.warnings]
+                           + [{"kind": "note", "text": n} for n in rep.notes]),
+              caption="Warnings (failed checks) first, then notes")
     doc.section("Identifiability", "Excitation = sqrt of the smallest eigenvalue of each "
                 "group's conditional information matrix per sample.")
     doc.table(pd.DataFrame(diag), caption="Per-group information")
     data = rep.data.subset(rep.selection.mask)
     drag, resid = rep.drag_estimator, rep.residual_estimator
-    t, r_d, r_w = _plot_series(data.t, drag.target(data) - drag.predict(data),
-                               resid.target(data) - resid.predict(data))
+    r_d = (drag.target(data) - drag.predict(data) if rep.drag.identified
+           else np.full((data.n, 3), np.nan))
+    t, r_d, r_w = _plot_series(data.t, r_d, resid.target(data) - resid.predict(data))
     doc.section("Fit residuals")
-    doc.figure(plots.residuals_over_time(t, {"eta_D - (D/m) v_B (eq. 9)": r_d},
-                                         ylabel="[m/s²]"),
-               caption="Translational residual after the drag fit")
+    if rep.drag.identified:
+        doc.figure(plots.residuals_over_time(t, {"eta_D - (D/m) v_B (eq. 9)": r_d},
+                                             ylabel="[m/s²]"),
+                   caption="Translational residual after the drag fit")
     doc.figure(plots.residuals_over_time(t, {"eta_omega - tau_aero (eq. 10)": r_w},
                                          ylabel="[N m]"),
                caption="Rotational residual after the residual fit")
     applied = rep.time_alignment.offset_s if rep.time_alignment.applied else "off"
-    fitted = held_out(tables, rep.airframe.with_aero(rep.aero()), rep.allocation,
-                      time_offset=applied)
-    _prediction_figures(doc, fitted, "in-sample")
+    try:
+        fitted = held_out(tables, rep.airframe.with_aero(rep.aero()), rep.allocation,
+                          time_offset=applied)
+    except LogError as exc:
+        doc.section("Predicted vs measured (in-sample)", f"Not available: {exc}")
+    else:
+        _prediction_figures(doc, fitted, "in-sample")
     if rep.spin is not None:
         k = rep.logs.index(rep.spin_log)
         tab = tables[k]
@@ -100,6 +119,27 @@ def fit_report(rep, tables, paths: list[Path], path: Path) -> None:
                                      rep.spin.omega_z_std_radps),
                    caption="Omega_z(t) and the averaging window")
     doc.write(path)
+
+
+def _allocation_section(doc, rep) -> None:
+    """Where the allocation comes from, its coefficients and its matrix M (eq. 1)."""
+    doc.section("Allocation", rep.allocation_text() + ".")
+    a = rep.allocation
+    M = pd.DataFrame(a.matrix, index=["F", "tau_x", "tau_y", "tau_z"],
+                     columns=[f"rotor {i + 1}" for i in range(a.matrix.shape[1])])
+    doc.table(M, caption="Allocation matrix M: rotor thrusts [N] -> [F, tau] (eq. 1); spin "
+              f"directions {a.spin_directions.astype(int).tolist()}")
+    c = a.command
+    if c is not None:
+        rows = [("f_max [N]", c.max_thrust_n, c.max_thrust_stderr_n),
+                ("curve factor a", c.curve_factor, c.curve_factor_stderr),
+                ("tau_m [s]", c.motor_time_constant_s, c.motor_time_constant_stderr_s),
+                ("R^2 vertical balance", c.r2, None),
+                ("dynamic / hover gain", c.dynamic_gain_ratio, None)]
+        doc.table(pd.DataFrame([{"coefficient": k, "value": v,
+                                 "stderr": np.nan if e is None else e} for k, v, e in rows]),
+                  caption=f"Thrust from motor commands ({c.signal}): f = f_max ((1 - a) u + "
+                          f"a u^2) with the lag of eq. (11); a: {c.curve_source}")
 
 
 def _prediction_figures(doc, res, label: str) -> None:
