@@ -1,115 +1,160 @@
-"""Uncertainty calibration against one measured row, and the sweep's labelling of it."""
+"""One uncertainty profile fitted to several measured rows; leave-one-out; the sweep's labels.
+
+The synthetic rows are simulated with a KNOWN profile (an uncompensated IMU lever arm of
+4 cm beside fixed latency/drag/rotor-noise settings) and base seed 1; calibration flies
+base seed 0, so sensor noise and turbulence-free seed differences separate the two and the
+recovery is not a replay of the same runs.
+"""
 
 import json
 import math
 
+import pandas as pd
 import pytest
 
 from spinid.cli import main
 from spinid.design.calibration import (
-    TARGETS,
-    CalibrationGrid,
-    calibrate_uncertainty,
-    calibration_loss,
-    target_row,
+    FIXED,
+    LOG_SD,
+    MeasuredRow,
+    Parameter,
+    RunSettings,
+    SearchSpace,
+    calibrate,
+    data_loss,
+    measured_rows,
+    predict_row,
+    refit_law,
 )
 from spinid.design.executor import ExecutorConfig
 from spinid.design.plan import SweepPlan
 from spinid.design.sweep import run_sweep
-from spinid.errors import DesignError, SpinidError
+from spinid.errors import DesignError
 from spinid.model.airframe import load_airframe
+from spinid.model.yaw_damping import YawDampingLaw
 from spinid.sim.uncertainty import load_profile, save_profile
 
-
-def test_loss_is_zero_at_the_target_and_symmetric_in_log_space():
-    target = target_row("II")
-    assert target.pop("alpha") == 0.65
-    assert set(target) == set(TARGETS)
-    assert calibration_loss(target, target) == 0.0
-    up = {q: 2 * v for q, v in target.items()}
-    down = {q: v / 2 for q, v in target.items()}
-    assert calibration_loss(up, target) == pytest.approx(math.log(2) ** 2)
-    assert calibration_loss(up, target) == pytest.approx(calibration_loss(down, target))
-    assert calibration_loss({**target, "u95_5": float("nan")}, target) == math.inf
-    assert calibration_loss({}, target) == math.inf
-
-
-def test_bad_targets_and_grids_are_errors():
-    with pytest.raises(DesignError, match="no lemniscate row"):
-        target_row("IV")
-    with pytest.raises(DesignError, match="no value for turbulence_mps"):
-        CalibrationGrid(turbulence_mps=())
-    with pytest.raises(SpinidError, match="multiple of the inner-loop period"):
-        CalibrationGrid(estimator_latency_s=(0.003,))
+SHORT = {"hover_duration_s": 14.0, "flight_duration_s": 6.0}
+KNOWN = {**FIXED, "estimator_latency_s": 0.01, "drag_ratio": 2.5, "rotor_thrust_noise": 0.1}
+LEVER = Parameter("imu_lever_arm_x_m", -0.08, 0.08, 0.0, 1.0, 0.04, 0.01,
+                  "test: flat prior, so the data alone decide")
+JOBS = ExecutorConfig(jobs=2, progress=False)
 
 
 @pytest.fixture(scope="module")
-def tiny():
-    """Two grid points, short runs: drag as identified vs three times it."""
-    grid = CalibrationGrid((0.004,), (0.0,), (1.0, 3.0))
-    return calibrate_uncertainty("II", grid, flight_duration_s=7.0, hover_duration_s=12.5,
-                                 executor=ExecutorConfig(jobs=1, progress=False))
+def synthetic(tmp_path_factory):
+    """Rows of I, II, III at 5 m/s simulated with the known 4 cm lever arm (base seed 1),
+    written as a measured table in the paper's layout."""
+    truth = SearchSpace((), KNOWN).profile({"imu_lever_arm_x_m": 0.04})
+    rows = []
+    for p in ("I", "II", "III"):
+        shell = MeasuredRow(p, load_airframe(p), {"e_rmse_5_m": 1.0, "omega_z_mean_radps": 1.0})
+        sim = predict_row(truth, shell, RunSettings(base_seed=1, **SHORT), JOBS)
+        rows.append({"task": "lemniscate", "prototype": p, "alpha": shell.alpha,
+                     "tau_n": (1 - shell.alpha) / (1 + shell.alpha), **sim})
+    path = tmp_path_factory.mktemp("cal") / "measured.csv"
+    pd.DataFrame(rows).to_csv(path, index=False)
+    return path
 
 
-def test_tiny_calibration_picks_the_point_nearer_the_measured_row(tiny):
-    g = tiny.grid.set_index("drag_ratio")
-    assert list(g.index) == [1.0, 3.0]
-    # identified drag leaves centimetre-level errors far below the measured 5-15 cm
-    assert g.loc[3.0, "e_rmse_5_m"] > 2 * g.loc[1.0, "e_rmse_5_m"]
-    assert g.loc[3.0, "loss"] < g.loc[1.0, "loss"]
-    assert tiny.profile.drag_ratio == 3.0
-    prov = tiny.profile.provenance
-    assert prov["prototype"] == "II" and "ONLY" in prov["calibrated_against"]
-    assert prov["loss"] == pytest.approx(g.loc[3.0, "loss"])
-    assert prov["targets"]["e_rmse_5_m"] == 0.151
-    assert "calibrated on prototype II" in tiny.text()
+@pytest.mark.slow
+def test_calibration_recovers_a_known_lever_arm_from_simulated_rows(synthetic):
+    rows = measured_rows(["I", "II"], synthetic)
+    res = calibrate(rows, SearchSpace((LEVER,), KNOWN), RunSettings(**SHORT), JOBS,
+                    max_evaluations=6, max_passes=2)
+    # the search grid's final step is 2 cm: recovery within one step of the truth (4 cm)
+    assert res.profile.imu_lever_arm_x_m == pytest.approx(0.04, abs=0.02)
+    assert res.profile.lever_arm_compensated is False
+    at_zero = next(e for e in res.history if e.point["imu_lever_arm_x_m"] == 0.0)
+    assert res.best.data_loss < at_zero.data_loss
+    # the re-fitted law moves the hovers towards the measured (synthetic) rates; one re-fit
+    # step leaves ~10 % where the lever arm shifts the spin by ~40 % (its torque grows with
+    # the spin, the re-fit holds it at the first hover's value)
+    for r in rows:
+        sim = res.best.simulated[r.prototype]["omega_z_mean_radps"]
+        assert sim == pytest.approx(r.values["omega_z_mean_radps"], rel=0.15)
+    prov = res.profile.provenance
+    assert prov["prototypes"] == ["I", "II"] and "in-sample" in prov["calibrated_against"]
+    assert set(prov["targets"]) == {"I", "II"}
+    assert "calibrated on prototypes I, II" in res.text()
 
 
-def test_sweep_labels_the_calibrated_row_in_sample_and_the_others_out(tiny, tmp_path):
-    path = save_profile(tiny.profile, tmp_path / "p.toml")
-    profile = load_profile(path)
-    plan = SweepPlan(load_airframe("II"), (0.5, 0.65), (5.0,), hover_duration_s=12.5,
-                     flight_duration_s=7.0)
+@pytest.mark.slow
+def test_leave_one_out_json_layout_and_held_out_predictions(synthetic, tmp_path, capsys):
+    out = tmp_path / "profile.toml"
+    rc = main(["calibrate-uncertainty", "--measured", str(synthetic), "--prototype",
+               "I,II,III", "--search", "imu_lever_arm_x_m", "--fix", "estimator_latency_s=0.01",
+               "--fix", "drag_ratio=2.5", "--fix", "rotor_thrust_noise=0.1",
+               "--max-evaluations", "2", "--passes", "1", "--hover-duration", "14",
+               "--duration", "6", "--jobs", "2", "--no-progress", "--leave-one-out",
+               "-o", str(out), "--report", str(tmp_path / "c.html"), "--json"])
+    assert rc == 0, capsys.readouterr().err
+    doc = json.loads(capsys.readouterr().out)
+    loo = doc["leave_one_out"]
+    assert [r["held_out"] for r in loo] == ["I", "II", "III"]
+    measured = pd.read_csv(synthetic).set_index("prototype")
+    for r in loo:
+        assert set(r) >= {"held_out", "predicted", "measured", "log_ratio"}
+        assert set(r["predicted"]) == {"e_rmse_5_m", "df_rms_5_n", "u95_5",
+                                       "omega_z_mean_radps", "omega_z_std_radps", "T_s_s"}
+        assert r["measured"]["e_rmse_5_m"] == measured.loc[r["held_out"], "e_rmse_5_m"]
+        for q, lr in r["log_ratio"].items():
+            assert lr == pytest.approx(math.log(r["predicted"][q] / r["measured"][q]))
+        # the synthetic table comes from the model family itself: held-out e_RMSE_5 is
+        # predicted within the issue's x1.3 (seed noise and a 2-row yaw law remain)
+        assert abs(r["log_ratio"]["e_rmse_5_m"]) < math.log(1.3)
+    prof = load_profile(out)
+    assert prof.provenance["prototypes"] == ["I", "II", "III"]
+    assert len(prof.provenance["leave_one_out"]) == 3 and prof.yaw_law is not None
+    assert "Leave-one-out" in (tmp_path / "c.html").read_text()
+
+
+def test_sweep_labels_every_calibration_row_in_sample(tmp_path):
+    law = YawDampingLaw("linear", b_n_m_s=3.6e-3)
+    profile = SearchSpace((), KNOWN).profile({}, law, name="calibrated on prototypes I, II")
+    profile = type(profile)(**{**profile.values}, yaw_law=law, name=profile.name,
+                            provenance={"prototypes": ["I", "II"], "method": "test",
+                                        "targets": {"I": {"e_rmse_5_m": 0.241},
+                                                    "II": {"e_rmse_5_m": 0.151}}})
+    profile = load_profile(save_profile(profile, tmp_path / "p.toml"))
+    plan = SweepPlan(load_airframe("II"), (0.5, 0.75), (5.0,), **{"hover_duration_s": 14.0,
+                                                                  "flight_duration_s": 6.0})
     res = run_sweep(plan, executor=ExecutorConfig(jobs=1, progress=False), gates=False,
                     uncertainty=profile)
     cmp = res.comparison.set_index(["prototype", "quantity"])["basis"]
-    for q in ("e_rmse_5_m", "u95_5", "df_rms_5_n", "omega_z_std_radps"):
-        assert cmp[("II", q)] == "calibrated"
-        assert cmp[("I", q)] == "out-of-sample"
-    assert "out-of-sample predictions" in res.calibration_statement()
-    assert "Uncertainty profile: calibrated on prototype II" in res.text()
-    doc = res.to_json()
-    assert doc["uncertainty"]["drag_ratio"] == 3.0
-    assert doc["uncertainty"]["provenance"]["prototype"] == "II"
+    assert cmp[("I", "e_rmse_5_m")] == "calibrated"
+    assert cmp[("III", "e_rmse_5_m")] == "out-of-sample"
+    assert cmp[("I", "omega_z_mean_radps")] == "calibrated"
+    assert res.truth_spin_model.law == law
+    assert "in-sample" in res.calibration_statement()
+    assert res.to_json()["selection_intervals"]
 
 
-def test_cli_bad_uncertainty_arguments_are_one_line_errors(tmp_path, capsys):
-    rc = main(["sweep-alpha", "--uncertainty", str(tmp_path / "none.toml"),
-               "-o", str(tmp_path / "s.csv")])
-    err = capsys.readouterr().err.strip()
-    assert rc == 2 and "--uncertainty" in err and "not found" in err and "\n" not in err
-    rc = main(["calibrate-uncertainty", "--drag-ratio", "1,x", "-o", str(tmp_path / "p.toml")])
-    err = capsys.readouterr().err.strip()
-    assert rc == 2 and "--drag-ratio" in err and "\n" not in err
-    rc = main(["calibrate-uncertainty", "--latency-ms", "3", "-o", str(tmp_path / "p.toml")])
-    err = capsys.readouterr().err.strip()
-    assert rc == 2 and "inner-loop period" in err and "\n" not in err
+def test_loss_and_law_refit():
+    row = MeasuredRow("II", load_airframe("II"), {"e_rmse_5_m": 0.151, "u95_5": 0.834,
+                                                  "omega_z_mean_radps": 8.2})
+    assert data_loss({"II": {"e_rmse_5_m": 0.151, "u95_5": 0.834}}, [row]) == 0.0
+    doubled = data_loss({"II": {"e_rmse_5_m": 0.302, "u95_5": 0.834}}, [row])
+    assert doubled == pytest.approx((math.log(2) / LOG_SD) ** 2)
+    assert data_loss({"II": {"e_rmse_5_m": float("nan"), "u95_5": 0.8}}, [row]) == math.inf
+    law = YawDampingLaw("linear", b_n_m_s=4e-3)
+    # a hover that settled 20 % fast under `law` carries an extra yaw torque D(1.2 W) - tau_res;
+    # the re-fitted law balances eq. (3) plus that torque at the measured rate W
+    new = refit_law(law, [row], [1.2 * 8.2])
+    assert new.kind == "linear"
+    assert new.torque(8.2) == pytest.approx(law.torque(1.2 * 8.2), rel=1e-9)
+
+
+def test_bad_calibration_requests_are_one_line_errors(tmp_path, capsys):
+    with pytest.raises(DesignError, match="no lemniscate row"):
+        measured_rows(["IV"])
+    for args, what in ((["--prototype", "IV"], "IV"), (["--search", "nope"], "--search"),
+                       (["--fix", "drag_ratio"], "--fix"),
+                       (["--fix", "command_delay_s=x"], "--fix")):
+        rc = main(["calibrate-uncertainty", *args, "-o", str(tmp_path / "p.toml")])
+        err = capsys.readouterr().err.strip()
+        assert rc == 2 and what in err and "\n" not in err, (args, err)
     assert not (tmp_path / "p.toml").exists()
-
-
-def test_cli_writes_profile_and_grid_csv(tmp_path, capsys):
-    out, csv = tmp_path / "p.toml", tmp_path / "grid.csv"
-    rc = main(["calibrate-uncertainty", "--latency-ms", "4", "--turbulence", "0",
-               "--drag-ratio", "2", "--duration", "6", "--hover-duration", "12.5",
-               "--jobs", "1", "--no-progress", "-o", str(out), "--grid-csv", str(csv)])
-    assert rc == 0, capsys.readouterr().err
-    prof = load_profile(out)
-    assert prof.values == {"estimator_latency_s": 0.004, "turbulence_mps": 0.0,
-                           "drag_ratio": 2.0}
-    assert prof.provenance["n_grid_points"] == 1
-    assert csv.read_text().startswith("estimator_latency_s,turbulence_mps,drag_ratio,")
-    assert "wrote" in capsys.readouterr().out
-    json.dumps(prof.provenance)
 
 
 def test_a_hover_that_never_settles_is_reported_with_flagged_gyro_statistics():
@@ -127,19 +172,3 @@ def test_a_hover_that_never_settles_is_reported_with_flagged_gyro_statistics():
     assert shaky.spin["steady"] is False
     assert shaky.spin["omega_z_std_radps"] > 10 * steady.spin["omega_z_std_radps"]
     assert math.isclose(shaky.spin["T_s_s"], 2 * math.pi / abs(shaky.spin["omega_z_mean_radps"]))
-
-
-def test_grid_spans_the_optional_axes_only_when_asked():
-    plain = CalibrationGrid((0.004, 0.03), (0.0,), (1.0,))
-    assert set(plain.as_dict()) == {"estimator_latency_s", "turbulence_mps", "drag_ratio"}
-    assert all(p.attitude_latency_s is None and p.rotor_thrust_noise == 0.0
-               for p in plain.profiles())
-    grid = CalibrationGrid((0.03,), (0.0,), (2.5,), (0.004,), (0.05, 0.1))
-    points = grid.profiles()
-    assert [(p.attitude_latency_s, p.rotor_thrust_noise) for p in points] == [(0.004, 0.05),
-                                                                             (0.004, 0.1)]
-    assert grid.as_dict()["rotor_thrust_noise"] == [0.05, 0.1]
-    with pytest.raises(SpinidError, match="multiple of the inner-loop period"):
-        CalibrationGrid(attitude_latency_s=(0.005,))
-    with pytest.raises(DesignError, match="no value for rotor_thrust_noise"):
-        CalibrationGrid(rotor_thrust_noise=())

@@ -86,5 +86,21 @@ def test_comparison_ratios_and_basis(tmp_path):
     assert basis[("gates", "II", "tau_n")] == "analytic"
     text = format_comparison(comp)
     assert "lemniscate I (a=0.5)" in text and "0.482 / 0.241 = 2.00" in text
-    with pytest.raises(DesignError, match="paper reference table not found"):
+    with pytest.raises(DesignError, match="measured prototype table not found"):
         load_paper_table(tmp_path / "none.csv")
+
+
+def test_the_margins_hold_on_stated_grid_intervals():
+    from spinid.design.selection import grid_intervals
+
+    alphas = np.array([0.4, 0.45, 0.5, 0.55, 0.6, 0.65])
+    ok = np.array([False, True, True, False, True, True])
+    assert grid_intervals(alphas, ok) == ((0.45, 0.5), (0.6, 0.65))
+    assert grid_intervals(alphas[::-1], ok[::-1]) == ((0.45, 0.5), (0.6, 0.65))
+    assert grid_intervals(alphas, np.zeros(6, bool)) == ()
+    table = pd.DataFrame({"alpha": alphas, "T_s_s": [0.4, 0.5, 0.6, 0.7, 0.8, 0.9],
+                          "e_rmse_5_m": [0.3, 0.15, 0.15, 0.3, 0.15, 0.15],
+                          "u95_5": [0.8] * 6})
+    sel = select_alpha(table, SelectionRule(), "5")
+    assert sel.alpha == 0.45 and sel.intervals == ((0.45, 0.5), (0.6, 0.65))
+    assert "the margins hold for alpha in [0.45, 0.5] and [0.6, 0.65]" in sel.reason

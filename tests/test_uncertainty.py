@@ -170,3 +170,34 @@ def test_loaded_profile_remembers_its_file_for_the_report_inputs(tmp_path):
     loaded = load_profile(path)
     assert loaded.source == str(path)
     assert loaded == UncertaintyProfile(estimator_latency_s=0.01, name="x")  # source not compared
+
+
+def test_spin_dependent_mechanisms_reach_the_truth_and_the_odometry(tmp_path):
+    truth = truth_airframe(load_airframe("I"))
+    spec = ScenarioSpec(truth, trajectory="hover", duration_s=3.0, seed=2)
+    prof = UncertaintyProfile(inertia_xz_kg_m2=-5e-4, imu_lever_arm_x_m=0.05,
+                              lever_arm_compensated=False, command_delay_s=0.02)
+    out = apply_uncertainty(spec, prof)
+    assert out.airframe.inertia_kg_m2[0, 2] == out.airframe.inertia_kg_m2[2, 0] == -5e-4
+    assert out.resolved_nominal().inertia_kg_m2[0, 2] == 0.0        # the controller's model
+    assert out.imu_lever_arm_m == (0.05, 0.0, 0.0) and out.command_delay_s == 0.02
+    res = run_scenario(out)
+    odo = res.streams["odometry"]
+    t = res.truth["t_s"].to_numpy()
+    pos_true = np.column_stack([np.interp(odo["t_s"], t, res.truth[f"pos_{a}_m"])
+                                for a in "xyz"])
+    offset = np.linalg.norm(odo[["pos_x_m", "pos_y_m"]].to_numpy() - pos_true[:, :2], axis=1)
+    # the estimate tracks the IMU point 5 cm off the centre (noise and drift: millimetres)
+    assert np.median(offset[odo["t_s"] > 1.0]) == pytest.approx(0.05, abs=0.01)
+    # the flight controller holds hover thrust until the first command arrives 20 ms late
+    nmpc = res.streams["nmpc_command"]
+    first = nmpc[[c for c in nmpc.columns if c.startswith("rotor_")]].to_numpy()
+    assert np.allclose(first[:2], first[0]) and not np.allclose(first[2], first[0])
+    back = load_profile(save_profile(prof, tmp_path / "p.toml"))
+    assert back.values == prof.values and back.lever_arm_compensated is False
+    with pytest.raises(SpinidError, match="NMPC period"):
+        run_scenario(dataclasses.replace(out, command_delay_s=0.015))
+    with pytest.raises(SpinidError, match="indefinite"):
+        apply_uncertainty(spec, UncertaintyProfile(inertia_xz_kg_m2=1e-2))
+    with pytest.raises(SpinidError, match="true or false"):
+        UncertaintyProfile(lever_arm_compensated=1.0)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
@@ -14,16 +15,6 @@ def register(app: typer.Typer) -> None:
     """Add ``sweep-alpha`` and ``calibrate-uncertainty`` to the root app."""
     app.command("sweep-alpha")(sweep_alpha)
     app.command("calibrate-uncertainty")(calibrate_uncertainty)
-
-
-def _floats(text: str, option: str, scale: float = 1.0) -> tuple[float, ...]:
-    try:
-        values = tuple(round(scale * float(v), 12) for v in text.split(",") if v.strip())
-    except ValueError:
-        raise DesignError(f"{option}: expected comma-separated numbers (got {text!r})") from None
-    if not values:
-        raise DesignError(f"{option}: empty list")
-    return values
 
 
 def sweep_alpha(
@@ -62,10 +53,10 @@ def sweep_alpha(
                                "selected alpha."),
     progress: bool = typer.Option(None, "--progress/--no-progress", help="Progress bar on "
                                   "stderr [default: when stderr is a terminal]."),
-    uncertainty: str = typer.Option("default", "--uncertainty", help="Simulator uncertainty "
-                                    "profile: default (the simulator's own settings), "
-                                    "calibrated (the shipped profile fitted to prototype II's "
-                                    "row) or a profile TOML (e.g. from calibrate-uncertainty)."),
+    uncertainty: str = typer.Option("default", "--uncertainty", help="Simulator "
+                                    "uncertainty profile: default (the simulator's own "
+                                    "settings), calibrated (the shipped calibrated profile, "
+                                    "written by calibrate-uncertainty) or a profile TOML."),
 ) -> None:
     """Sweep the rear-arm parameter alpha and select it (paper Sec. VI-B, Table II)."""
     from spinid.atomic import atomic_write_bytes
@@ -115,61 +106,133 @@ def sweep_alpha(
         typer.echo(f"wrote {output}" + (f" and {report}" if report else ""))
 
 
+def _assignments(items: list[str] | None, option: str) -> dict[str, str]:
+    out = {}
+    for item in items or ():
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip() or not value.strip():
+            raise DesignError(f"{option}: expected NAME=VALUE (got {item!r})")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def _fixed_value(name: str, text: str):
+    if text.lower() in ("true", "false"):
+        return text.lower() == "true"
+    try:
+        return float(text)
+    except ValueError:
+        raise DesignError(f"--fix: {name}={text!r} is not a number or true/false") from None
+
+
 def calibrate_uncertainty(
-    prototype: str = typer.Option("II", "--prototype", help="The ONE prototype of the paper's "
-                                  "measured Table II whose row is the calibration target."),
-    latency_ms: str = typer.Option("4,12,20,26,30,34", "--latency-ms", help="Estimator "
-                                   "latencies to try [ms, multiples of 2]."),
-    turbulence: str = typer.Option("0,0.5,1", "--turbulence", help="Turbulence intensities "
-                                   "to try [m/s]."),
-    drag_ratio: str = typer.Option("1,2,3,4", "--drag-ratio", help="Truth/nominal drag ratios "
-                                   "to try."),
-    attitude_latency_ms: str = typer.Option(None, "--attitude-latency-ms", help="Attitude / "
-                                            "body-rate latencies to try [ms, multiples of 2] "
-                                            "[default: as the estimator latency]."),
-    rotor_noise: str = typer.Option("0", "--rotor-thrust-noise", help="Relative rotor-thrust "
-                                    "fluctuations to try (0.1 = 10 %)."),
+    prototype: str = typer.Option(None, "--prototype", help="Comma-separated prototypes of the "
+                                  "measured table whose rows are fitted at once (e.g. "
+                                  "I,II,III) [default: every lemniscate row]."),
+    measured: str = typer.Option(None, "--measured", help="Measured table CSV in the paper "
+                                 "Table II layout (spinid metrics -o) [default: the bundled "
+                                 "paper table]."),
+    airframe_file: Annotated[list[str] | None, typer.Option(
+        "--airframe-file", metavar="P=TOML", help="Airframe file of prototype P (repeatable) "
+        "[default: the bundled I/II/III file, else --airframe at the row's alpha].")] = None,
+    airframe: str = typer.Option("II", "--airframe", help="Base tricopter for rows without "
+                                 "an airframe file."),
+    search: str = typer.Option(None, "--search", help="Comma-separated parameters to search "
+                               "[default: all of spinid.design.calibration.SEARCH]."),
+    fix: Annotated[list[str] | None, typer.Option(
+        "--fix", metavar="NAME=VALUE", help="Hold a profile setting fixed (repeatable), e.g. "
+        "imu_lever_arm_x_m=0.04 or lever_arm_compensated=true.")] = None,
+    max_evaluations: int = typer.Option(30, "--max-evaluations", help="Most candidate "
+                                        "profiles to simulate."),
+    passes: int = typer.Option(2, "--passes", help="Coordinate-search passes (steps halve "
+                               "after each)."),
+    leave_one_out: bool = typer.Option(False, "--leave-one-out", help="Also calibrate on all "
+                                       "rows but one and predict the held-out row, for each."),
     seeds: int = typer.Option(1, "--seeds", help="Seeds per run (as in sweep-alpha)."),
     base_seed: int = typer.Option(0, "--base-seed", help="Folded into every run's seed."),
-    airframe: str = typer.Option("II", "--airframe", help="Base tricopter (as in sweep-alpha)."),
     duration: float = typer.Option(None, "--duration", help="Lemniscate run length [s] "
                                    "[default: the simulator's]."),
     hover_duration: float = typer.Option(20.0, "--hover-duration", help="Hover run length [s]."),
     jobs: int = typer.Option(None, "--jobs", help="Worker processes [default: CPU count]."),
-    output: str = typer.Option(..., "-o", "--output", help="Profile TOML to write (pass it "
-                               "to sweep-alpha as --uncertainty PATH)."),
-    grid_csv: str = typer.Option(None, "--grid-csv", help="Also write every grid point's "
-                                 "metrics and loss as CSV."),
+    output: str = typer.Option(..., "-o", "--output", help="Profile TOML to write (the "
+                               "all-prototype profile; pass it to sweep-alpha as "
+                               "--uncertainty PATH)."),
+    history_csv: str = typer.Option(None, "--history-csv", help="Also write every evaluated "
+                                    "profile and its loss as CSV."),
+    report: str = typer.Option(None, "--report", help="Also write an HTML report."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
     note: str = typer.Option(None, "--note", help="Free text stored in the profile's "
-                             "provenance (e.g. how this grid was chosen)."),
+                             "provenance."),
     progress: bool = typer.Option(None, "--progress/--no-progress", help="Progress bar on "
                                   "stderr [default: when stderr is a terminal]."),
 ) -> None:
-    """Fit the simulator's uncertainty profile to one prototype's measured Table II row."""
+    """Fit ONE uncertainty profile to several prototypes' measured Table II rows at once."""
+    import dataclasses
+
     from spinid.atomic import atomic_write_bytes
-    from spinid.design.calibration import CalibrationGrid
-    from spinid.design.calibration import calibrate_uncertainty as calibrate
+    from spinid.design import calibration as cal
+    from spinid.design.compare import PAPER_TABLE, load_measured_table
     from spinid.design.executor import ExecutorConfig
-    from spinid.model.airframe import load_airframe
+    from spinid.jsonsafe import json_safe
     from spinid.sim.uncertainty import save_profile
 
-    grid = CalibrationGrid(_floats(latency_ms, "--latency-ms", 1e-3),
-                           _floats(turbulence, "--turbulence"),
-                           _floats(drag_ratio, "--drag-ratio"),
-                           (None,) if attitude_latency_ms is None
-                           else _floats(attitude_latency_ms, "--attitude-latency-ms", 1e-3),
-                           _floats(rotor_noise, "--rotor-thrust-noise"))
-    grid.profiles()                                  # validate every point before simulating
-    target = Path(output)
-    result = calibrate(prototype, grid, base=load_airframe(airframe), n_seeds=seeds,
-                       base_seed=base_seed, flight_duration_s=duration,
-                       hover_duration_s=hover_duration,
-                       executor=ExecutorConfig(jobs=jobs, progress=progress))
+    if max_evaluations < 1 or passes < 1:
+        raise DesignError("--max-evaluations and --passes must be >= 1")
+    table = measured or str(PAPER_TABLE)
+    if prototype is None:
+        df = load_measured_table(table)
+        names = [str(p) for p in df[df["task"] == "lemniscate"]["prototype"]]
+    else:
+        names = [p.strip() for p in prototype.split(",") if p.strip()]
+    fixed = {**cal.FIXED, **{k: _fixed_value(k, v)
+                             for k, v in _assignments(fix, "--fix").items()}}
+    by_name = {p.name: p for p in cal.SEARCH}
+    chosen = list(by_name) if search is None else [s.strip() for s in search.split(",")
+                                                   if s.strip()]
+    bad = [c for c in chosen if c not in by_name]
+    if bad:
+        raise DesignError(f"--search: unknown parameter(s) {', '.join(bad)} (choose from "
+                          f"{', '.join(by_name)})")
+    space = cal.SearchSpace(tuple(by_name[c] for c in chosen if c not in fixed), fixed)
+    rows = cal.measured_rows(names, table, _assignments(airframe_file, "--airframe-file"),
+                             base=airframe)
+    for path in (output, history_csv, report):
+        if path is not None and Path(path).is_dir():
+            raise DesignError(f"{path}: is a directory; give the file to write")
+    settings = cal.RunSettings(seeds, base_seed, hover_duration, duration)
+    executor = ExecutorConfig(jobs=jobs, progress=progress)
+    search_kw = {"max_evaluations": max_evaluations, "max_passes": passes}
+    result = cal.calibrate(rows, space, settings, executor, source=table, **search_kw)
     profile = result.profile
+    loo = None
+    if leave_one_out:
+        loo = cal.leave_one_out(rows, space, settings, executor, source=table, **search_kw)
+        profile = dataclasses.replace(profile, provenance={**profile.provenance,
+                                                           "leave_one_out": loo})
     if note:
         profile.provenance["note"] = note
+    target = Path(output)
     save_profile(profile, target)
-    if grid_csv:
-        atomic_write_bytes(Path(grid_csv), result.grid.to_csv(index=False).encode())
+    if history_csv:
+        atomic_write_bytes(Path(history_csv), result.history_table().to_csv(index=False).encode())
+    if report:
+        from spinid.report.calibration import calibration_report
+
+        calibration_report(result, loo, Path(table)).write(report)
+    if as_json:
+        typer.echo(json.dumps(json_safe({
+            "profile": {"name": profile.name, **profile.values,
+                        "yaw_law": profile.yaw_law.describe() if profile.yaw_law else None},
+            "prototypes": list(result.prototypes), "loss": result.best.loss,
+            "fit": result.fit_table().to_dict(orient="records"),
+            "leave_one_out": loo, "output": str(target),
+            "timing": {"elapsed_s": result.elapsed_s, "runs": result.n_runs,
+                       "profiles": len(result.history)}})))
+        return
     typer.echo(result.text())
-    typer.echo(f"wrote {target}" + (f" and {grid_csv}" if grid_csv else ""))
+    if loo is not None:
+        from spinid.report.calibration import loo_table
+
+        typer.echo("Leave-one-out (calibrated on the others, simulated / measured):")
+        typer.echo(loo_table(loo).to_string(float_format=lambda v: f"{v:.2f}"))
+    typer.echo(f"wrote {target}" + "".join(f" and {p}" for p in (history_csv, report) if p))

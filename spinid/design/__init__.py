@@ -10,6 +10,8 @@ Sections III-B (residual yaw torque, eq. 3), VI-B and Table II of Liu et al.:
 * :mod:`spinid.design.table`     -- aggregate the runs into the prototype-selection table;
 * :mod:`spinid.design.selection` -- the explicit selection rule and its reason;
 * :mod:`spinid.design.compare`   -- the simulated table beside the paper's measurements;
+* :mod:`spinid.design.calibration` -- one uncertainty profile fitted to several measured
+  prototype rows, and its leave-one-out check;
 * :mod:`spinid.design.sweep`     -- the whole sweep, end to end.
 
 The modules are imported individually (this package imports nothing heavy on its own).

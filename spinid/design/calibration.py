@@ -1,218 +1,515 @@
-"""Calibrate the simulator's uncertainty profile against ONE prototype's measured row.
+"""Calibrate the simulator's uncertainty profile against SEVERAL measured prototype rows.
 
-The three parameters of :class:`~spinid.sim.uncertainty.UncertaintyProfile` (estimator latency,
-turbulence intensity, truth/nominal drag ratio) are chosen by an exhaustive grid search: at
-every grid point the sweep's own runs for that prototype's alpha (a steady hover and the
-lemniscate at each reference speed, seeded exactly as :mod:`spinid.design.plan` seeds the
-sweep) are simulated and measured with the sweep's table code, and the point minimising
+A designer flies the prototypes they have, measures them (``spinid metrics``, or the paper's
+bundled Table II) and fits ONE :class:`~spinid.sim.uncertainty.UncertaintyProfile` to all
+rows at once. Each row is simulated with the sweep's own runs at that prototype's alpha (a
+steady hover and the lemniscate at every measured speed, seeded as :mod:`spinid.design.plan`
+seeds the sweep), on that prototype's own airframe file when it has one.
 
-    L = mean_q ( ln(simulated_q / measured_q) )^2
+Loss (a negative log posterior up to a constant)::
 
-over the quantities :data:`TARGETS` of the paper's measured Table II row (e_RMSE at 2-5 m/s,
-Delta f_RMS and U95 at 5 m/s, hover sigma(Omega_z)) wins. Equal weights in log space make a
-factor-of-two miss cost the same on every quantity. Only that one row is read; the other
-prototypes' rows stay out-of-sample for the sweep that uses the profile. Grid points whose
-runs cannot be measured (no steady-hover window, non-finite metric) get ``L = inf``.
+    L = sum_rows sum_q ( ln(sim_q / meas_q) / LOG_SD )^2  +  sum_k ( (theta_k - mu_k) / s_k )^2
+
+over the quantities ``q`` a row has among e_RMSE at each speed, Delta f_RMS and U95 at the
+highest speed and the hover sigma(Omega_z); :data:`LOG_SD` is the stated model-error scale
+of one quantity. The second sum is the prior of each searched parameter
+(:class:`Parameter`: physical bounds, prior mean and spread a user can measure or look up).
+
+Yaw damping is re-fitted with the mechanisms present: the mechanisms change where a hover
+settles, so for every candidate profile the hovers are first flown with the law fitted to
+the measured rates (:mod:`spinid.model.yaw_damping`, kind chosen by leave-one-out); each
+row's extra yaw torque ``tau_x = D(Omega_sim) - tau_res`` is then added to its eq.-(3)
+torque and the law re-fitted to the measured rates, so the candidate's hovers settle near
+them. The re-fitted law travels in the profile (``[yaw_law]``).
+
+Search: coordinate descent on the parameters of :data:`SEARCH` (each step: all neighbours
+``theta_k +- step_k`` of the incumbent, every run of every neighbour in one parallel batch;
+steps halve after each pass), at most ``max_evaluations`` profiles. Runs whose hover never
+settles or whose flight diverges make a candidate's loss infinite.
+
+:func:`leave_one_out` calibrates on all rows but one and predicts the held-out row.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import math
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from spinid.design.compare import load_paper_table
+from spinid.design.compare import PAPER_TABLE, load_measured_table
 from spinid.design.executor import ExecutorConfig, TaskRunner
-from spinid.design.plan import LEMNISCATE, SweepPlan
+from spinid.design.plan import HOVER, LEMNISCATE, SweepPlan
 from spinid.design.runs import run_task
-from spinid.design.spin_model import spin_model_from_paper
 from spinid.design.table import sweep_table
 from spinid.errors import DesignError, SpinidError
-from spinid.model.airframe import Airframe, load_airframe
-from spinid.sim.inner import LoopRates
-from spinid.sim.sensors import latency_ticks
-from spinid.sim.uncertainty import OPTIONAL, PARAMETERS, UncertaintyProfile
+from spinid.model.airframe import PROTOTYPES, Airframe, load_airframe
+from spinid.model.allocation import residual_yaw_torque
+from spinid.model.yaw_damping import YawDampingLaw, compare_laws, fit_yaw_damping
+from spinid.sim.uncertainty import UncertaintyProfile
 
-#: measured quantities the loss compares (columns of the paper's reference table)
-TARGETS = ("e_rmse_2_m", "e_rmse_3_m", "e_rmse_4_m", "e_rmse_5_m", "df_rms_5_n", "u95_5",
-           "omega_z_std_radps")
-SPEEDS_MPS = (2.0, 3.0, 4.0, 5.0)
+#: model-error scale of one quantity in log space (a 25 % miss costs one unit)
+LOG_SD = 0.25
+#: quantities of a leave-one-out prediction (the sweep table's columns)
+PREDICTED = ("e_rmse_2_m", "e_rmse_3_m", "e_rmse_4_m", "e_rmse_5_m", "df_rms_5_n", "u95_5",
+             "omega_z_mean_radps", "omega_z_std_radps", "T_s_s")
 
 
 @dataclass(frozen=True)
-class CalibrationGrid:
-    """Candidate values of each profile parameter (the grid is their Cartesian product).
+class Parameter:
+    """One searched profile parameter: physical bounds, prior and coordinate step."""
 
-    Latencies are multiples of the 2 ms inner-loop period, from the simulator's 4 ms default
-    to 34 ms (LiDAR-inertial estimators publish 10-50 ms behind); turbulence up to 1 m/s
-    (indoor arena with rotor recirculation); drag ratio 1-4.
-    """
+    name: str
+    lower: float
+    upper: float
+    prior_mean: float
+    prior_sd: float
+    step: float
+    quantum: float
+    basis: str
 
-    estimator_latency_s: tuple[float, ...] = (0.004, 0.012, 0.020, 0.026, 0.030, 0.034)
-    turbulence_mps: tuple[float, ...] = (0.0, 0.5, 1.0)
-    drag_ratio: tuple[float, ...] = (1.0, 2.0, 3.0, 4.0)
-    attitude_latency_s: tuple[float | None, ...] = (None,)
-    rotor_thrust_noise: tuple[float, ...] = (0.0,)
+    def snap(self, value: float) -> float:
+        """``value`` clipped to the bounds and rounded to a multiple of ``quantum``."""
+        v = min(max(value, self.lower), self.upper)
+        return round(round(v / self.quantum) * self.quantum, 12)
+
+
+#: the default search: what each mechanism is, bounded and with a prior from physics or a
+#: datasheet, never from Table II
+SEARCH = (
+    Parameter("estimator_latency_s", 0.004, 0.040, 0.015, 0.010, 0.008, 0.002,
+              "LiDAR-inertial scan processing: 10-50 ms behind (FAST-LIVO2 on an onboard "
+              "computer), position and velocity only"),
+    Parameter("drag_ratio", 1.0, 4.0, 2.0, 1.0, 0.5, 0.05,
+              "unmodelled translational aerodynamics: the identified drag leaves 2.71 m/s^2 "
+              "RMS of acceleration unexplained (paper Table III)"),
+    Parameter("rotor_thrust_noise", 0.0, 0.20, 0.05, 0.05, 0.04, 0.01,
+              "unsteady rotor thrust in recirculating indoor air, a few to 10 % of thrust"),
+    Parameter("inertia_xz_kg_m2", -1.0e-3, 1.0e-3, -5.0e-4, 3.0e-4, 4.0e-4, 5.0e-5,
+              "LiDAR (265 g, 3 cm forward, 6 cm up) off the body axes: J_xz = -m x z"),
+    Parameter("imu_lever_arm_x_m", -0.08, 0.08, 0.03, 0.03, 0.03, 0.005,
+              "the estimator's IMU inside the forward-mounted LiDAR, centimetres from the "
+              "centre of mass; measurable with a ruler"),
+    Parameter("command_delay_s", 0.0, 0.02, 0.0, 0.01, 0.01, 0.01,
+              "companion computer -> flight controller link (serial/DDS): 0-20 ms"),
+)
+#: settings held fixed unless the user sets them (not calibrated)
+FIXED = {"attitude_latency_s": 0.004, "turbulence_mps": 0.0, "lever_arm_compensated": False}
+
+
+@dataclass(frozen=True)
+class SearchSpace:
+    """Searched parameters and the fixed settings of every candidate profile."""
+
+    parameters: tuple[Parameter, ...] = SEARCH
+    fixed: Mapping[str, object] = field(default_factory=lambda: dict(FIXED))
 
     def __post_init__(self) -> None:
-        for name in self.axes:
-            if not getattr(self, name):
-                raise DesignError(f"calibration grid: no value for {name}")
-        tick_hz = LoopRates().indi_hz
-        for lat in (*self.estimator_latency_s,
-                    *(v for v in self.attitude_latency_s if v is not None)):
-            latency_ticks(float(lat), tick_hz)
+        names = [p.name for p in self.parameters]
+        if len(set(names)) != len(names):
+            raise DesignError("calibration: a parameter is searched twice")
+        both = sorted(set(names) & set(self.fixed))
+        if both:
+            raise DesignError(f"calibration: {', '.join(both)} both fixed and searched")
+        for p in self.parameters:
+            if not (p.lower <= p.prior_mean <= p.upper and p.prior_sd > 0 and p.step > 0
+                    and p.quantum > 0):
+                raise DesignError(f"calibration: parameter {p.name} needs lower <= prior mean "
+                                  "<= upper and positive prior sd, step and quantum")
+        UncertaintyProfile(**self.fixed, **self.start())        # validates names and values
 
-    @property
-    def axes(self) -> tuple[str, ...]:
-        """Every profile parameter the grid spans: required, then optional."""
-        return (*PARAMETERS, *OPTIONAL)
+    def start(self) -> dict[str, float]:
+        """The prior means (snapped to the search grid)."""
+        return {p.name: p.snap(p.prior_mean) for p in self.parameters}
 
-    def profiles(self) -> list[UncertaintyProfile]:
-        """Every grid point as a profile (validated), in lexicographic order."""
-        axes = [getattr(self, name) for name in self.axes]
-        return [UncertaintyProfile(**{k: None if v is None else float(v)
-                                      for k, v in zip(self.axes, point, strict=True)},
-                                   name=f"grid#{i}")
-                for i, point in enumerate(itertools.product(*axes))]
+    def profile(self, point: Mapping[str, float], law: YawDampingLaw | None = None,
+                name: str = "candidate") -> UncertaintyProfile:
+        """The profile of a point of the search."""
+        return UncertaintyProfile(**self.fixed, **point, yaw_law=law, name=name)
 
-    def as_dict(self) -> dict[str, list[float]]:
-        """The grid's axes by parameter name (optional axes only when they vary from the
-        default; ``None`` entries are left out)."""
-        out = {}
-        for name in self.axes:
-            vals = getattr(self, name)
-            if name in PARAMETERS or tuple(vals) != (OPTIONAL[name],):
-                out[name] = [float(v) for v in vals if v is not None]
+    def prior_penalty(self, point: Mapping[str, float]) -> float:
+        """``sum_k ((theta_k - mu_k) / s_k)^2``."""
+        return float(sum(((point[p.name] - p.prior_mean) / p.prior_sd) ** 2
+                         for p in self.parameters))
+
+    def neighbours(self, point: Mapping[str, float], p: Parameter,
+                   step: float) -> list[dict[str, float]]:
+        """``point`` with ``p`` moved by ``-step`` and ``+step`` (snapped; new points only)."""
+        out = []
+        for v in (point[p.name] - step, point[p.name] + step):
+            v = p.snap(v)
+            if v != point[p.name] and all(v != q[p.name] for q in out):
+                out.append({**point, p.name: v})
         return out
 
 
 @dataclass(frozen=True)
-class CalibrationResult:
-    """The best profile, the target row and every grid point's simulated metrics and loss."""
+class MeasuredRow:
+    """One prototype's measured lemniscate row and the airframe it was flown with."""
 
-    profile: UncertaintyProfile
     prototype: str
-    target: dict[str, float]
-    grid: pd.DataFrame = field(repr=False)
-    elapsed_s: float = 0.0
+    airframe: Airframe = field(repr=False)
+    values: dict[str, float]
 
-    def text(self) -> str:
-        """Plain-text summary: target, best point, the ten best grid points."""
-        best = self.grid.nsmallest(10, "loss")
-        cols = [c for c in (*PARAMETERS, *OPTIONAL) if c in self.grid] + [*TARGETS, "loss"]
-        loss = self.profile.provenance["loss"]
-        lines = [f"Calibration of the uncertainty profile against prototype {self.prototype}'s "
-                 "MEASURED Table II row only:",
-                 "  target: " + ", ".join(f"{k} {v:.3f}" for k, v in self.target.items()),
-                 f"  best:   {self.profile.describe()} (loss {loss:.4f})",
-                 f"  {len(self.grid)} grid points in {self.elapsed_s:.1f} s; ten best:",
-                 best[cols].to_string(index=False, float_format=lambda v: f"{v:.3f}")]
-        return "\n".join(lines)
+    @property
+    def alpha(self) -> float:
+        """The prototype's rear-arm parameter."""
+        return float(self.airframe.alpha)
 
+    @property
+    def speeds_mps(self) -> tuple[float, ...]:
+        """Reference speeds with a measured e_RMSE."""
+        return tuple(sorted(float(k[len("e_rmse_"):-2]) for k in self.values
+                            if k.startswith("e_rmse_")))
 
-def calibration_loss(simulated: dict[str, float], target: dict[str, float]) -> float:
-    """Mean squared log ratio over :data:`TARGETS` (``inf`` if any value is unusable)."""
-    terms = []
-    for q in TARGETS:
-        s, m = simulated.get(q, math.nan), target[q]
-        if not (np.isfinite(s) and s > 0 and m > 0):
-            return math.inf
-        terms.append(math.log(s / m) ** 2)
-    return float(np.mean(terms))
+    def targets(self) -> dict[str, float]:
+        """The loss's quantities: e_RMSE per speed, Delta f_RMS and U95 at the top speed,
+        sigma(Omega_z)."""
+        top = f"{max(self.speeds_mps):g}"
+        keys = [f"e_rmse_{v:g}_m" for v in self.speeds_mps] + [
+            f"df_rms_{top}_n", f"u95_{top}", "omega_z_std_radps"]
+        return {k: self.values[k] for k in keys if k in self.values}
 
 
-def target_row(prototype: str) -> dict[str, float]:
-    """The paper's measured lemniscate row of ``prototype`` restricted to :data:`TARGETS`."""
-    paper = load_paper_table()
-    row = paper[(paper["task"] == LEMNISCATE) & (paper["prototype"] == prototype)]
-    if row.empty:
-        raise DesignError(f"--prototype: {prototype!r} has no lemniscate row in the paper's "
-                          f"table (choose {', '.join(paper['prototype'].unique())})")
-    r = row.iloc[0]
-    return {"alpha": float(r["alpha"]), **{q: float(r[q]) for q in TARGETS}}
+def measured_rows(prototypes: Sequence[str], table: str | Path = PAPER_TABLE,
+                  airframes: Mapping[str, str] | None = None,
+                  base: str = "II") -> list[MeasuredRow]:
+    """The lemniscate rows of ``prototypes`` from a measured table (paper Table II layout).
+
+    Each row is flown on ``airframes[prototype]`` (a TOML path) when given, else the bundled
+    prototype file of that name (I, II, III), else ``base`` at the row's alpha.
+    """
+    df = load_measured_table(table)
+    airframes = dict(airframes or {})
+    unknown = sorted(set(airframes) - set(prototypes))
+    if unknown:
+        raise DesignError(f"--airframe-file: {', '.join(unknown)} is not among --prototype")
+    if len(set(prototypes)) != len(prototypes) or not prototypes:
+        raise DesignError("--prototype: give distinct prototype names (e.g. I,II,III)")
+    rows = []
+    for name in prototypes:
+        sel = df[(df["task"] == LEMNISCATE) & (df["prototype"].astype(str) == name)]
+        if sel.empty:
+            raise DesignError(f"--prototype: {name!r} has no lemniscate row in {table} "
+                              f"(it has {', '.join(map(str, df['prototype'].unique()))})")
+        r = sel.iloc[0]
+        values = {k: float(r[k]) for k in r.index
+                  if k not in ("task", "prototype", "alpha", "tau_n")
+                  and pd.notna(r[k]) and isinstance(r[k], int | float | np.floating)}
+        if "omega_z_mean_radps" not in values or not any(k.startswith("e_rmse_")
+                                                         for k in values):
+            raise DesignError(f"{table}: row {name!r} needs omega_z_mean_radps and at least "
+                              "one e_rmse_<v>_m")
+        src = airframes.get(name) or (name if name in PROTOTYPES else None)
+        af = (load_airframe(src) if src is not None else load_airframe(base))
+        af = af.with_alpha(float(r["alpha"])) if abs(af.alpha - float(r["alpha"])) > 1e-9 \
+            else af
+        rows.append(MeasuredRow(name, af, values))
+    return rows
 
 
-def _run_point(item):
-    """Worker: one (grid index, profile, task); ``None`` when the run cannot be measured."""
+@dataclass(frozen=True)
+class RunSettings:
+    """How each row is simulated (the sweep's settings)."""
+
+    n_seeds: int = 1
+    base_seed: int = 0
+    hover_duration_s: float = 20.0
+    flight_duration_s: float | None = None
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """One candidate profile: its point, re-fitted law, simulated rows and loss."""
+
+    point: dict[str, float]
+    law: YawDampingLaw | None
+    simulated: dict[str, dict[str, float]]
+    data_loss: float
+    prior_loss: float
+
+    @property
+    def loss(self) -> float:
+        """Data plus prior term."""
+        return self.data_loss + self.prior_loss
+
+
+def measured_law(rows: Sequence[MeasuredRow]) -> YawDampingLaw:
+    """The yaw-damping law of the rows' measured hover rates (eq. 3 per row's airframe; kind
+    by leave-one-out with >= 3 rows, else linear)."""
+    tau, omega = _pairs(rows)
+    if len(rows) >= 3:
+        return compare_laws(tau, omega).law
+    return fit_yaw_damping(tau, omega, "linear")
+
+
+def _pairs(rows: Sequence[MeasuredRow]) -> tuple[np.ndarray, np.ndarray]:
+    return (np.array([residual_yaw_torque(r.airframe) for r in rows]),
+            np.array([r.values["omega_z_mean_radps"] for r in rows]))
+
+
+def refit_law(law: YawDampingLaw, rows: Sequence[MeasuredRow],
+              omega_sim: Sequence[float]) -> YawDampingLaw:
+    """``law`` re-fitted so hovers that settled at ``omega_sim`` under it settle at the
+    measured rates: each row's extra torque ``D(Omega_sim) - tau_res`` joins its eq.-(3)
+    torque (module docstring)."""
+    tau, omega = _pairs(rows)
+    extra = np.asarray(law.torque(np.asarray(omega_sim, dtype=float))) - tau
+    return fit_yaw_damping(tau + extra, omega, law.kind)
+
+
+def _run(item):
+    """Worker: ``(tag, profile, task) -> RunOutcome``; ``None`` if it cannot be measured (a
+    diverged flight). A hover that never settles keeps the sweep's flagged gyro statistics
+    of its last 12 s (:func:`spinid.design.runs.run_task`), as the sweep reports it."""
     _, profile, task = item
     try:
-        return run_task(task, profile)
+        out = run_task(task, profile)
     except SpinidError:
         return None
+    return None if out.metrics.get("diverged") else out
 
 
-def calibrate_uncertainty(prototype: str = "II", grid: CalibrationGrid | None = None, *,
-                          base: Airframe | None = None, n_seeds: int = 1, base_seed: int = 0,
-                          flight_duration_s: float | None = None,
-                          hover_duration_s: float = 20.0,
-                          executor: ExecutorConfig | None = None) -> CalibrationResult:
-    """Grid-search the profile that best reproduces ``prototype``'s measured row.
+class Evaluator:
+    """Simulates candidate profiles on the measured rows, every batch on one runner."""
 
-    Parameters
-    ----------
-    prototype : str
-        Paper prototype whose row is the calibration target (the only row read).
-    grid : CalibrationGrid, optional
-    base : Airframe, optional
-        Tricopter whose alpha is set to the prototype's (default: the sweep's default base,
-        prototype II), so the runs are those of ``spinid sweep-alpha`` at that alpha.
-    n_seeds, base_seed, flight_duration_s, hover_duration_s :
-        As in :class:`~spinid.design.plan.SweepPlan` (same seeds as the sweep).
-    executor : ExecutorConfig, optional
-    """
-    grid = grid or CalibrationGrid()
-    base = base if base is not None else load_airframe("II")
-    target = target_row(prototype)
-    alpha = target.pop("alpha")
-    law = spin_model_from_paper(base, "auto", (prototype,)).law
-    plan = SweepPlan(base, (alpha,), SPEEDS_MPS, n_seeds=n_seeds, base_seed=base_seed,
-                     hover_duration_s=hover_duration_s, flight_duration_s=flight_duration_s,
-                     yaw_law=law)
-    profiles = grid.profiles()
-    tasks = plan.survey_tasks()
-    items = [(i, p, t) for i, p in enumerate(profiles) for t in tasks]
+    def __init__(self, rows: Sequence[MeasuredRow], space: SearchSpace, settings: RunSettings,
+                 runner: TaskRunner) -> None:
+        self.rows, self.space, self.settings, self.runner = list(rows), space, settings, runner
+        self.law0 = measured_law(self.rows)
+        self.n_runs = 0
+
+    def _plan(self, row: MeasuredRow, law: YawDampingLaw) -> SweepPlan:
+        s = self.settings
+        return SweepPlan(row.airframe, (row.alpha,), row.speeds_mps, n_seeds=s.n_seeds,
+                         base_seed=s.base_seed, hover_duration_s=s.hover_duration_s,
+                         flight_duration_s=s.flight_duration_s, yaw_law=law)
+
+    def _batch(self, items: list, desc: str) -> dict:
+        self.n_runs += len(items)
+        return self.runner.run(_run, items, key=lambda it: (it[0], it[2].key), desc=desc).results
+
+    def simulate(self, profiles: Sequence[UncertaintyProfile]) -> list[dict | None]:
+        """Each profile (with its law) on every row: ``{prototype: sweep-table row}`` or
+        ``None`` when a run is unusable."""
+        items, plans = [], {}
+        for i, prof in enumerate(profiles):
+            for j, row in enumerate(self.rows):
+                plans[i, j] = self._plan(row, prof.yaw_law)
+                items += [((i, j), prof, t) for t in plans[i, j].survey_tasks()]
+        done = self._batch(items, "calibration runs")
+        out = []
+        for i in range(len(profiles)):
+            sims = {}
+            for j, row in enumerate(self.rows):
+                got = {k: o for (tag, k), o in done.items() if tag == (i, j)}
+                if any(o is None for o in got.values()):
+                    break
+                sims[row.prototype] = sweep_table(got, plans[i, j]).iloc[0].to_dict()
+            out.append(sims if len(sims) == len(self.rows) else None)
+        return out
+
+    def refit(self, points: Sequence[Mapping[str, float]]) -> list[YawDampingLaw | None]:
+        """Each point's re-fitted yaw law (hovers under the measured-rate law first)."""
+        items = []
+        for i, pt in enumerate(points):
+            prof = self.space.profile(pt, self.law0)
+            for j, row in enumerate(self.rows):
+                items += [((i, j), prof, t) for t in self._plan(row, self.law0).survey_tasks()
+                          if t.key.task == HOVER]
+        done = self._batch(items, "yaw-law hovers")
+        laws = []
+        for i in range(len(points)):
+            omega = []
+            for j in range(len(self.rows)):
+                spins = [o for (tag, _), o in done.items() if tag == (i, j)]
+                if any(o is None for o in spins):
+                    break
+                omega.append(np.mean([o.spin["omega_z_mean_radps"] for o in spins]))
+            try:
+                laws.append(refit_law(self.law0, self.rows, omega)
+                            if len(omega) == len(self.rows) else None)
+            except SpinidError:
+                laws.append(None)
+        return laws
+
+    def evaluate(self, points: Sequence[Mapping[str, float]]) -> list[Evaluation]:
+        """Loss of every point (module docstring), all runs in two batches."""
+        laws = self.refit(points)
+        profiles = [self.space.profile(pt, law) for pt, law in zip(points, laws, strict=True)]
+        ok = [k for k, law in enumerate(laws) if law is not None]
+        sims = dict(zip(ok, self.simulate([profiles[k] for k in ok]), strict=True))
+        out = []
+        for k, pt in enumerate(points):
+            sim = sims.get(k)
+            data = math.inf if sim is None else data_loss(sim, self.rows)
+            out.append(Evaluation(dict(pt), laws[k], sim or {}, data,
+                                  self.space.prior_penalty(pt)))
+        return out
+
+
+def data_loss(simulated: Mapping[str, Mapping[str, float]],
+              rows: Sequence[MeasuredRow]) -> float:
+    """``sum_rows sum_q (ln(sim/meas) / LOG_SD)^2`` (``inf`` if any value is unusable)."""
+    total = 0.0
+    for row in rows:
+        sim = simulated.get(row.prototype, {})
+        for q, m in row.targets().items():
+            s = sim.get(q, math.nan)
+            if not (np.isfinite(s) and s > 0 and m > 0):
+                return math.inf
+            total += (math.log(s / m) / LOG_SD) ** 2
+    return total
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    """The best profile, the rows, every evaluation and the wall time."""
+
+    profile: UncertaintyProfile
+    rows: tuple[MeasuredRow, ...]
+    best: Evaluation
+    history: tuple[Evaluation, ...] = field(repr=False)
+    elapsed_s: float = 0.0
+    n_runs: int = 0
+
+    @property
+    def prototypes(self) -> tuple[str, ...]:
+        """The calibration rows' prototypes."""
+        return tuple(r.prototype for r in self.rows)
+
+    def fit_table(self) -> pd.DataFrame:
+        """Measured vs simulated at the optimum, one line per (prototype, quantity)."""
+        lines = []
+        for row in self.rows:
+            sim = self.best.simulated.get(row.prototype, {})
+            for q in (*row.targets(), "omega_z_mean_radps"):
+                m, s = row.values.get(q, math.nan), sim.get(q, math.nan)
+                lines.append({"prototype": row.prototype, "quantity": q, "measured": m,
+                              "simulated": s, "ratio": s / m if m else math.nan})
+        return pd.DataFrame(lines)
+
+    def history_table(self) -> pd.DataFrame:
+        """Every evaluated point with its losses."""
+        return pd.DataFrame([{**e.point, "data_loss": e.data_loss, "prior_loss": e.prior_loss,
+                              "loss": e.loss} for e in self.history])
+
+    def text(self) -> str:
+        """Plain-text summary: rows, optimum, fit."""
+        b = self.best
+        return "\n".join([
+            f"Calibration of one uncertainty profile against the MEASURED rows of prototype(s) "
+            f"{', '.join(self.prototypes)} at once:",
+            f"  best: {self.profile.describe()}",
+            f"  loss {b.loss:.3f} = data {b.data_loss:.3f} + prior {b.prior_loss:.3f} "
+            f"({len(self.history)} profiles, {self.n_runs} runs in {self.elapsed_s:.0f} s)",
+            self.fit_table().to_string(index=False, float_format=lambda v: f"{v:.3f}")])
+
+
+def coordinate_search(evaluator: Evaluator, max_evaluations: int = 30,
+                      max_passes: int = 2) -> tuple[Evaluation, list[Evaluation]]:
+    """Coordinate descent from the prior means (module docstring)."""
+    space = evaluator.space
+    best = evaluator.evaluate([space.start()])[0]
+    history = [best]
+    steps = {p.name: p.step for p in space.parameters}
+    for _ in range(max_passes):
+        for p in space.parameters:
+            cands = space.neighbours(best.point, p, steps[p.name])
+            cands = cands[:max(0, max_evaluations - len(history))]
+            if not cands:
+                continue
+            evals = evaluator.evaluate(cands)
+            history += evals
+            top = min(evals, key=lambda e: e.loss)
+            if top.loss < best.loss:
+                best = top
+        steps = {k: max(v / 2, next(p.quantum for p in space.parameters if p.name == k))
+                 for k, v in steps.items()}
+    return best, history
+
+
+def calibrate(rows: Sequence[MeasuredRow], space: SearchSpace | None = None,
+              settings: RunSettings | None = None, executor: ExecutorConfig | None = None, *,
+              max_evaluations: int = 30, max_passes: int = 2,
+              source: str = str(PAPER_TABLE)) -> CalibrationResult:
+    """Fit one profile to all ``rows`` (module docstring)."""
+    space, settings = space or SearchSpace(), settings or RunSettings()
+    if not rows:
+        raise DesignError("calibration: no measured rows")
     t0 = time.perf_counter()
     with TaskRunner(executor or ExecutorConfig()) as runner:
-        done = runner.run(_run_point, items,
-                          key=lambda it: (it[0], it[2].key), desc="calibration").results
-    rows = []
-    for i, p in enumerate(profiles):
-        outcomes = {key: out for (j, key), out in done.items() if j == i}
-        sim = _simulated(outcomes, plan)
-        rows.append({**p.values, **{q: sim.get(q, math.nan) for q in TARGETS},
-                     "loss": calibration_loss(sim, target)})
-    table = pd.DataFrame(rows)
-    if not np.isfinite(table["loss"]).any():
-        raise DesignError("calibration: no grid point gave measurable runs")
-    best = int(table["loss"].to_numpy().argmin())
+        ev = Evaluator(rows, space, settings, runner)
+        best, history = coordinate_search(ev, max_evaluations, max_passes)
+    if not math.isfinite(best.loss):
+        raise DesignError("calibration: no candidate profile gave measurable runs")
+    names = ", ".join(r.prototype for r in rows)
+    elapsed = time.perf_counter() - t0
     provenance = {
-        "prototype": prototype,
-        "method": "exhaustive grid search, loss = mean over targets of ln(sim/measured)^2",
-        "calibrated_against": f"paper Table II, prototype {prototype} (alpha = {alpha:g}) "
-                              "lemniscate row ONLY; other prototypes are out-of-sample",
-        "reference_file": "spinid/data/reference/prototype_selection_paper.csv",
-        "targets": target, "grid": grid.as_dict(), "n_grid_points": len(profiles),
-        "n_seeds": n_seeds, "base_seed": base_seed, "speeds_mps": list(SPEEDS_MPS),
-        "flight_duration_s": flight_duration_s if flight_duration_s is not None
-        else "simulator default (ramp + one lap)",
-        "hover_duration_s": hover_duration_s, "loss": float(table["loss"].iloc[best]),
-        "simulated_at_best": {q: float(table[q].iloc[best]) for q in TARGETS},
-        "yaw_law": law.describe(),
+        "prototypes": [r.prototype for r in rows],
+        "method": f"coordinate search ({len(history)} profiles, {max_passes} passes), loss = "
+                  f"sum over rows and quantities of (ln(sim/measured)/{LOG_SD:g})^2 + "
+                  "sum of squared prior z-scores; yaw damping re-fitted with the mechanisms",
+        "calibrated_against": f"measured lemniscate rows of prototype(s) {names} "
+                              f"({source}); all are in-sample",
+        "reference_file": str(source),
+        "targets": {r.prototype: r.targets() for r in rows},
+        "simulated_at_best": {p: {q: float(v) for q, v in s.items()
+                                  if isinstance(v, int | float) and q != "alpha"}
+                              for p, s in best.simulated.items()},
+        "loss": best.loss, "data_loss": best.data_loss, "prior_loss": best.prior_loss,
+        "search": {p.name: {"bounds": [p.lower, p.upper], "prior_mean": p.prior_mean,
+                            "prior_sd": p.prior_sd, "basis": p.basis}
+                   for p in space.parameters},
+        "fixed": dict(space.fixed), "n_seeds": settings.n_seeds,
+        "base_seed": settings.base_seed, "hover_duration_s": settings.hover_duration_s,
+        "flight_duration_s": settings.flight_duration_s if settings.flight_duration_s
+        is not None else "simulator default (ramp + one lap)",
+        "yaw_law": best.law.describe(), "elapsed_s": elapsed, "runs": ev.n_runs,
     }
-    profile = dataclasses.replace(profiles[best], name=f"calibrated on prototype {prototype}",
+    profile = dataclasses.replace(space.profile(best.point, best.law,
+                                                name=f"calibrated on prototypes {names}"),
                                   provenance=provenance)
-    return CalibrationResult(profile, prototype, target, table, time.perf_counter() - t0)
+    return CalibrationResult(profile, tuple(rows), best, tuple(history), elapsed, ev.n_runs)
 
 
-def _simulated(outcomes: dict, plan: SweepPlan) -> dict[str, float]:
-    """The sweep table's row of the calibration alpha, or ``{}`` if a run failed."""
-    if not outcomes or any(o is None for o in outcomes.values()):
-        return {}
-    row = sweep_table(outcomes, plan).iloc[0]
-    return {q: float(row[q]) for q in TARGETS if q in row}
+def predict_row(profile: UncertaintyProfile, row: MeasuredRow,
+                settings: RunSettings | None = None,
+                executor: ExecutorConfig | None = None) -> dict[str, float]:
+    """The simulated row of ``row``'s prototype under ``profile`` (its law included)."""
+    with TaskRunner(executor or ExecutorConfig()) as runner:
+        ev = Evaluator([row], SearchSpace((), {}), settings or RunSettings(), runner)
+        sim = ev.simulate([profile])[0]
+    if sim is None:
+        raise DesignError(f"prototype {row.prototype}: a flight under the profile diverged")
+    return {q: float(v) for q, v in sim[row.prototype].items()
+            if isinstance(v, int | float) and q in PREDICTED}
+
+
+def leave_one_out(rows: Sequence[MeasuredRow], space: SearchSpace | None = None,
+                  settings: RunSettings | None = None, executor: ExecutorConfig | None = None,
+                  **search) -> list[dict]:
+    """For each row: calibrate on the others, predict it; ``{held_out, predicted, measured,
+    log_ratio}`` keyed by the sweep table's columns."""
+    if len(rows) < 2:
+        raise DesignError("--leave-one-out: needs at least two prototypes")
+    out = []
+    for held in rows:
+        others = [r for r in rows if r is not held]
+        fit = calibrate(others, space, settings, executor, **search)
+        pred = predict_row(fit.profile, held, settings, executor)
+        meas = {q: held.values[q] for q in PREDICTED if q in held.values}
+        if "omega_z_mean_radps" in meas:
+            meas.setdefault("T_s_s", 2 * math.pi / abs(meas["omega_z_mean_radps"]))
+        pred = {q: v for q, v in pred.items() if q in meas}
+        out.append({"held_out": held.prototype, "calibrated_on": fit.prototypes,
+                    "predicted": pred, "measured": meas,
+                    "log_ratio": {q: math.log(pred[q] / meas[q]) for q in pred
+                                  if pred[q] > 0 and meas[q] > 0},
+                    "profile": fit.profile.describe(), "elapsed_s": fit.elapsed_s})
+    return out

@@ -27,18 +27,28 @@ QUANTITIES = ("tau_n", "omega_z_mean_radps", "omega_z_std_radps", "T_s_s", "df_r
 ALPHA_TOL = 1e-6
 
 
-def load_paper_table(path: str | Path = PAPER_TABLE) -> pd.DataFrame:
-    """Read the paper's measured Table II (``#`` lines are its citation header)."""
+def load_measured_table(path: str | Path = PAPER_TABLE,
+                        required: tuple[str, ...] = ()) -> pd.DataFrame:
+    """Read a measured prototype table in the paper's Table II layout (``#`` lines are a
+    citation header): the bundled paper table or one written by ``spinid metrics -o``.
+    Columns ``task, prototype, alpha`` and ``required`` must be present."""
     p = Path(path)
     if not p.is_file():
-        raise DesignError(f"{p}: paper reference table not found (it ships in the "
-                          "package's spinid/data/reference/)")
-    table = pd.read_csv(p, comment="#")
-    needed = {"task", "prototype", "alpha", *QUANTITIES}
-    missing = sorted(needed - set(table.columns))
+        raise DesignError(f"{p}: measured prototype table not found (the paper's ships in "
+                          "the package's spinid/data/reference/)")
+    try:
+        table = pd.read_csv(p, comment="#")
+    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
+        raise DesignError(f"{p}: not a readable CSV table ({exc})") from None
+    missing = sorted({"task", "prototype", "alpha", *required} - set(table.columns))
     if missing:
         raise DesignError(f"{p}: missing column(s) {', '.join(missing)}")
     return table
+
+
+def load_paper_table(path: str | Path = PAPER_TABLE) -> pd.DataFrame:
+    """Read the paper's measured Table II (every quantity of :data:`QUANTITIES`)."""
+    return load_measured_table(path, QUANTITIES)
 
 
 def compare_with_paper(simulated: pd.DataFrame, paper: pd.DataFrame,

@@ -17,6 +17,7 @@ Ties are broken by the smaller alpha, so the choice is unique and reproducible.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,6 +62,28 @@ class Selection:
     reason: str
     qualified: tuple[float, ...]
     rule: SelectionRule
+    intervals: tuple[tuple[float, float], ...] = ()
+
+    def interval_text(self) -> str:
+        """``[a, b]`` ranges of the grid on which the rule's margins hold, in words."""
+        if not self.intervals:
+            return "no alpha of the grid meets the margins"
+        return "the margins hold for alpha in " + " and ".join(
+            f"[{lo:g}, {hi:g}]" if hi > lo else f"{{{lo:g}}}" for lo, hi in self.intervals)
+
+
+def grid_intervals(alphas: np.ndarray, ok: np.ndarray) -> tuple[tuple[float, float], ...]:
+    """Maximal runs of consecutive grid alphas (sorted) for which ``ok`` holds."""
+    order = np.argsort(alphas)
+    runs, start = [], None
+    for pos, i in enumerate(order):
+        if ok[i] and start is None:
+            start = pos
+        if start is not None and (not ok[i] or pos == len(order) - 1):
+            end = pos if ok[i] else pos - 1
+            runs.append((float(alphas[order[start]]), float(alphas[order[end]])))
+            start = None
+    return tuple(runs)
 
 
 def _columns(table: pd.DataFrame, speed: str) -> tuple[np.ndarray, ...]:
@@ -101,12 +124,16 @@ def _margin(table: pd.DataFrame, rule: SelectionRule, speed: str) -> Selection:
         if why:
             excluded.append(f"{a:g} ({', '.join(why)})")
     out = "; ".join(excluded) if excluded else "none"
+    intervals = grid_intervals(alpha, ok)
     if ok.any():
         i = _first((alpha, ts), ok)
+        sel = Selection(float(alpha[i]), "", tuple(float(a) for a in alpha[ok]), rule,
+                        intervals)
         reason = (head + f"Qualified: {', '.join(f'{a:g}' for a in alpha[ok])}; excluded: "
-                  f"{out}. Selected alpha = {alpha[i]:g}: shortest T_s = {ts[i]:.2f} s among "
-                  f"the qualified, with e_RMSE {e[i]:.3f} m and U95 {u[i]:.3f} at {speed} m/s.")
-        return Selection(float(alpha[i]), reason, tuple(float(a) for a in alpha[ok]), rule)
+                  f"{out}; {sel.interval_text()}. Selected alpha = {alpha[i]:g}: shortest "
+                  f"T_s = {ts[i]:.2f} s among the qualified, with e_RMSE {e[i]:.3f} m and U95 "
+                  f"{u[i]:.3f} at {speed} m/s.")
+        return dataclasses.replace(sel, reason=reason)
     i = _first((alpha, e), np.ones_like(ok))
     reason = (head + f"No alpha meets both margins (excluded: {out}). Selected alpha = "
               f"{alpha[i]:g} by the fallback, the lowest e_RMSE ({e[i]:.3f} m, T_s "

@@ -12,8 +12,10 @@
    default (:data:`DEFAULT_CALIBRATION`), so the other prototypes' spin rates are
    out-of-sample (:meth:`SweepResult.calibration_statement`). An uncertainty profile
    (:mod:`spinid.sim.uncertainty`; ``default`` = the simulator's own settings, ``calibrated``
-   = :func:`calibrated_profile_path`, fitted by :mod:`spinid.design.calibration` to ONE
-   prototype's measured row) applies to every run; its target row is labelled in-sample.
+   = :func:`calibrated_profile_path`, fitted by :mod:`spinid.design.calibration` to every
+   flown prototype's measured row at once) applies to every run; its rows are labelled
+   in-sample and its leave-one-out predictions, when it carries them, are shown beside. A
+   profile with a re-fitted yaw-damping law replaces the truth law of step 5.
 """
 
 from __future__ import annotations
@@ -41,6 +43,8 @@ from spinid.design.spin_model import (
 )
 from spinid.design.table import criterion_label, spin_statistics, sweep_table, table_json
 from spinid.errors import DesignError
+from spinid.model.airframe import Airframe
+from spinid.model.yaw_damping import load_calibration_table
 from spinid.perception.metrics import perception_metrics
 from spinid.resources import data_path
 from spinid.sim.uncertainty import DEFAULT as DEFAULT_UNCERTAINTY
@@ -60,7 +64,7 @@ def calibrated_profile_path(prototype: str = "II") -> Path:
 
 
 def resolve_uncertainty(name: str) -> UncertaintyProfile:
-    """``default``, ``calibrated`` (the shipped prototype-II profile) or a profile TOML path."""
+    """``default``, ``calibrated`` (the shipped all-prototype profile) or a profile TOML."""
     if name == "default":
         return DEFAULT_UNCERTAINTY
     path = calibrated_profile_path() if name == "calibrated" else Path(name)
@@ -121,7 +125,11 @@ class SweepResult:
             "spin_calibration": list(self.calibration),
             "calibration_statement": self.calibration_statement(),
             "uncertainty": {"name": self.uncertainty.name, **self.uncertainty.values,
+                            "yaw_law": (self.uncertainty.yaw_law.describe()
+                                        if self.uncertainty.yaw_law else None),
                             "provenance": self.uncertainty.provenance},
+            "selection_intervals": [list(iv) for iv in self.selection.intervals],
+            "leave_one_out": self.uncertainty.provenance.get("leave_one_out"),
             "unsteady_hover_alphas": sorted({k.alpha for k, o in self.outcomes.items()
                                              if o.spin is not None
                                              and not o.spin.get("steady", True)}),
@@ -146,7 +154,7 @@ class SweepResult:
                  "Uncertainty profile: " + self.uncertainty.describe(), *self._unsteady(),
                  "",
                  "Selection: " + self.selection.reason,
-                 self.sensitivity(), "",
+                 self.sensitivity(), *self._leave_one_out(), "",
                  "Spin-rate model Omega_z(alpha) (eq. 3 against the yaw-damping law):",
                  "  simulator truth: " + self.truth_spin_model.describe(),
                  _indent(held_out_check(self.truth_spin_model).to_string(
@@ -170,6 +178,18 @@ class SweepResult:
         return [f"No steady {self.plan.spin_window_s:g} s hover window at alpha = "
                 + ", ".join(f"{a:g}" for a in bad) + ": the hover never settles, so its "
                 "omega_z and sigma are the gyro statistics of the last 12 s."]
+
+    def _leave_one_out(self) -> list[str]:
+        """The profile's leave-one-out rows (simulated / measured), when it has them."""
+        loo = self.uncertainty.provenance.get("leave_one_out")
+        if not loo:
+            return []
+        table = pd.DataFrame({r["held_out"]: {q: r["predicted"][q] / r["measured"][q]
+                                              for q in r["predicted"] if r["measured"].get(q)}
+                              for r in loo}).T
+        return ["", "Out-of-sample check of the profile, beside the in-sample rows above: each "
+                "prototype predicted by the profile calibrated on the others (simulated / "
+                "measured):", table.to_string(float_format=lambda v: f"{v:.2f}")]
 
     def sensitivity(self) -> str:
         """What the other selection rules would pick from the same table."""
@@ -200,16 +220,21 @@ class SweepResult:
                     "(none) and drag (truth = nominal) are the simulator's stated defaults; "
                     + fixed + " So sigma, df_RMS, U95 and e_RMSE are out-of-sample for every "
                     "prototype.")
-        target = u.provenance.get("prototype")
-        if target is None:
+        targets = sorted(u.provenance.get("targets", {}))
+        if not targets:
             return (spin + f" Uncertainty profile '{u.name}' ({u.describe()}) was given by "
                     "the user, with no calibration record; " + fixed)
-        rest = ", ".join(p for p in paper_prototypes() if p != target)
+        rest = [p for p in paper_prototypes() if p not in targets]
+        loo = ("; each row's leave-one-out prediction (profile calibrated on the others) is "
+               "shown beside as its out-of-sample figure"
+               if u.provenance.get("leave_one_out") else "")
+        out = (f"those of {', '.join(rest)} are out-of-sample predictions" if rest
+               else "no measured row is out-of-sample")
         return (spin + f" Uncertainty profile ({u.describe()}): "
                 f"{u.provenance.get('method', 'calibrated')}, against "
-                f"{u.provenance.get('calibrated_against', target)}; so sigma, df_RMS, U95 and "
-                f"e_RMSE of prototype {target} are in-sample (marked *) and those of {rest} are "
-                "out-of-sample predictions. Also " + fixed)
+                f"{u.provenance.get('calibrated_against', ', '.join(targets))}; so sigma, "
+                f"df_RMS, U95 and e_RMSE of prototype(s) {', '.join(targets)} are in-sample "
+                f"(marked *) and {out}{loo}. Also " + fixed)
 
 
 def _indent(text: str) -> str:
@@ -262,7 +287,11 @@ def run_sweep(plan: SweepPlan, rule: SelectionRule | None = None,
     task_fn = run_task if uncertainty.is_default() else partial(run_task,
                                                                 uncertainty=uncertainty)
     check_spin_law(spin_law)
-    truth_model = spin_model_from_paper(plan.base, spin_law, calibration)
+    if uncertainty.yaw_law is not None:
+        calibration = tuple(uncertainty.provenance.get("prototypes", calibration))
+        truth_model = profile_spin_model(plan.base, uncertainty, calibration)
+    else:
+        truth_model = spin_model_from_paper(plan.base, spin_law, calibration)
     paper_model = spin_model_from_paper(plan.base, spin_law)
     plan = dataclasses.replace(plan, yaw_law=truth_model.law)
     with TaskRunner(executor) as runner:
@@ -287,9 +316,26 @@ def run_sweep(plan: SweepPlan, rule: SelectionRule | None = None,
             table = sweep_table(outcomes, plan, extra)
             executions += (gate,)
     calibrated = {"omega_z_mean_radps": calibration, "T_s_s": calibration}
-    target = uncertainty.provenance.get("prototype")
-    if target is not None:
-        calibrated.update({q: (target,) for q in uncertainty.provenance.get("targets", {})})
+    for proto, quantities in uncertainty.provenance.get("targets", {}).items():
+        for q in quantities:
+            calibrated[q] = (*calibrated.get(q, ()), proto)
     comparison = compare_with_paper(table, load_paper_table(), calibrated)
     return SweepResult(plan, table, selection, alternatives, comparison, tuple(calibration),
                        truth_model, paper_model, sim_model, outcomes, executions, uncertainty)
+
+
+def profile_spin_model(base: Airframe, profile: UncertaintyProfile,
+                       prototypes: tuple[str, ...]) -> SpinRateModel:
+    """The spin-rate model of a profile's re-fitted yaw law, checked against the measured
+    hover rates of ``prototypes`` (leave-one-out rates from the profile's record)."""
+    table = load_calibration_table()
+    rows = table[table["prototype"].isin(list(prototypes))]
+    loo = {r["held_out"]: r["predicted"].get("omega_z_mean_radps")
+           for r in profile.provenance.get("leave_one_out", ())}
+    return SpinRateModel(base, profile.yaw_law,
+                         f"the yaw damping re-fitted in the uncertainty profile "
+                         f"({profile.name}) to the measured rates of {', '.join(prototypes)}",
+                         rows["alpha"].to_numpy(dtype=float),
+                         rows["omega_z_mean_radps"].to_numpy(dtype=float),
+                         np.array([loo.get(p, np.nan) or np.nan for p in rows["prototype"]],
+                                  dtype=float))

@@ -137,3 +137,14 @@ def motor_lag_derivative(thrust_n: np.ndarray, command_n: np.ndarray,
                          time_constant_s: float) -> np.ndarray:
     """First-order rotor response of eq. (11): ``f_dot = (u - f) / tau_m``."""
     return (np.asarray(command_n) - np.asarray(thrust_n)) / time_constant_s
+
+
+def body_point_kinematics(position_w: np.ndarray, q: np.ndarray, v_world: np.ndarray,
+                          omega_body: np.ndarray, offset_b: np.ndarray
+                          ) -> tuple[np.ndarray, np.ndarray]:
+    """World position and velocity of a body-fixed point ``r_B`` (e.g. an IMU off the
+    centre of mass): ``p + R r_B`` and ``v + R (omega x r_B)`` (rigid-body kinematics of
+    eq. (6)); what an estimator reports when it tracks that point instead of the centre."""
+    r = np.asarray(offset_b, dtype=float)
+    return (np.asarray(position_w) + rotate_body_to_world(q, r),
+            np.asarray(v_world) + rotate_body_to_world(q, np.cross(omega_body, r)))

@@ -88,14 +88,23 @@ def sweep_report(result: SweepResult, command: list[str] | None = None) -> Repor
                 "(spinid.sim.uncertainty): " + u.describe() + ". "
                 + (f"Set by {u.provenance.get('method')} against "
                    f"{u.provenance.get('calibrated_against')}."
-                   if u.provenance.get("prototype") else
+                   if u.provenance.get("targets") else
                    "The simulator's own stated settings, not fitted to the paper."
                    if u.is_default() else "Given by the user, with no calibration record."))
-    if u.provenance.get("simulated_at_best"):
-        fit = pd.DataFrame({"measured": u.provenance["targets"],
-                            "simulated": u.provenance["simulated_at_best"]})
-        rep.table(fit, caption="Calibration fit at the chosen grid point (in-sample).",
-                  float_fmt="{:.3f}")
+    fitted = u.provenance.get("simulated_at_best", {})
+    if fitted:
+        fit = pd.DataFrame([{"prototype": p, "quantity": q, "measured": m,
+                             "simulated": fitted.get(p, {}).get(q, np.nan)}
+                            for p, qs in u.provenance["targets"].items() for q, m in qs.items()])
+        fit["ratio"] = fit["simulated"] / fit["measured"]
+        rep.table(fit.set_index(["prototype", "quantity"]), caption="Calibration fit at the "
+                  "optimum (in-sample for every calibration row).", float_fmt="{:.3f}")
+    if u.provenance.get("leave_one_out"):
+        from spinid.report.calibration import loo_table
+
+        rep.table(loo_table(u.provenance["leave_one_out"]), caption="Leave-one-out, beside "
+                  "the in-sample rows: each prototype predicted by the profile calibrated on "
+                  "the others (simulated / measured).", float_fmt="{:.2f}")
 
     rep.section("Selection", sel.reason + " " + result.sensitivity())
     labels = [f"α={a:g}" for a in lem["alpha"]]

@@ -18,6 +18,7 @@ Schedule (:class:`~spinid.sim.inner.LoopRates`, default NMPC 100 Hz, INDI/IMU/ro
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -30,6 +31,7 @@ from spinid.errors import SpinidError
 from spinid.logs import schema
 from spinid.model.airframe import Airframe
 from spinid.model.allocation import hover_thrusts, require_hoverable
+from spinid.model.dynamics import body_point_kinematics
 from spinid.model.rotations import quat_multiply, rotate_body_to_world, rotate_world_to_body
 from spinid.model.yaw_damping import YawDampingLaw, calibrated_yaw_law
 from spinid.sim import metrics as met
@@ -92,6 +94,15 @@ class ScenarioSpec:
         thrust and drag torque are ``(1 + e_i(t))`` times the speed's, ``e_i`` first-order
         Gauss-Markov with correlation time ``rotor_thrust_noise_time_s``; the controller's
         thrust estimate from the measured speeds does not see it (0: none).
+    imu_lever_arm_m : position of the estimator's IMU relative to the centre of mass [m,
+        body FLU]. Unless ``lever_arm_compensated``, the odometry reports that point's
+        position and velocity (:func:`~spinid.model.dynamics.body_point_kinematics`): while
+        the body spins at ``Omega_z`` the estimate circles the centre with radius ``|r_xy|``
+        and its velocity is off by ``Omega_z |r_xy|``.
+    lever_arm_compensated : the estimator transforms its estimate to the centre of mass.
+    command_delay_s : NMPC -> flight-controller command delay [s], a multiple of the NMPC
+        period: the flight controller's INDI receives (and logs) the command and the state
+        it was computed from this much later; until the first arrives it holds hover thrust.
     """
 
     airframe: Airframe
@@ -111,6 +122,9 @@ class ScenarioSpec:
     attitude_latency_s: float | None = None
     rotor_thrust_noise: float = 0.0
     rotor_thrust_noise_time_s: float = 0.2
+    imu_lever_arm_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    lever_arm_compensated: bool = True
+    command_delay_s: float = 0.0
 
     def resolved_yaw_law(self) -> YawDampingLaw:
         """The truth's yaw damping law."""
@@ -163,6 +177,16 @@ def _check(spec: ScenarioSpec) -> None:
     if not (spec.rotor_thrust_noise >= 0 and spec.rotor_thrust_noise_time_s > 0):
         raise SpinidError("rotor_thrust_noise must be >= 0 and rotor_thrust_noise_time_s > 0 "
                           f"(got {spec.rotor_thrust_noise}, {spec.rotor_thrust_noise_time_s})")
+    command_delay_periods(spec.command_delay_s, spec.rates.nmpc_hz)
+
+
+def command_delay_periods(delay_s: float, nmpc_hz: float) -> int:
+    """A command delay [s] as a whole number of NMPC periods (error off that grid)."""
+    periods = delay_s * nmpc_hz
+    if not (math.isfinite(delay_s) and delay_s >= 0 and abs(periods - round(periods)) < 1e-6):
+        raise SpinidError(f"command delay {delay_s} s must be a non-negative multiple of the "
+                          f"NMPC period {1e3 / nmpc_hz:g} ms")
+    return int(round(periods))
 
 
 def run_scenario(spec: ScenarioSpec) -> SimResult:
@@ -231,6 +255,10 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
     w_des = np.zeros((n_k, 3))
     x_c = np.zeros(state_size(n))
     f_meas = f0.copy()
+    lever = np.asarray(spec.imu_lever_arm_m, dtype=float)
+    off_centre = not spec.lever_arm_compensated and bool(np.any(lever))
+    delay = command_delay_periods(spec.command_delay_s, rates.nmpc_hz)
+    in_flight: deque = deque()
     done = n_k
     for k in range(n_k):
         src, att = (_delayed(k * K - d, k * K, x0, loop.x, tout, sl_state)
@@ -239,13 +267,23 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
         x_c[3:7] = quat_multiply(att[3:7], odo_err.attitude_quat[k])
         x_c[7:10] = src[7:10] + odo_err.velocity_mps[k]
         x_c[10:13] = att[10:13] + odo_err.rate_radps[k]
+        if off_centre:
+            x_c[0:3], x_c[7:10] = body_point_kinematics(x_c[0:3], src[3:7], x_c[7:10],
+                                                        src[10:13], lever)
         if k:
             f_meas = k_t_nom * np.square(tout[k * K - 1, sl_speed])
         x_c[13:] = f_meas
         odo[k] = x_c[:13]
         u = np.clip(controller.step(x_c.copy(), P_ref[k], V_ref[k], A_ref[k]), u_lo, u_hi)
+        if delay:
+            if k == 0:
+                in_flight.extend((x_c.copy(), f0.copy()) for _ in range(delay))
+            in_flight.append((x_c.copy(), u))
+            x_fc, u = in_flight.popleft()
+        else:
+            x_fc = x_c
         u_nmpc[k] = u
-        loop.x_ctrl[:] = x_c
+        loop.x_ctrl[:] = x_fc
         loop.u_nmpc[:] = u
         loop.advance(k)
         w_des[k] = loop.w_dot_des
