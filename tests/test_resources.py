@@ -32,6 +32,6 @@ def test_shipped_tables_and_profile_load():
 
 
 def test_calibrate_uncertainty_requires_an_output_path(capsys):
-    rc = main(["calibrate-uncertainty", "--latency-ms", "4"])
+    rc = main(["calibrate-uncertainty", "--prototype", "II"])
     err = capsys.readouterr().err
     assert rc == 2 and "--output" in err
