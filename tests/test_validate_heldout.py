@@ -66,4 +66,17 @@ def test_missing_coefficients_are_noted_and_missing_inputs_fail(flight):
                        "rotor_speed_<i>_radps or motor_cmd"):
         held_out(bare, PAPER_II)
     with pytest.raises(LogError, match="acc_w_x_mps2"):
-        held_out(flight.drop(columns=S.ACCELERATION), PAPER_II)
+        held_out(flight.drop(columns=S.ACCELERATION + S.SPECIFIC_FORCE), PAPER_II)
+
+
+def test_imu_labels_when_no_velocity_or_position(flight):
+    """Without velocity and position (PX4 with invalid local position) a_B comes from the IMU
+    and the velocity terms are left out; the labels agree with the differentiated ones."""
+    af = PAPER_II.with_aero(AeroCoefficients(drag_over_mass=TRUTH.drag_over_mass))
+    full = held_out(flight, af)
+    imu = held_out(flight.drop(columns=S.ACCELERATION + S.VELOCITY + S.POSITION), af)
+    assert any("IMU specific force" in n for n in imu.notes)
+    assert any("no velocity" in n for n in imu.notes)
+    assert imu.translational["drag"] == imu.translational["rigid_body"]
+    a, b = full.translational["rigid_body"]["vector"], imu.translational["rigid_body"]["vector"]
+    assert b == pytest.approx(a, rel=0.2)

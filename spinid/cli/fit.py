@@ -121,8 +121,10 @@ def fit_logs_cmd(
     uncertainty: Annotated[str, typer.Option(
         "--uncertainty", help="hac (Newey-West, fixed-b) or bootstrap (moving block).")] = "hac",
     allocation: Annotated[str, typer.Option(
-        "--allocation", help="auto, airframe, thrust (identify k_t) or full (k_t and the "
-        "moment map; auto does this when the airframe has no k_t).")] = "auto",
+        "--allocation", help="auto (the airframe's k_t if it gives one, else as thrust), "
+        "airframe, thrust (identify k_t and kappa_tau where determined; geometry kept) or "
+        "full (k_t and the whole moment map, checked against the airframe). Logs without "
+        "rotor speeds identify the thrust from motor commands.")] = "auto",
     select: Annotated[str, typer.Option(
         "--select", help="excited (2 s blocks with enough excitation) or all.")] = "excited",
     seed: Annotated[int, typer.Option("--seed", help="Bootstrap seed.")] = 0,

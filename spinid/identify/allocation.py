@@ -366,7 +366,8 @@ class TorqueCoefficientEstimator:
             return TorqueCoefficientFit(k, se, True, f"kappa_tau = {k:.4g} ± {se:.2g} m "
                                         "identified on the yaw row (airframe: "
                                         f"{af.torque_coefficient_m:g} m; geometry kept)")
-        why = ("not significant" if not k > KAPPA_MIN_T * se else
+        why = ("not positive" if not k > 0 else
+               "not significant" if not k > KAPPA_MIN_T * se else
                f"outside the plausible {lo:g}-{hi:g} m; closed-loop yaw control biases it")
         return TorqueCoefficientFit(k, se, False, f"{kept}: the yaw row does not determine "
                                     f"it ({k:.3g} ± {se:.2g} m, {why})")

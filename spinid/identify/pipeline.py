@@ -51,7 +51,10 @@ class FitOptions:
     nonnegative_drag: bool = False         #: diagonal of D/m >= 0 (cvxpy)
     loss: str = "ols"                      #: "ols" or "huber"
     uncertainty: str = "hac"               #: "hac" (Newey-West) or "bootstrap" (moving block)
-    allocation: str = "auto"               #: "auto", "airframe", "thrust" or "full"
+    #: "auto" (airframe k_t, else "thrust"), "airframe", "thrust" (k_t and kappa_tau where
+    #: determined, geometry kept) or "full" (whole moment map, checked); logs without rotor
+    #: speeds always identify the command -> thrust model (:mod:`.commands`)
+    allocation: str = "auto"
     select: str = "excited"                #: "excited" blocks or "all" usable samples
     window: tuple[float, float] | None = None   #: explicit spin window [s] in the first log
     window_s: float = 12.0                 #: automatic spin window length (paper: 12 s)

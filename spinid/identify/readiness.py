@@ -90,8 +90,8 @@ def command_readiness(columns: Iterable[str], meta: dict) -> dict[str, str]:
 
     # validate held-out
     missing = []
-    if not have(S.ACCELERATION):
-        missing.append("acceleration (a_B labels: needs a velocity or position)")
+    if not have(S.ACCELERATION) and not have(S.SPECIFIC_FORCE):
+        missing.append("acceleration (a_B labels: needs a velocity, position or IMU)")
     if not (have(S.ANGULAR_ACCELERATION) or have(S.ANGULAR_ACCELERATION_LOGGED)):
         missing.append("angular acceleration")
     if source is None and not S.count_rotors(cols, "thrust_cmd_"):

@@ -111,7 +111,8 @@ def held_out(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
     tables = [tables] if isinstance(tables, pd.DataFrame) else list(tables)
     tables, offset = align_tables(tables, time_offset)
     data = FlightData.from_tables(tables, airframe.n_rotors, need_rotors=False)
-    acc = data.require("acc_world", "the a_B labels")
+    if data.acc_world is None and data.specific_force is None:
+        data.require("acc_world", "the a_B labels")
     notes = [offset.note()]
     if data.omega_dot_logged is not None:
         wd_meas, label = data.omega_dot_logged, "logged (source's filtered omega_dot)"
@@ -148,17 +149,25 @@ def held_out(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
         notes.append("params have no rotational residual: that tier equals the drag tier")
     c, A_v, B_w = aero.residual_or_zero()
     m, J = airframe.mass_kg, airframe.inertia_kg_m2
-    a_meas = rotate_world_to_body(data.q, acc)
-    g_body = rotate_world_to_body(data.q, np.broadcast_to(GRAVITY_MPS2 * E3, acc.shape))
+    g_body = rotate_world_to_body(data.q, np.broadcast_to(GRAVITY_MPS2 * E3, data.omega.shape))
+    if data.acc_world is not None:
+        a_meas = rotate_world_to_body(data.q, data.acc_world)
+    else:   # no velocity or position: the IMU's specific force gives a_B = s - R^T g e3
+        a_meas = data.specific_force - g_body
+        notes.append("a_B labels from the IMU specific force (the log has no velocity or "
+                     "position to differentiate)")
+    v_body = data.v_body if data.has_velocity else np.zeros_like(data.omega)
+    if not data.has_velocity:
+        notes.append("no velocity: the drag and A_v terms are left out of the predictions")
 
     def a_body(D):
-        return dyn.specific_force_body(data.v_body, F, m, D) - g_body
+        return dyn.specific_force_body(v_body, F, m, D) - g_body
 
     a_pred = {"rigid_body": a_body(np.zeros((3, 3))), "drag": a_body(aero.drag_or_zero())}
     a_pred["drag_residual"] = a_pred["drag"]
     no_aero = np.zeros_like(data.omega)
     wd_rigid = dyn.angular_acceleration(data.omega, tau, tau_ip, no_aero, J)
-    tau_aero = dyn.aero_residual_moment(data.v_body, data.omega, c, A_v, B_w)
+    tau_aero = dyn.aero_residual_moment(v_body, data.omega, c, A_v, B_w)
     wd_pred = {"rigid_body": wd_rigid, "drag": wd_rigid,
                "drag_residual": dyn.angular_acceleration(data.omega, tau, tau_ip, tau_aero, J)}
 
