@@ -1,26 +1,91 @@
 """The ``spinid`` command line: thin wrappers that parse, call the library and print.
 
-Each command group lives in its own module and registers itself on :data:`app`.
+Each command group lives in its own module and registers itself with ``register(app)``. The
+modules load lazily (:class:`LazyGroup`, table :data:`COMMANDS`): ``spinid --help`` imports
+none of them and ``spinid <command>`` only the module of that command, which itself imports
+the library inside the command function, so each command loads only what it needs.
 Errors that are the input's fault (:class:`spinid.errors.SpinidError`) print one line and
 exit non-zero; ``--debug`` shows the traceback instead.
 """
 
 from __future__ import annotations
 
+import importlib
 import sys
 
 import typer
+import typer.main
+from typer.core import TyperGroup
 
 from spinid import __version__
 from spinid.errors import SpinidError
+
+#: command -> (module of :mod:`spinid.cli` registering it, its one-line help for ``--help``);
+#: the help is the first paragraph of the command's own docstring (a test keeps them equal)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "inspect": ("logs", "Show topics, types, counts, rates, duration, the detected profile, "
+                "the canonical signals available and problems found."),
+    "ingest": ("logs", "Read logs into one canonical flight table (Parquet, metadata in the "
+               "file)."),
+    "simulate": ("sim", "Simulate a closed-loop flight (truth plant, sensors, NMPC + INDI) and "
+                 "print its metrics."),
+    "simulate-bench": ("sim", "Simulate a static thrust-stand sweep of one rotor (load-cell "
+                       "thrust and torque vs rotor speed, with load-cell noise) and write it as "
+                       "a bench CSV for k_t and kappa_tau."),
+    "metrics": ("metrics", "Position RMSE, INDI correction, thrust utilisation and hover spin "
+                "rate (Table II)."),
+    "sweep-alpha": ("sweep", "Sweep the rear-arm parameter alpha and select it (paper Sec. "
+                    "VI-B, Table II)."),
+    "calibrate-uncertainty": ("sweep", "Fit the simulator's uncertainty profile to one "
+                              "prototype's measured Table II row."),
+    "fov": ("perception", "Swept-FoV envelope, S_FoV, refresh and obstacle capture of the "
+            "spinning tilted LiDAR vs fixed horizontal and fixed tilted references (eq. 4, "
+            "Secs. VI-A, VII)."),
+    "coverage": ("perception", "Relative coverage C_3D, C_3m and time-normalised rates of runs "
+                 "against their union (Sec. VI-E)."),
+    "airframe": ("airframe", "Inspect and check airframe description files."),
+    "fit": ("fit", "Identify model parameters (paper Sec. IV-B)."),
+    "validate": ("fit", "Validate identified models on held-out logs (Sec. VI-C)."),
+}
+#: settings of the root app and of every command module's commands
+_SETTINGS = {"pretty_exceptions_enable": False, "add_completion": False,
+             "rich_markup_mode": None}   # plain click usage errors: "Error: <one line>", exit 2
+
+
+def module_commands(module: str) -> dict:
+    """The click commands that ``spinid.cli.<module>.register`` adds, by name."""
+    sub = typer.Typer(**_SETTINGS)
+    importlib.import_module(f"spinid.cli.{module}").register(sub)
+    return dict(typer.main.get_group(sub).commands)
+
+
+class LazyGroup(TyperGroup):
+    """Root group that imports a command's module only when the command is looked up;
+    ``--help`` lists :data:`COMMANDS` without importing any."""
+
+    def list_commands(self, ctx) -> list[str]:
+        return list(COMMANDS)
+
+    def get_command(self, ctx, cmd_name: str):
+        if cmd_name in COMMANDS and cmd_name not in self.commands:
+            self.commands.update(module_commands(COMMANDS[cmd_name][0]))
+        return super().get_command(ctx, cmd_name)
+
+    def format_commands(self, ctx, formatter) -> None:
+        from typer._click.utils import make_default_short_help
+
+        limit = formatter.width - 6 - max(map(len, COMMANDS))
+        with formatter.section("Commands"):
+            formatter.write_dl([(name, make_default_short_help(text, limit))
+                                for name, (_, text) in COMMANDS.items()])
+
 
 app = typer.Typer(
     name="spinid",
     help="System identification and airframe design for passively self-rotating multirotors.",
     no_args_is_help=True,
-    pretty_exceptions_enable=False,
-    rich_markup_mode=None,   # plain click usage errors: "Error: <one line>", exit 2
-    add_completion=False,
+    cls=LazyGroup,
+    **_SETTINGS,
 )
 
 
@@ -37,16 +102,6 @@ def _root(
     debug: bool = typer.Option(False, "--debug", help="Show full tracebacks on errors."),
 ) -> None:
     """spinid: fit, validate and design passively self-rotating multirotors."""
-
-
-def _register_commands() -> None:
-    from spinid.cli import airframe, fit, logs, metrics, perception, sim, sweep
-
-    for module in (airframe, logs, fit, sim, metrics, sweep, perception):
-        module.register(app)
-
-
-_register_commands()
 
 
 def main(argv: list[str] | None = None) -> int:

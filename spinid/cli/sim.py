@@ -11,12 +11,7 @@ from typing import Annotated
 import typer
 
 from spinid.errors import SpinidError
-from spinid.model.airframe import PROTOTYPE_DIR, PROTOTYPES, load_airframe
-from spinid.sim.bench import BenchConfig, bench_truth, simulate_bench, write_bench_csv
-from spinid.sim.disturbances import PRESETS, preset
-from spinid.sim.logwriter import write_log
-from spinid.sim.models import has_aero, truth_airframe
-from spinid.sim.runner import ScenarioSpec, run_scenario
+from spinid.sim.disturbances import PRESETS
 from spinid.sim.trajectories import TRAJECTORIES
 
 _SUFFIX_FORMAT = {".mcap": "mcap", ".db3": "db3", ".bag": "ros1"}
@@ -30,6 +25,8 @@ def register(app: typer.Typer) -> None:
 
 
 def _params_path(params: str | None) -> str | None:
+    from spinid.model.airframe import PROTOTYPE_DIR, PROTOTYPES
+
     if params in PROTOTYPES:
         return str(PROTOTYPE_DIR / PROTOTYPES[params])
     return params
@@ -73,6 +70,12 @@ def simulate(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Simulate a closed-loop flight (truth plant, sensors, NMPC + INDI) and print its metrics."""
+    from spinid.model.airframe import load_airframe
+    from spinid.sim.disturbances import preset
+    from spinid.sim.logwriter import write_log
+    from spinid.sim.models import has_aero, truth_airframe
+    from spinid.sim.runner import ScenarioSpec, run_scenario
+
     base = load_airframe(airframe, _params_path(params))
     truth = truth_airframe(base)
     log_fmt = _log_format(fmt, output) if output is not None else None
@@ -135,6 +138,9 @@ def simulate_bench_cmd(
 ) -> None:
     """Simulate a static thrust-stand sweep of one rotor (load-cell thrust and torque vs rotor
     speed, with load-cell noise) and write it as a bench CSV for k_t and kappa_tau."""
+    from spinid.model.airframe import load_airframe
+    from spinid.sim.bench import BenchConfig, bench_truth, simulate_bench, write_bench_csv
+
     af = load_airframe(airframe)
     cfg = BenchConfig(rotor=rotor, n_steps=steps, readings_per_step=readings)
     table = simulate_bench(af, cfg, seed=seed)
