@@ -360,7 +360,7 @@ def test_quadrotor_with_two_substeps_in_casadi_vm_hovers():
 
 def test_without_a_compiler_it_warns_and_evaluates_in_memory(monkeypatch, tmp_path):
     monkeypatch.setenv("SPINID_CACHE_DIR", str(tmp_path))
-    monkeypatch.setattr(cg, "_compiler", lambda: None)
+    monkeypatch.setattr(cg, "compiler", lambda: None)
     with pytest.warns(UserWarning, match="no C compiler"):
         qp, rollout = cg.evaluators(3, 5, 1)  # a size no other test loads
     assert isinstance(qp, cg.InMemoryEvaluator) and isinstance(rollout, cg.InMemoryEvaluator)

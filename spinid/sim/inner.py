@@ -5,9 +5,9 @@ One call of the block advances the truth by one NMPC period ``1/nmpc_hz``. Each 
 :mod:`spinid.sim.sensors`), runs the INDI of :mod:`spinid.sim.indi`, holds the saturated
 command and integrates the plant of :mod:`spinid.sim.plant` with ``plant_per_indi`` RK4 steps
 (renormalising the quaternion after each). The casadi graph is generated as C, compiled once
-with the system C compiler (``-O2``) into the per-user cache of the NMPC libraries
-(``$SPINID_CACHE_DIR``, else ``$XDG_CACHE_HOME/spinid``) under the SHA-256 of the source, the
-compiler and casadi's version, and called through casadi's zero-copy buffer interface (about
+with the system C compiler (``-O2``) into the simulator's library cache
+(:mod:`spinid.sim.compile_cache`, keyed by the source, the compiler, its flags and casadi's
+version; validated on every load), and called through casadi's zero-copy buffer interface (about
 10 microseconds per NMPC period). Without a C compiler the same graph runs in casadi's virtual
 machine (same numbers to rounding, about 5x slower).
 """
@@ -15,9 +15,7 @@ machine (same numbers to rounding, about 5x slower).
 from __future__ import annotations
 
 import functools
-import hashlib
 import os
-import shutil
 import subprocess
 import tempfile
 import warnings
@@ -28,8 +26,8 @@ import casadi as ca
 import numpy as np
 
 from spinid.errors import SpinidError
+from spinid.sim.compile_cache import compiled_library, compiler
 from spinid.sim.indi import desired_rate_expr, indi_tick_expr, n_control_params, n_filter_states
-from spinid.sim.nmpc_codegen import cache_dir
 from spinid.sim.plant import n_params, param_slice, rhs_expr, rk4_expr, state_size
 
 
@@ -140,11 +138,11 @@ COMPILER_FLAGS = ("-O2", "-shared", "-fPIC")
 
 
 def _compile(fn: ca.Function) -> ca.Function:
-    """C code of ``fn`` compiled into the per-user cache of :func:`nmpc_codegen.cache_dir`
-    (atomic rename), or ``fn`` itself, with a warning, when no compiler works."""
-    compiler = shutil.which(os.environ.get("CC", "")) or shutil.which("gcc") \
-        or shutil.which("cc")
-    if compiler is None:
+    """C code of ``fn`` compiled through the simulator's library cache
+    (:mod:`spinid.sim.compile_cache`), or ``fn`` itself, with a warning, when no compiler
+    works."""
+    cc = compiler()
+    if cc is None:
         warnings.warn("no C compiler found (set CC): the simulator's inner loop runs in "
                       "casadi's virtual machine (same numbers, about 5x slower)", stacklevel=3)
         return fn
@@ -155,24 +153,16 @@ def _compile(fn: ca.Function) -> ca.Function:
             fn.generate(f"{fn.name()}.c", {"with_header": False})
         finally:
             os.chdir(cwd)
-        src = Path(tmp) / f"{fn.name()}.c"
-        key = hashlib.sha256(src.read_bytes() + "\n".join(
-            [compiler, *COMPILER_FLAGS, ca.__version__]).encode()).hexdigest()[:20]
-        target = cache_dir() / f"{fn.name()}_{key}.so"
-        if not target.is_file():
-            target.parent.mkdir(parents=True, exist_ok=True)
-            part = target.with_suffix(f".{os.getpid()}.tmp")
-            try:
-                subprocess.run([compiler, *COMPILER_FLAGS, str(src), "-o", str(part), "-lm"],
-                               check=True, capture_output=True)
-            except (OSError, subprocess.CalledProcessError) as exc:
-                part.unlink(missing_ok=True)
-                warnings.warn(f"compiling the simulator's inner loop with {compiler} failed "
-                              f"({str(getattr(exc, 'stderr', b'') or exc)[:200]}); using "
-                              "casadi's virtual machine", stacklevel=3)
-                return fn
-            os.replace(part, target)
-    return ca.external(fn.name(), str(target))
+        source = (Path(tmp) / f"{fn.name()}.c").read_text()
+    try:
+        library = compiled_library(fn.name(), source, cc, COMPILER_FLAGS,
+                                   extra_key=(ca.__version__,))
+        return ca.external(fn.name(), str(library))
+    except (OSError, RuntimeError, subprocess.CalledProcessError) as exc:
+        warnings.warn(f"compiling the simulator's inner loop with {cc} failed "
+                      f"({str(getattr(exc, 'stderr', b'') or exc)[:200]}); using "
+                      "casadi's virtual machine", stacklevel=3)
+        return fn
 
 
 @functools.lru_cache(maxsize=8)

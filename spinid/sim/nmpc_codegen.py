@@ -30,33 +30,27 @@ after every sub-step. Sign convention of eq. (7) as printed (``tau_aero`` subtra
 All model coefficients and weights are a runtime parameter vector
 (:func:`pack_parameters`), so one compiled library serves every airframe with the same rotor
 count, horizon and sub-step count. The C is compiled with ``gcc -O2 -march=native`` (plain
-``-O2`` if the compiler refuses) into a library cached under ``$SPINID_CACHE_DIR`` (default
-``$XDG_CACHE_HOME/spinid`` or ``~/.cache/spinid``), keyed by a hash of the generated code, the
-compiler command and, for native builds, the CPU model and flags; concurrent processes compile
-it once (file lock). Without a working C compiler casadi evaluates the same functions in its
+``-O2`` if the compiler refuses) into the simulator's one library cache
+(:mod:`spinid.sim.compile_cache`: keyed by code, compiler, flags and, for native builds, the
+CPU; validated on every load, rebuilt when broken; concurrent processes compile it once).
+Without a working C compiler casadi evaluates the same functions in its
 virtual machine, with a warning.
 """
 
 from __future__ import annotations
 
 import ctypes
-import fcntl
 import functools
-import hashlib
-import os
-import platform
-import shutil
 import subprocess
-import tempfile
 import warnings
 from dataclasses import dataclass
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
 from spinid.model.airframe import Airframe
 from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix, thrust_roll_pitch_inverse
+from spinid.sim.compile_cache import NATIVE_FLAG, compiled_library, compiler
 from spinid.sim.flatness import (
     node_reference,
     node_references,
@@ -70,8 +64,8 @@ def state_size(n_rotors: int) -> int:
     """Length of ``x = [p, q, v, omega, f]``: 13 rigid-body values plus one thrust per rotor."""
     return 13 + n_rotors
 
-COMPILER_FLAGS = ("-O2", "-shared", "-fPIC")
-NATIVE_FLAG = "-march=native"  # tried first (FMA etc., ~35 % faster); dropped if unsupported
+COMPILER_FLAGS = ("-O2", "-shared", "-fPIC")   # + NATIVE_FLAG tried first (FMA etc., ~35 %
+                                               # faster); dropped if unsupported
 QP_NAME = "spinid_nmpc_qp"
 ROLLOUT_NAME = "spinid_nmpc_rollout"
 
@@ -429,27 +423,11 @@ class InMemoryEvaluator(_Evaluator):
             np.copyto(buf, arr.ravel() if buf.ndim == 1 else arr.T)
 
 
-def cache_dir() -> Path:
-    """Per-user cache directory for compiled NMPC libraries."""
-    env = os.environ.get("SPINID_CACHE_DIR")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "spinid"
-
-
-def _compiler() -> str | None:
-    cc = os.environ.get("CC")
-    if cc and shutil.which(cc):
-        return cc
-    return shutil.which("gcc") or shutil.which("cc")
-
-
 @functools.lru_cache(maxsize=8)
 def _load_library(n_rotors: int, horizon: int, substeps: int) -> ctypes.CDLL | None:
     """Generate, compile (once per code hash) and load the C library; None if impossible."""
     fns = build_functions(n_rotors, horizon, substeps)
-    cc = _compiler()
+    cc = compiler()
     if cc is None:
         warnings.warn("no C compiler found (set CC); the NMPC evaluates its QP in casadi's "
                       "virtual machine, roughly an order of magnitude slower", stacklevel=3)
@@ -461,55 +439,13 @@ def _load_library(n_rotors: int, horizon: int, substeps: int) -> ctypes.CDLL | N
     code = gen.dump()
     failure = ""
     for flags in ((*COMPILER_FLAGS, NATIVE_FLAG), COMPILER_FLAGS):
-        # the key names the code, the compiler command and (for -march=native) this CPU, so
-        # a cache shared between machines never loads a library built for another ISA
-        host = _host_signature() if NATIVE_FLAG in flags else ""
-        key = hashlib.sha256("\n".join([code, cc, *flags, host]).encode()).hexdigest()[:20]
-        target = cache_dir() / f"nmpc_{key}.so"
         try:
-            _compile_once(code, cc, flags, target)
+            return ctypes.CDLL(str(compiled_library("nmpc", code, cc, flags)))
         except (OSError, subprocess.CalledProcessError) as exc:
             failure = str(getattr(exc, "stderr", b"") or exc)[:200]
-            continue
-        return ctypes.CDLL(str(target))
     warnings.warn(f"compiling the NMPC QP builder with {cc} failed ({failure}); falling back "
                   "to casadi's in-memory evaluation", stacklevel=3)
     return None
-
-
-def _host_signature() -> str:
-    """CPU model and feature flags (``/proc/cpuinfo``), or the platform string."""
-    try:
-        lines = Path("/proc/cpuinfo").read_text().splitlines()
-    except OSError:
-        return platform.platform() + platform.processor()
-    keep = [ln for ln in lines if ln.startswith(("model name", "flags"))]
-    return "\n".join(sorted(set(keep))) or platform.platform()
-
-
-def _compile_once(code: str, cc: str, flags: tuple[str, ...], target: Path) -> None:
-    """Compile ``code`` into ``target`` unless present; concurrent processes wait on a lock
-    file instead of compiling the same library twice. The library appears atomically (temp
-    file + os.replace)."""
-    if target.is_file():
-        return
-    target.parent.mkdir(parents=True, exist_ok=True)
-    with open(target.with_suffix(".lock"), "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if not target.is_file():
-            _compile(code, cc, flags, target)
-
-
-def _compile(code: str, cc: str, flags: tuple[str, ...], target: Path) -> None:
-    with tempfile.TemporaryDirectory(prefix="spinid_nmpc_") as tmp:
-        src = Path(tmp) / "spinid_nmpc.c"
-        src.write_text(code)
-        out = Path(tmp) / target.name
-        subprocess.run([cc, *flags, str(src), "-o", str(out), "-lm"], check=True,
-                       capture_output=True)
-        tmp_target = target.with_suffix(f".{os.getpid()}.tmp")
-        shutil.copyfile(out, tmp_target)
-        os.replace(tmp_target, target)
 
 
 def evaluators(n_rotors: int, horizon: int, substeps: int, *, compiled: bool = True
