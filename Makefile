@@ -3,7 +3,7 @@ PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: install test test-all lint bench clean datasets dataset-files datasets-check datasets-sums reproduce
+.PHONY: install test test-all test-slow lint bench clean datasets dataset-files datasets-check datasets-sums reproduce
 
 install: $(BIN)/spinid
 
@@ -18,6 +18,10 @@ test: install
 
 test-all: install
 	$(BIN)/pytest -q -n 2
+
+# The long end-to-end tests `make test` deselects (CI runs them after `make test`).
+test-slow: install
+	$(BIN)/pytest -q -m slow -n 2
 
 lint: install
 	$(BIN)/ruff check spinid tests benchmarks

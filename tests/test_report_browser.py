@@ -8,6 +8,7 @@ many ``<img>`` elements decoded to a non-empty image into ``data-images-loaded``
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
@@ -22,12 +23,19 @@ from spinid.report.check import parse
 
 
 def _chromium() -> str:
+    """The chromium binary; skipped with the reason when absent (``.ci/run`` installs it and
+    sets ``SPINID_REQUIRE_CHROMIUM`` so a chromium that is there but not found fails, or
+    ``SPINID_CHROMIUM_ABSENT`` with why it could not be installed)."""
     for candidate in ("/usr/bin/chromium", shutil.which("chromium"),
                       shutil.which("chromium-browser")):
         if candidate and Path(candidate).is_file():
             return candidate
-    pytest.skip("headless Chromium not installed (Debian package 'chromium'; "
-                "/usr/bin/chromium and 'chromium' on PATH both absent)")
+    reason = ("headless Chromium not installed (Debian package 'chromium'; /usr/bin/chromium "
+              "and 'chromium' on PATH both absent)")
+    if os.environ.get("SPINID_REQUIRE_CHROMIUM"):
+        pytest.fail(f"{reason}, but SPINID_REQUIRE_CHROMIUM is set (CI installed it)")
+    why = os.environ.get("SPINID_CHROMIUM_ABSENT")
+    pytest.skip(f"{reason}: {why}" if why else reason)
 
 
 def _run(chromium: str, tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
