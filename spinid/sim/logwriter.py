@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import os
 import tempfile
-from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -45,6 +44,7 @@ from rosbags.rosbag2 import Writer as Writer2
 
 from spinid.errors import SpinidError
 from spinid.logs.typestore import make_typestore
+from spinid.sim.bulkcdr import encode
 from spinid.sim.runner import SimResult
 
 FORMATS = ("mcap", "db3", "ros1")
@@ -60,98 +60,63 @@ TOPICS = {
 }
 
 
-class _Builder:
-    """Message construction for one typestore (ROS 2 headers have no ``seq``)."""
+def _xyz(df: pd.DataFrame, field: str, columns: tuple[str, str, str]) -> dict:
+    return {f"{field}.{axis}": df[col].to_numpy() for axis, col in zip("xyz", columns,
+                                                                      strict=True)}
 
-    def __init__(self, store, ros1: bool, result: SimResult) -> None:
-        self.T, self.ros1 = store.types, ros1
-        sc = result.spec.sensors
-        n = _n_rotors(result)
-        self.rotor_cols = [f"rotor_{i}" for i in range(1, n + 1)]
-        self.empty = np.zeros(0)
-        self.cov_pose = np.diag([sc.odom_position_noise_m**2] * 3
-                                + [sc.odom_attitude_noise_rad**2] * 3).ravel()
-        self.cov_twist = np.diag([sc.odom_velocity_noise_mps**2] * 3
-                                 + [sc.odom_rate_noise_radps**2] * 3).ravel()
-        self.cov_att = np.diag([sc.odom_attitude_noise_rad**2] * 3).ravel()
-        self.cov_gyro = np.diag([sc.gyro_noise_radps**2] * 3).ravel()
-        self.cov_acc = np.diag([sc.accel_noise_mps2**2] * 3).ravel()
 
-    def header(self, ns: int, seq: int, frame: str):
-        stamp = self.T["builtin_interfaces/msg/Time"](sec=ns // 1_000_000_000,
-                                                      nanosec=ns % 1_000_000_000)
-        H = self.T["std_msgs/msg/Header"]
-        return H(seq=seq, stamp=stamp, frame_id=frame) if self.ros1 else H(stamp=stamp,
-                                                                           frame_id=frame)
+def _quat(df: pd.DataFrame, field: str) -> dict:
+    return {f"{field}.{k}": df[f"q{k}"].to_numpy() for k in "wxyz"}
 
-    def vec(self, x, y, z, kind="Vector3"):
-        return self.T[f"geometry_msgs/msg/{kind}"](x=float(x), y=float(y), z=float(z))
 
-    def quat(self, w, x, y, z):
-        return self.T["geometry_msgs/msg/Quaternion"](x=float(x), y=float(y), z=float(z),
-                                                      w=float(w))
+def _fields(key: str, df: pd.DataFrame, result: SimResult) -> dict[str, object]:
+    """Message field values of one stream by dotted path (:func:`spinid.sim.bulkcdr.encode`)."""
+    sc = result.spec.sensors
+    if key == "odometry":
+        return {"child_frame_id": BODY,
+                **_xyz(df, "pose.pose.position", ("pos_x_m", "pos_y_m", "pos_z_m")),
+                **_quat(df, "pose.pose.orientation"),
+                "pose.covariance": np.diag([sc.odom_position_noise_m**2] * 3
+                                           + [sc.odom_attitude_noise_rad**2] * 3).ravel(),
+                **_xyz(df, "twist.twist.linear",
+                       ("vel_body_x_mps", "vel_body_y_mps", "vel_body_z_mps")),
+                **_xyz(df, "twist.twist.angular",
+                       ("omega_body_x_radps", "omega_body_y_radps", "omega_body_z_radps")),
+                "twist.covariance": np.diag([sc.odom_velocity_noise_mps**2] * 3
+                                            + [sc.odom_rate_noise_radps**2] * 3).ravel()}
+    if key == "imu":
+        return {**_quat(df, "orientation"),
+                "orientation_covariance": np.diag([sc.odom_attitude_noise_rad**2] * 3).ravel(),
+                **_xyz(df, "angular_velocity", ("gyro_x_radps", "gyro_y_radps", "gyro_z_radps")),
+                "angular_velocity_covariance": np.diag([sc.gyro_noise_radps**2] * 3).ravel(),
+                **_xyz(df, "linear_acceleration",
+                       ("accel_x_mps2", "accel_y_mps2", "accel_z_mps2")),
+                "linear_acceleration_covariance": np.diag([sc.accel_noise_mps2**2] * 3).ravel()}
+    if key in ("rotor_speeds", "thrust_command", "nmpc_command"):
+        rotors = df[[f"rotor_{i}" for i in range(1, _n_rotors(result) + 1)]].to_numpy(float)
+        return {"angular_velocities" if key == "rotor_speeds" else "thrust": rotors}
+    if key == "reference":
+        return {**_xyz(df, "position", ("pos_x_m", "pos_y_m", "pos_z_m")),
+                **_xyz(df, "velocity", ("vel_x_mps", "vel_y_mps", "vel_z_mps")),
+                **_xyz(df, "acceleration", ("acc_x_mps2", "acc_y_mps2", "acc_z_mps2"))}
+    return _xyz(df, "vector", ("omega_dot_x_radps2", "omega_dot_y_radps2",
+                               "omega_dot_z_radps2"))
 
-    def messages(self, key: str, df: pd.DataFrame) -> Iterator[object]:
-        """Messages of one stream, in row order."""
-        make: Callable = getattr(self, f"_{key}")
-        rows = df.to_numpy()
-        ns = np.round(df["t_s"].to_numpy() * 1e9).astype(np.int64)
-        cols = {c: i for i, c in enumerate(df.columns)}
-        for seq, (t, row) in enumerate(zip(ns, rows, strict=True)):
-            yield make(self.header(int(t), seq, BODY if key in _BODY_STAMPED else WORLD),
-                       row, cols)
 
-    def _odometry(self, h, r, c):
-        T = self.T
-        pose = T["geometry_msgs/msg/Pose"](
-            position=self.vec(r[c["pos_x_m"]], r[c["pos_y_m"]], r[c["pos_z_m"]], "Point"),
-            orientation=self.quat(r[c["qw"]], r[c["qx"]], r[c["qy"]], r[c["qz"]]))
-        twist = T["geometry_msgs/msg/Twist"](
-            linear=self.vec(r[c["vel_body_x_mps"]], r[c["vel_body_y_mps"]],
-                            r[c["vel_body_z_mps"]]),
-            angular=self.vec(r[c["omega_body_x_radps"]], r[c["omega_body_y_radps"]],
-                             r[c["omega_body_z_radps"]]))
-        return T["nav_msgs/msg/Odometry"](
-            header=h, child_frame_id=BODY,
-            pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=self.cov_pose),
-            twist=T["geometry_msgs/msg/TwistWithCovariance"](twist=twist,
-                                                             covariance=self.cov_twist))
+def _stamps_ns(df: pd.DataFrame) -> np.ndarray:
+    return np.round(df["t_s"].to_numpy() * 1e9).astype(np.int64)
 
-    def _imu(self, h, r, c):
-        return self.T["sensor_msgs/msg/Imu"](
-            header=h, orientation=self.quat(r[c["qw"]], r[c["qx"]], r[c["qy"]], r[c["qz"]]),
-            orientation_covariance=self.cov_att,
-            angular_velocity=self.vec(r[c["gyro_x_radps"]], r[c["gyro_y_radps"]],
-                                      r[c["gyro_z_radps"]]),
-            angular_velocity_covariance=self.cov_gyro,
-            linear_acceleration=self.vec(r[c["accel_x_mps2"]], r[c["accel_y_mps2"]],
-                                         r[c["accel_z_mps2"]]),
-            linear_acceleration_covariance=self.cov_acc)
 
-    def _rotors(self, r, c):
-        return np.array([r[c[k]] for k in self.rotor_cols], dtype=float)
-
-    def _rotor_speeds(self, h, r, c):
-        return self.T["mav_msgs/msg/Actuators"](header=h, angles=self.empty,
-                                                angular_velocities=self._rotors(r, c),
-                                                normalized=self.empty)
-
-    def _thrust_command(self, h, r, c):
-        return self.T["spinid_msgs/msg/RotorThrust"](header=h, thrust=self._rotors(r, c))
-
-    _nmpc_command = _thrust_command
-
-    def _reference(self, h, r, c):
-        return self.T["spinid_msgs/msg/TrajectoryReference"](
-            header=h, position=self.vec(r[c["pos_x_m"]], r[c["pos_y_m"]], r[c["pos_z_m"]],
-                                        "Point"),
-            velocity=self.vec(r[c["vel_x_mps"]], r[c["vel_y_mps"]], r[c["vel_z_mps"]]),
-            acceleration=self.vec(r[c["acc_x_mps2"]], r[c["acc_y_mps2"]], r[c["acc_z_mps2"]]))
-
-    def _angular_acceleration(self, h, r, c):
-        return self.T["geometry_msgs/msg/Vector3Stamped"](
-            header=h, vector=self.vec(r[c["omega_dot_x_radps2"]], r[c["omega_dot_y_radps2"]],
-                                      r[c["omega_dot_z_radps2"]]))
+def _serialized(store, ros1: bool, key: str, result: SimResult) -> np.ndarray:
+    """Every message of one stream serialised, ``(n, size)`` bytes, in row order."""
+    df = result.streams[key]
+    ns = _stamps_ns(df)
+    header = {"header.stamp.sec": ns // 1_000_000_000, "header.stamp.nanosec": ns % 1_000_000_000,
+              "header.frame_id": BODY if key in _BODY_STAMPED else WORLD}
+    if ros1:
+        header["header.seq"] = np.arange(ns.size)
+    return encode(store, TOPICS[key][1], {**header, **_fields(key, df, result)}, ns.size,
+                  ros1=ros1)
 
 
 #: streams whose header frame is the body (the rest are stamped in the world frame)
@@ -164,18 +129,18 @@ def _n_rotors(result: SimResult) -> int:
     return sum(1 for c in result.streams["rotor_speeds"].columns if c.startswith("rotor_"))
 
 
-def _time_order(result: SimResult) -> list[tuple[str, int]]:
-    """``(stream, row)`` pairs of every message in log-time order (ties: topic order)."""
-    keys, rows, times, ranks = [], [], [], []
+def _time_order(result: SimResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(stream index into TOPICS, row, stamp [ns])`` of every message in log-time order
+    (ties: topic order)."""
+    rows, times, ranks = [], [], []
     for rank, key in enumerate(TOPICS):
-        t = result.streams[key]["t_s"].to_numpy()
-        keys.extend([key] * t.size)
+        t = _stamps_ns(result.streams[key])
         rows.append(np.arange(t.size))
-        times.append(np.round(t * 1e9).astype(np.int64))
+        times.append(t)
         ranks.append(np.full(t.size, rank))
-    order = np.lexsort((np.concatenate(ranks), np.concatenate(times)))
-    row = np.concatenate(rows)
-    return [(keys[i], int(row[i])) for i in order]
+    rank, time = np.concatenate(ranks), np.concatenate(times)
+    order = np.lexsort((rank, time))
+    return rank[order], np.concatenate(rows)[order], time[order]
 
 
 def write_log(result: SimResult, path: str | Path, *, fmt: str = "mcap",
@@ -193,7 +158,6 @@ def write_log(result: SimResult, path: str | Path, *, fmt: str = "mcap",
         raise SpinidError(f"{target.parent}: output directory does not exist")
     ros1 = fmt == "ros1"
     store = make_typestore(ros1=ros1)
-    builder = _Builder(store, ros1, result)
     with tempfile.TemporaryDirectory(dir=target.parent, prefix=".spinid-log-") as tmp:
         if ros1:
             out = Path(tmp) / "log.bag"
@@ -207,16 +171,11 @@ def write_log(result: SimResult, path: str | Path, *, fmt: str = "mcap",
             if compress:
                 writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         with writer:
-            conns = {key: writer.add_connection(topic, msgtype, typestore=store)
-                     for key, (topic, msgtype) in TOPICS.items()}
-            serialize = store.serialize_ros1 if ros1 else store.serialize_cdr
-            streams = {key: builder.messages(key, result.streams[key]) for key in TOPICS}
-            for key, _ in _time_order(result):
-                msg = next(streams[key])
-                ns = _stamp_ns(msg.header)
-                writer.write(conns[key], ns, serialize(msg, TOPICS[key][1]))
+            conns = [writer.add_connection(topic, msgtype, typestore=store)
+                     for topic, msgtype in TOPICS.values()]
+            data = [_serialized(store, ros1, key, result) for key in TOPICS]
+            write = writer.write
+            for stream, row, ns in zip(*(a.tolist() for a in _time_order(result)),
+                                       strict=True):
+                write(conns[stream], ns, data[stream][row].tobytes())
         os.replace(out, target)
-
-
-def _stamp_ns(header) -> int:
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
