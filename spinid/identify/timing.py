@@ -13,7 +13,11 @@ other). The residual of eq. (10) barely sees the lag, so it is estimated kinemat
 For every window ``[t, t + H]`` the attitude's relative rotation
 ``R_att(t)^T R_att(t + H)`` is compared with the gyro's over ``[t - delta, t + H - delta]``;
 ``delta`` minimises the summed squared rotation-vector mismatch (a constant gyro bias only
-adds a constant per segment, which is removed). The information comes from changes of the
+adds a constant per segment, which is removed). The search is coarse to fine: a coarse lag at
+the table's sample step from the cross-correlation of the attitude increments (body rate from
+consecutive attitudes) with the gyro, then Gauss-Newton on the mismatch itself (its
+stationary point is the least-squares lag), a few mismatch evaluations instead of a grid.
+The information comes from changes of the
 body rate within ``H`` (turns, spin-rate changes with speed); a log whose rate never changes
 cannot determine ``delta`` and says so. The estimate is pooled over the logs of one fit (one
 estimator setup) and compensated by advancing the attitude stream's columns (attitude,
@@ -29,7 +33,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy.optimize import minimize_scalar
 from scipy.spatial.transform import Rotation, Slerp
 
 from spinid.errors import IdentificationError
@@ -42,8 +45,10 @@ MAX_OFFSET_S = 0.05
 HORIZON_S = 0.3
 #: window starts are this far apart [s] (neighbouring windows overlap; see the stderr)
 STRIDE_S = 0.005
-#: coarse grid step of the search [s]; the minimum is refined within one step
-GRID_STEP_S = 0.001
+#: Gauss-Newton: numerical-derivative step [s], convergence step [s], iteration limit
+DERIV_STEP_S = 1e-4
+CONVERGED_S = 1e-7
+MAX_ITERATIONS = 20
 #: an estimate less certain than this [s] is reported but not compensated
 MAX_STDERR_S = 0.001
 
@@ -119,6 +124,9 @@ class _Segment:
     d_att: Rotation
     gyro: Slerp
     starts: np.ndarray
+    dt_s: float
+    rate_att: np.ndarray    # (m, 3) body rate from consecutive attitudes, mean removed
+    rate_gyro: np.ndarray   # (m, 3) gyro at the same midpoints, mean removed
 
     def residual(self, delta: float) -> np.ndarray:
         """Rotation-vector mismatch per window (n, 3) [rad], segment mean removed."""
@@ -137,7 +145,7 @@ def _segments(table: pd.DataFrame) -> list[_Segment]:
     w = table[S.ANGULAR_RATE].to_numpy(float)
     seg = table[S.SEGMENT].to_numpy() if S.SEGMENT in table.columns else None
     out = []
-    margin = MAX_OFFSET_S + GRID_STEP_S
+    margin = MAX_OFFSET_S + DERIV_STEP_S
     for sl in segment_slices(seg, t.size):
         ts, qs, ws = t[sl], q[sl], w[sl]
         if ts.size < 4 or not (np.all(np.isfinite(qs)) and np.all(np.isfinite(ws))):
@@ -145,28 +153,66 @@ def _segments(table: pd.DataFrame) -> list[_Segment]:
         starts = np.arange(ts[0] + margin, ts[-1] - HORIZON_S - margin, STRIDE_S)
         if starts.size < 3:
             continue
-        att = Slerp(ts, Rotation.from_quat(qs[:, [1, 2, 3, 0]]))
+        rot = Rotation.from_quat(qs[:, [1, 2, 3, 0]])
+        att = Slerp(ts, rot)
+        dt = np.diff(ts)
+        r_att = (rot[:-1].inv() * rot[1:]).as_rotvec() / dt[:, None]
+        r_gyr = 0.5 * (ws[1:] + ws[:-1])
         out.append(_Segment(att(starts).inv() * att(starts + HORIZON_S),
-                            Slerp(ts, gyro_attitude(ts, ws)), starts))
+                            Slerp(ts, gyro_attitude(ts, ws)), starts, float(np.median(dt)),
+                            r_att - r_att.mean(0), r_gyr - r_gyr.mean(0)))
     return out
 
 
-def _cost(segs: list[_Segment], delta: float) -> float:
-    return float(sum(np.sum(sg.residual(delta) ** 2) for sg in segs))
-
-
-def _refine(segs: list[_Segment], grid: np.ndarray, costs: np.ndarray) \
-        -> tuple[float | None, str | None]:
-    """The least-squares lag [s] near the grid minimum of ``costs``, or a reason."""
+def _coarse(segs: list[_Segment]) -> tuple[float | None, str | None]:
+    """Lag [s] at the sample step minimising the mismatch of the attitude increments' rate and
+    the lagged gyro (cross-correlation over +-``MAX_OFFSET_S``), or a reason."""
     if not segs:
         return None, (f"no stretch of attitude and gyro data longer than "
-                      f"{HORIZON_S + 2 * (MAX_OFFSET_S + GRID_STEP_S):g} s")
-    i = int(np.argmin(costs))
-    if i in (0, grid.size - 1):
+                      f"{HORIZON_S + 2 * (MAX_OFFSET_S + DERIV_STEP_S):g} s")
+    dt = float(np.median([sg.dt_s for sg in segs]))
+    n_lag = int(np.ceil(MAX_OFFSET_S / dt))
+    cost = np.zeros(2 * n_lag + 1)
+    for sg in segs:
+        a, g = sg.rate_att, sg.rate_gyro
+        m = len(a) - 2 * n_lag
+        if m < 1:
+            continue
+        for j, lag in enumerate(range(-n_lag, n_lag + 1)):     # rate_att(t) = gyro(t - lag)
+            cost[j] += np.mean((a[n_lag:n_lag + m] - g[n_lag - lag:n_lag - lag + m]) ** 2)
+    i = int(np.argmin(cost))
+    if not np.any(cost) or i in (0, cost.size - 1):
         return None, f"no minimum within ±{MAX_OFFSET_S * 1e3:g} ms"
-    res = minimize_scalar(lambda d: _cost(segs, d), bounds=(grid[i - 1], grid[i + 1]),
-                          method="bounded", options={"xatol": 1e-6})
-    return float(res.x), None
+    curv = cost[i - 1] - 2 * cost[i] + cost[i + 1]       # vertex of the parabola through 3
+    shift = 0.5 * (cost[i - 1] - cost[i + 1]) / curv if curv > 0 else 0.0
+    return float((i - n_lag + shift) * dt), None
+
+
+def _residuals(segs: list[_Segment], delta: float) -> np.ndarray:
+    return np.concatenate([sg.residual(delta).ravel() for sg in segs])
+
+
+def _least_squares_lag(segs: list[_Segment]) -> tuple[float | None, str | None]:
+    """The lag [s] minimising the summed squared mismatch: Gauss-Newton from the coarse lag,
+    the mismatch's derivative by central difference at every iterate (so the fixed point is
+    the least-squares lag's stationary point)."""
+    delta, reason = _coarse(segs)
+    if delta is None:
+        return None, reason
+    h = DERIV_STEP_S
+    for _ in range(MAX_ITERATIONS):
+        e = _residuals(segs, delta)
+        jac = (_residuals(segs, delta + h) - _residuals(segs, delta - h)) / (2 * h)
+        info = float(jac @ jac)
+        if not info > 0:
+            return None, "the mismatch does not depend on the lag (no body-rate changes)"
+        step = -float(jac @ e) / info
+        delta += step
+        if abs(delta) > MAX_OFFSET_S:
+            return None, f"no minimum within ±{MAX_OFFSET_S * 1e3:g} ms"
+        if abs(step) < CONVERGED_S:
+            return float(delta), None
+    return float(delta), None
 
 
 def _stderr(segs: list[_Segment], delta: float) -> float:
@@ -262,13 +308,11 @@ def align_tables(tables: Sequence[pd.DataFrame], offset: str | float = "auto") \
         return tables, TimeOffset(None, None, (), False, (), topic, "disabled (offset off)")
     per_log: list[float | None] = []
     if offset == "auto":
-        grid = np.arange(-MAX_OFFSET_S, MAX_OFFSET_S + GRID_STEP_S / 2, GRID_STEP_S)
         segs = [_segments(tab) for tab in tables]
-        curves = np.array([[_cost(s, d) for d in grid] for s in segs])
         if len(tables) > 1:
-            per_log = [_refine(s, grid, c)[0] for s, c in zip(segs, curves, strict=True)]
+            per_log = [_least_squares_lag(s)[0] for s in segs]
         pooled = [sg for s in segs for sg in s]
-        delta, reason = _refine(pooled, grid, curves.sum(0))
+        delta, reason = _least_squares_lag(pooled)
         if len(tables) == 1:
             per_log = [delta]
         if delta is None:
