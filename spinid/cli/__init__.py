@@ -20,29 +20,19 @@ from typer.core import TyperGroup
 from spinid import __version__
 from spinid.errors import SpinidError
 
-#: command -> (module of :mod:`spinid.cli` registering it, its one-line help for ``--help``);
-#: the help is the first paragraph of the command's own docstring (a test keeps them equal)
+#: command -> (module of :mod:`spinid.cli` registering it, the start of its help for the
+#: ``--help`` listing, which shows about this much); a test checks each is the start of the
+#: command's own docstring, so a docstring may grow without touching this table
 COMMANDS: dict[str, tuple[str, str]] = {
-    "inspect": ("logs", "Show topics, types, counts, rates, duration, the detected profile, "
-                "the canonical signals available and problems found."),
-    "ingest": ("logs", "Read logs into one canonical flight table (Parquet, metadata in the "
-               "file)."),
-    "simulate": ("sim", "Simulate a closed-loop flight (truth plant, sensors, NMPC + INDI) and "
-                 "print its metrics."),
-    "simulate-bench": ("sim", "Simulate a static thrust-stand sweep of one rotor (load-cell "
-                       "thrust and torque vs rotor speed, with load-cell noise) and write it as "
-                       "a bench CSV for k_t and kappa_tau."),
-    "metrics": ("metrics", "Position RMSE, INDI correction, thrust utilisation and hover spin "
-                "rate (Table II)."),
-    "sweep-alpha": ("sweep", "Sweep the rear-arm parameter alpha and select it (paper Sec. "
-                    "VI-B, Table II)."),
-    "calibrate-uncertainty": ("sweep", "Fit the simulator's uncertainty profile to one "
-                              "prototype's measured Table II row."),
-    "fov": ("perception", "Swept-FoV envelope, S_FoV, refresh and obstacle capture of the "
-            "spinning tilted LiDAR vs fixed horizontal and fixed tilted references (eq. 4, "
-            "Secs. VI-A, VII)."),
-    "coverage": ("perception", "Relative coverage C_3D, C_3m and time-normalised rates of runs "
-                 "against their union (Sec. VI-E)."),
+    "inspect": ("logs", "Show topics, types, counts, rates, duration"),
+    "ingest": ("logs", "Read logs into one canonical flight table"),
+    "simulate": ("sim", "Simulate a closed-loop flight"),
+    "simulate-bench": ("sim", "Simulate a static thrust-stand sweep of one rotor"),
+    "metrics": ("metrics", "Position RMSE, INDI correction, thrust utilisation"),
+    "sweep-alpha": ("sweep", "Sweep the rear-arm parameter alpha and select it"),
+    "calibrate-uncertainty": ("sweep", "Fit the simulator's uncertainty profile"),
+    "fov": ("perception", "Swept-FoV envelope, S_FoV, refresh and obstacle capture"),
+    "coverage": ("perception", "Relative coverage C_3D, C_3m and time-normalised rates"),
     "airframe": ("airframe", "Inspect and check airframe description files."),
     "fit": ("fit", "Identify model parameters (paper Sec. IV-B)."),
     "validate": ("fit", "Validate identified models on held-out logs (Sec. VI-C)."),
@@ -76,8 +66,9 @@ class LazyGroup(TyperGroup):
 
         limit = formatter.width - 6 - max(map(len, COMMANDS))
         with formatter.section("Commands"):
-            formatter.write_dl([(name, make_default_short_help(text, limit))
-                                for name, (_, text) in COMMANDS.items()])
+            formatter.write_dl([(name, make_default_short_help(
+                text if text.endswith(".") else f"{text}...", limit))
+                for name, (_, text) in COMMANDS.items()])
 
 
 app = typer.Typer(
