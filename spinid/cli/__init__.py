@@ -1,26 +1,82 @@
 """The ``spinid`` command line: thin wrappers that parse, call the library and print.
 
-Each command group lives in its own module and registers itself on :data:`app`.
+Each command group lives in its own module and registers itself with ``register(app)``. The
+modules load lazily (:class:`LazyGroup`, table :data:`COMMANDS`): ``spinid --help`` imports
+none of them and ``spinid <command>`` only the module of that command, which itself imports
+the library inside the command function, so each command loads only what it needs.
 Errors that are the input's fault (:class:`spinid.errors.SpinidError`) print one line and
 exit non-zero; ``--debug`` shows the traceback instead.
 """
 
 from __future__ import annotations
 
+import importlib
 import sys
 
 import typer
+import typer.main
+from typer.core import TyperGroup
 
 from spinid import __version__
 from spinid.errors import SpinidError
+
+#: command -> (module of :mod:`spinid.cli` registering it, the start of its help for the
+#: ``--help`` listing, which shows about this much); a test checks each is the start of the
+#: command's own docstring, so a docstring may grow without touching this table
+COMMANDS: dict[str, tuple[str, str]] = {
+    "inspect": ("logs", "Show topics, types, counts, rates, duration"),
+    "ingest": ("logs", "Read logs into one canonical flight table"),
+    "simulate": ("sim", "Simulate a closed-loop flight"),
+    "simulate-bench": ("sim", "Simulate a static thrust-stand sweep of one rotor"),
+    "metrics": ("metrics", "Position RMSE, INDI correction, thrust utilisation"),
+    "sweep-alpha": ("sweep", "Sweep the rear-arm parameter alpha and select it"),
+    "calibrate-uncertainty": ("sweep", "Fit the simulator's uncertainty profile"),
+    "fov": ("perception", "Swept-FoV envelope, S_FoV, refresh and obstacle capture"),
+    "coverage": ("perception", "Relative coverage C_3D, C_3m and time-normalised rates"),
+    "airframe": ("airframe", "Inspect and check airframe description files."),
+    "fit": ("fit", "Identify model parameters (paper Sec. IV-B)."),
+    "validate": ("fit", "Validate identified models on held-out logs (Sec. VI-C)."),
+}
+#: settings of the root app and of every command module's commands
+_SETTINGS = {"pretty_exceptions_enable": False, "add_completion": False,
+             "rich_markup_mode": None}   # plain click usage errors: "Error: <one line>", exit 2
+
+
+def module_commands(module: str) -> dict:
+    """The click commands that ``spinid.cli.<module>.register`` adds, by name."""
+    sub = typer.Typer(**_SETTINGS)
+    importlib.import_module(f"spinid.cli.{module}").register(sub)
+    return dict(typer.main.get_group(sub).commands)
+
+
+class LazyGroup(TyperGroup):
+    """Root group that imports a command's module only when the command is looked up;
+    ``--help`` lists :data:`COMMANDS` without importing any."""
+
+    def list_commands(self, ctx) -> list[str]:
+        return list(COMMANDS)
+
+    def get_command(self, ctx, cmd_name: str):
+        if cmd_name in COMMANDS and cmd_name not in self.commands:
+            self.commands.update(module_commands(COMMANDS[cmd_name][0]))
+        return super().get_command(ctx, cmd_name)
+
+    def format_commands(self, ctx, formatter) -> None:
+        from typer._click.utils import make_default_short_help
+
+        limit = formatter.width - 6 - max(map(len, COMMANDS))
+        with formatter.section("Commands"):
+            formatter.write_dl([(name, make_default_short_help(
+                text if text.endswith(".") else f"{text}...", limit))
+                for name, (_, text) in COMMANDS.items()])
+
 
 app = typer.Typer(
     name="spinid",
     help="System identification and airframe design for passively self-rotating multirotors.",
     no_args_is_help=True,
-    pretty_exceptions_enable=False,
-    rich_markup_mode=None,   # plain click usage errors: "Error: <one line>", exit 2
-    add_completion=False,
+    cls=LazyGroup,
+    **_SETTINGS,
 )
 
 
@@ -37,16 +93,6 @@ def _root(
     debug: bool = typer.Option(False, "--debug", help="Show full tracebacks on errors."),
 ) -> None:
     """spinid: fit, validate and design passively self-rotating multirotors."""
-
-
-def _register_commands() -> None:
-    from spinid.cli import airframe, fit, logs, metrics, perception, sim, sweep
-
-    for module in (airframe, logs, fit, sim, metrics, sweep, perception):
-        module.register(app)
-
-
-_register_commands()
 
 
 def main(argv: list[str] | None = None) -> int:
