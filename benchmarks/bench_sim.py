@@ -11,8 +11,8 @@ Printed, all measured in this run (compiled libraries are built by a warm-up fli
   everything but the NMPC (compiled inner loop, sensor draws, glue, table);
 * baseline 2, the plant-only inner loop (3000 compiled block calls) alone, and the same graph
   in casadi's virtual machine (not compiled);
-* baseline 3, a plain numpy RK4 loop of the same plant at 1 kHz built from the foundation's
-  vectorised dynamics functions (extrapolated from ``--numpy-seconds``);
+* baseline 3, a plain Python RK4 loop of the same plant at 1 kHz calling the model's
+  right-hand side from numpy once per stage (extrapolated from ``--numpy-seconds``);
 * writing the flight as a ROS 2 mcap (messages per second).
 """
 
@@ -26,16 +26,16 @@ from pathlib import Path
 
 import numpy as np
 
-from spinid.model import dynamics as dyn
 from spinid.model.airframe import load_airframe
-from spinid.model.allocation import allocation_matrix, hover_thrusts
-from spinid.model.rotations import quat_normalize, rotate_world_to_body
+from spinid.model.allocation import hover_thrusts
+from spinid.model.rotations import quat_normalize
+from spinid.model.state import Q
 from spinid.model.yaw_damping import calibrated_yaw_law
 from spinid.sim.indi import IndiConfig, control_parameters
 from spinid.sim.inner import InnerLoop, LoopRates, tick_input_layout, tick_output_layout
 from spinid.sim.logwriter import write_log
 from spinid.sim.models import truth_airframe
-from spinid.sim.plant import hover_state, model_parameters, truth_parameters
+from spinid.sim.plant import hover_state, model_parameters, rhs_function, truth_parameters
 from spinid.sim.runner import ScenarioSpec, run_scenario, simulate
 
 
@@ -80,26 +80,14 @@ def inner_loop_only(af, law, seconds: float, compiled: bool) -> float:
 
 
 def numpy_rk4(af, law, seconds: float) -> float:
-    """Wall time of a 1 kHz numpy RK4 loop of the truth plant (foundation dynamics)."""
-    M, J, m = allocation_matrix(af), af.inertia_kg_m2, af.mass_kg
-    D = af.aero.drag_or_zero()
-    c, A_v, B_w = (np.array(a, float) for a in af.aero.residual_or_zero())
-    c[2], A_v[2], B_w[2] = 0.0, 0.0, 0.0
-    k_t, I_r, tau_m, dirs = (af.thrust_coefficient_n_s2, af.rotor_inertia_kg_m2,
-                             af.motor_time_constant_s, af.rotor_spin_directions)
+    """Wall time of a 1 kHz RK4 loop in Python over the model's right-hand side, evaluated
+    per call from numpy (:func:`spinid.sim.plant.rhs_function`, no compiled inner loop)."""
     u = hover_thrusts(af)
+    fn, p = rhs_function(af.n_rotors), truth_parameters(af, law).vector()
+    env = (np.zeros(3), np.zeros(3), np.zeros(3), np.ones(af.n_rotors))
 
     def rhs(x):
-        q, v, w, f = x[3:7], x[7:10], x[10:13], x[13:]
-        F, tau = dyn.body_wrench(M, f)
-        f_dot = dyn.motor_lag_derivative(f, u, tau_m)
-        speed = np.sqrt(f / k_t)
-        tau_ip = dyn.rotor_inertia_moment(w, speed, f_dot / (2 * k_t * speed), dirs, I_r)
-        aero = dyn.aero_residual_moment(rotate_world_to_body(q, v), w, c, A_v, B_w)
-        aero[2] += law.torque(w[2])
-        return np.concatenate([v, dyn.quaternion_derivative(q, w),
-                               dyn.translational_acceleration(q, v, F, m, D),
-                               dyn.angular_acceleration(w, tau, tau_ip, aero, J), f_dot])
+        return np.asarray(fn(x, u, *env, p)[0]).ravel()
 
     x, h = hover_state([0, 0, 1], u, 7.0), 1e-3
     start = time.perf_counter()
@@ -109,7 +97,7 @@ def numpy_rk4(af, law, seconds: float) -> float:
         k3 = rhs(x + 0.5 * h * k2)
         k4 = rhs(x + h * k3)
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        x[3:7] = quat_normalize(x[3:7])
+        x[Q] = quat_normalize(x[Q])
     return time.perf_counter() - start
 
 
@@ -148,7 +136,7 @@ def main() -> None:
           f"{t_c:.3f} s ({t_c / n_calls * 1e6:.1f} us/call), casadi VM {t_vm:.3f} s "
           f"-> compiled {t_vm / t_c:.1f}x faster")
     t_np = numpy_rk4(af, law, args.numpy_seconds) * args.seconds / args.numpy_seconds
-    print(f"3. numpy RK4 plant at 1 kHz (foundation dynamics, no sensors/INDI), "
+    print(f"3. numpy RK4 plant at 1 kHz (model rhs per call, no sensors/INDI), "
           f"{args.seconds:g} s extrapolated: {t_np:.2f} s -> compiled inner loop "
           f"{t_np / t_c:.0f}x faster")
 

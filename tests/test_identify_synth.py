@@ -2,7 +2,7 @@
 
 :func:`simulate` flies a batch of airframes in closed loop (position PD, tilt PD, optional yaw-
 rate loop for N >= 4 rotors; the tricopter spins passively) through the model of
-:mod:`spinid.model.dynamics`: eqs. (5)-(8) with first-order motor lag (eq. 11), rotor inertia,
+:mod:`spinid.model.rhs`: eqs. (5)-(8) with first-order motor lag (eq. 11), rotor inertia,
 Ornstein-Uhlenbeck gust forces/moments as process noise. The logged signals get realistic
 sensor noise (position, velocity, attitude, gyro, rotor speeds) and the derivatives are
 computed from the NOISY logged signals by the ingester's own centred Savitzky-Golay
@@ -23,9 +23,12 @@ from spinid.logs import schema as S
 from spinid.logs.derivatives import make_differentiator
 from spinid.logs.profiles import DEFAULT_OPTIONS as INGEST_DEFAULTS
 from spinid.model import dynamics as dyn
+from spinid.model import state as X
 from spinid.model.airframe import AeroCoefficients, Airframe, load_airframe
 from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix
-from spinid.model.rotations import E3, quat_multiply
+from spinid.model.dynamics import rotor_speed_from_thrust
+from spinid.model.rotations import E3, quat_multiply, quat_normalize, quat_to_rotmat
+from spinid.sim.plant import model_parameters, rhs_function
 
 PAPER_II = load_airframe("II")
 
@@ -77,48 +80,9 @@ def random_aero(rng: np.random.Generator, af: Airframe, spin_radps: float = 7.0,
                             residual_rate=B)
 
 
-# Small batched kernels for the integration loop (numpy's general functions spend most of
-# their time in axis bookkeeping at batch sizes of a few); test_generator_is_consistent...
-# checks the result against spinid.model.dynamics.
-
-
-def _cross(a, b):
-    out = np.empty_like(a)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
-
-
-def _rotmat(q):
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    R = np.empty((q.shape[0], 3, 3))
-    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    R[:, 0, 1] = 2 * (x * y - w * z)
-    R[:, 0, 2] = 2 * (x * z + w * y)
-    R[:, 1, 0] = 2 * (x * y + w * z)
-    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    R[:, 1, 2] = 2 * (y * z - w * x)
-    R[:, 2, 0] = 2 * (x * z - w * y)
-    R[:, 2, 1] = 2 * (y * z + w * x)
-    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
-    return R
-
-
 def _qstep(q, w, dt):
     """``q ⊗ exp(w dt / 2)`` (eq. 6 for constant w), renormalised."""
-    rate = np.sqrt(np.einsum("bi,bi->b", w, w))
-    half = 0.5 * rate * dt
-    c = np.cos(half)
-    k = np.where(rate > 0, np.sin(half) / np.where(rate > 0, rate, 1.0), 0.5 * dt)
-    bx, by, bz = k * w[:, 0], k * w[:, 1], k * w[:, 2]
-    aw, ax, ay, az = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    out = np.empty_like(q)
-    out[:, 0] = aw * c - ax * bx - ay * by - az * bz
-    out[:, 1] = aw * bx + ax * c + ay * bz - az * by
-    out[:, 2] = aw * by - ax * bz + ay * c + az * bx
-    out[:, 3] = aw * bz + ax * by - ay * bx + az * c
-    return out / np.sqrt(np.einsum("bi,bi->b", out, out))[:, None]
+    return quat_normalize(dyn.quaternion_step(q, w, dt))
 
 
 def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 100.0,
@@ -140,16 +104,11 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
     B = len(seeds)
     rngs = [np.random.default_rng(s) for s in seeds]
     aeros = aeros or [af.aero] * B
-    D = np.stack([a.drag_or_zero() for a in aeros])
-    C = np.stack([a.residual_or_zero()[0] for a in aeros])
-    AV = np.stack([a.residual_or_zero()[1] for a in aeros])
-    BW = np.stack([a.residual_or_zero()[2] for a in aeros])
     m, J, N = af.mass_kg, af.inertia_kg_m2, af.n_rotors
     Jd = np.diag(J)
     M = allocation_matrix(af)
     Minv = np.linalg.pinv(M if N >= 4 else M[:3])
-    kt, Ir, dirs = af.thrust_coefficient_n_s2, af.rotor_inertia_kg_m2 or 0.0, \
-        af.rotor_spin_directions
+    kt = af.thrust_coefficient_n_s2
     g = GRAVITY_MPS2
 
     # reference trajectory parameters per seed
@@ -185,27 +144,17 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
 
     lag_half = np.exp(-0.5 * dt_s / af.motor_time_constant_s)
     lag_full = lag_half * lag_half
+    rhs = rhs_function(N).map(B)
+    params = np.column_stack([model_parameters(af.with_aero(a)).vector() for a in aeros])
+    no_wind, full_efficiency = np.zeros((3, B)), np.ones((N, B))
 
-    def f_dot_of(f, u):
-        return dyn.motor_lag_derivative(f, u, af.motor_time_constant_s)
-
-    Jinv = np.linalg.inv(J)
-
-    def plant(v, R, w, f, u, gust_f, gust_m):
-        """Translational (eq. 5) and rotational (eq. 7) accelerations; rotor speeds."""
-        rs = np.sqrt(f / kt)
-        wrench = f @ M.T                                   # [F, tau] = M f (eq. 1)
-        h = Ir * (rs @ dirs)                               # rotor momentum along z_B
-        h_dot = Ir * ((f_dot_of(f, u) / (2.0 * kt * rs)) @ dirs)
-        tau_ip = -_cross(w, h[:, None] * E3)               # tau_ip = -w x h_r - h_r_dot
-        tau_ip[:, 2] -= h_dot
-        v_b = np.einsum("bji,bj->bi", R, v)
-        tau_aero = C + np.einsum("bij,bj->bi", AV, v_b) + np.einsum("bij,bj->bi", BW, w)
-        net = wrench[:, 1:] + gust_m + tau_ip - _cross(w, w @ J.T) - tau_aero
-        w_dot = net @ Jinv.T
-        acc_b = wrench[:, :1] / m * E3 - np.einsum("bij,bj->bi", D, v_b)
-        v_dot = np.einsum("bij,bj->bi", R, acc_b) - g * E3 + gust_f / m
-        return v_dot, w_dot, rs
+    def plant(p, q, v, w, f, u, gust_f, gust_m):
+        """The model's eqs. (5)-(8), (11) per seed: ``v_dot``, ``omega_dot``, the specific
+        force in B and the rotor speeds."""
+        x = np.column_stack([p, q, v, w, f]).T
+        xd, sf = (np.asarray(a) for a in rhs(x, u.T, no_wind, gust_f.T, gust_m.T,
+                                              full_efficiency, params))
+        return xd[X.V].T, xd[X.W].T, sf.T, rotor_speed_from_thrust(f, kt)
 
     steps = int(round((duration_s + settle_s) / dt_s))
     # process noise drawn per seed up front, so a flight does not depend on its batch mates
@@ -219,12 +168,12 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
         t = k * dt_s
         pr, vr, ar = reference(t)
         a_des = ar + kp * (pr - p) + kd * (vr - v) + g * E3
-        R = _rotmat(q)
+        R = quat_to_rotmat(q)
         zb = R[:, :, 2]
         F_des = np.einsum("bi,bi->b", a_des, zb) * m
         z_des = a_des / np.linalg.norm(a_des, axis=1, keepdims=True)
-        e_b = np.einsum("bji,bj->bi", R, _cross(zb, z_des))
-        tau_des = Jd * (wn**2 * e_b - 2 * zeta * wn * w) + _cross(w, w @ J.T)
+        e_b = np.einsum("bji,bj->bi", R, np.cross(zb, z_des))
+        tau_des = Jd * (wn**2 * e_b - 2 * zeta * wn * w) + np.cross(w, w @ J.T)
         if N >= 4:
             yaw_ref = yaw_rate_radps * (1.0 + 0.25 * np.sin(0.35 * t + yaw_phase))
             tau_des[:, 2] = Jd[2] * 8.0 * (yaw_ref - w[:, 2])
@@ -234,7 +183,7 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
         u = np.clip(u, af.thrust_min_n, af.thrust_max_n)
         # explicit midpoint (RK2) step of the plant with u and gusts held over the step;
         # the first-order motor lag (eq. 11) is integrated exactly
-        v_dot, w_dot, rs = plant(v, R, w, f, u, gust_f, gust_m)
+        v_dot, w_dot, sf, rs = plant(p, q, v, w, f, u, gust_f, gust_m)
         if k % every == 0 and t >= settle_s - 1e-9:
             rec["t"].append(t - settle_s)
             rec["p"].append(p.copy())
@@ -243,12 +192,12 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
             rec["w"].append(w.copy())
             rec["rs"].append(rs.copy())
             rec["u"].append(u.copy())
-            rec["sf"].append(np.einsum("bji,bj->bi", R, v_dot + g * E3))
+            rec["sf"].append(sf)
         h = 0.5 * dt_s
         f_mid = u + (f - u) * lag_half
         v_mid, w_mid = v + h * v_dot, w + h * w_dot
-        v_dot2, w_dot2, _ = plant(v_mid, _rotmat(_qstep(q, w, h)), w_mid, f_mid, u, gust_f,
-                                  gust_m)
+        v_dot2, w_dot2, _, _ = plant(p, _qstep(q, w, h), v_mid, w_mid, f_mid, u, gust_f,
+                                     gust_m)
         p = p + dt_s * v_mid
         v = v + dt_s * v_dot2
         q = _qstep(q, w_mid, dt_s)

@@ -1,9 +1,9 @@
 """NMPC (paper Sec. V-A) on its own: model, condensed QP, references, closed loop.
 
-The closed-loop tests fly the NMPC against a minimal truth written here with
-:mod:`spinid.model.dynamics` (RK4 at 5 ms, piecewise-constant commands, rotor lag, tau_ip),
-i.e. the same nominal model integrated independently of the casadi code, plus a linear yaw
-damping torque chosen so that the passive spin settles at 8 rad/s.
+The closed-loop tests fly the NMPC against the model's right-hand side
+(:mod:`spinid.model.rhs` with the nominal airframe, RK4 at 5 ms, piecewise-constant commands,
+rotor lag, tau_ip) integrated here independently of the NMPC's exact-lag discretisation, plus
+a linear yaw damping torque chosen so that the passive spin settles at 8 rad/s.
 """
 
 from __future__ import annotations
@@ -13,12 +13,17 @@ import numpy as np
 import pytest
 
 from spinid.errors import SpinidError
-from spinid.model import dynamics as dyn
+from spinid.model import state as S
 from spinid.model.airframe import AeroCoefficients, airframe_from_dict, load_airframe
 from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix, hover_thrusts
-from spinid.model.rotations import quat_from_axis_angle, rotate_world_to_body
+from spinid.model.rhs import rigid_body_rates
+from spinid.model.rotations import quat_from_axis_angle
+from spinid.model.state import hover_state as model_hover_state
+from spinid.model.yaw_damping import YawDampingLaw
 from spinid.sim import nmpc_codegen as cg
+from spinid.sim.flatness import model_terms
 from spinid.sim.nmpc import NMPC, NMPCConfig, _shift_matrix
+from spinid.sim.plant import model_parameters, rhs_function
 
 SPIN_RADPS = 8.0
 CONTROL_DT = 0.01
@@ -45,27 +50,16 @@ class Plant:
 
     def __init__(self, af, x0):
         self.af, self.x = af, np.array(x0, dtype=float)
-        self.alloc = allocation_matrix(af)
-        self.bias, self.vel, self.rate = af.aero.residual_or_zero()
-        f_hover = hover_thrusts(af)
-        tau_z = self.alloc[3] @ f_hover - self.bias[2]
+        bias = af.aero.residual_or_zero()[0]
+        tau_z = allocation_matrix(af)[3] @ hover_thrusts(af) - bias[2]
         self.yaw_damping = tau_z / SPIN_RADPS  # spin equilibrium at SPIN_RADPS in hover
+        self._rhs = rhs_function(af.n_rotors)
 
     def deriv(self, x, u):
-        af = self.af
-        q, v, om, f = x[3:7], x[7:10], x[10:13], x[13:]
-        thrust, tau = dyn.body_wrench(self.alloc, f)
-        acc = dyn.translational_acceleration(q, v, thrust, af.mass_kg, af.aero.drag_or_zero())
-        f_dot = dyn.motor_lag_derivative(f, u, af.motor_time_constant_s)
-        speeds = np.sqrt(f / af.thrust_coefficient_n_s2)
-        tau_ip = dyn.rotor_inertia_moment(om, speeds, f_dot / (2 * af.thrust_coefficient_n_s2
-                                                               * speeds),
-                                          af.rotor_spin_directions, af.rotor_inertia_kg_m2)
-        tau_aero = dyn.aero_residual_moment(rotate_world_to_body(q, v), om, self.bias,
-                                            self.vel, self.rate)
-        tau_aero = tau_aero + np.array([0.0, 0.0, self.yaw_damping * om[2]])
-        om_dot = dyn.angular_acceleration(om, tau, tau_ip, tau_aero, af.inertia_kg_m2)
-        return np.concatenate([v, dyn.quaternion_derivative(q, om), acc, om_dot, f_dot])
+        law = YawDampingLaw("linear", b_n_m_s=self.yaw_damping)
+        n = self.af.n_rotors
+        return np.asarray(self._rhs(x, u, np.zeros(3), np.zeros(3), np.zeros(3), np.ones(n),
+                                    model_parameters(self.af, law).vector())[0]).ravel()
 
     def advance(self, u, duration):
         h = PLANT_DT
@@ -76,18 +70,13 @@ class Plant:
             k3 = self.deriv(x + h / 2 * k2, u)
             k4 = self.deriv(x + h * k3, u)
             x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            x[3:7] /= np.linalg.norm(x[3:7])
+            x[S.Q] /= np.linalg.norm(x[S.Q])
             self.x = x
         return self.x
 
 
 def hover_state(af, p=(0.0, 0.0, 1.0), spin=SPIN_RADPS):
-    x = np.zeros(13 + af.n_rotors)
-    x[0:3] = p
-    x[3] = 1.0
-    x[12] = spin
-    x[13:] = hover_thrusts(af)
-    return x
+    return model_hover_state(p, hover_thrusts(af), spin)
 
 
 def fly(af, x0, reference, duration, config=None):
@@ -139,20 +128,20 @@ def test_prediction_model_rates_match_dynamics_module():
                              np.full(3, cfg.r_u))
     xs, fs, fds = ca.SX.sym("x", 13), ca.SX.sym("f", 3), ca.SX.sym("fd", 3)
     ps = ca.SX.sym("p", par.size)
-    rates = ca.Function("r", [xs, fs, fds, ps],
-                        [cg.rigid_body_rates(xs, fs, fds, cg.unpack_parameters(ps, 3))])
+    terms = model_terms(cg.unpack_parameters(ps, 3))
+    rates = ca.Function("r", [xs, fs, fds, ps], [rigid_body_rates(xs, fs, fds, terms)[0]])
     plant = Plant(af, hover_state(af))
     plant.yaw_damping = 0.0
     rng = np.random.default_rng(3)
     for _ in range(20):
         x = hover_state(af)
-        x[3:7] = quat_from_axis_angle(rng.normal(size=3), rng.uniform(0, np.pi))
-        x[7:10], x[10:13] = rng.normal(size=3) * 3, rng.normal(size=3) * 5
-        x[13:] = rng.uniform(0.5, 6.5, 3)
+        x[S.Q] = quat_from_axis_angle(rng.normal(size=3), rng.uniform(0, np.pi))
+        x[S.V], x[S.W] = rng.normal(size=3) * 3, rng.normal(size=3) * 5
+        x[S.F(3)] = rng.uniform(0.5, 6.5, 3)
         u = rng.uniform(0.001, 7.0, 3)
         want = plant.deriv(x, u)
-        got = np.array(rates(x[:13], x[13:], want[13:], par)).ravel()
-        np.testing.assert_allclose(got, want[:13], rtol=1e-10, atol=1e-10)
+        got = np.array(rates(x[S.RIGID], x[S.F(3)], want[S.F(3)], par)).ravel()
+        np.testing.assert_allclose(got, want[S.RIGID], rtol=1e-10, atol=1e-10)
 
 
 def _qp_inputs(af, rng):
@@ -161,8 +150,8 @@ def _qp_inputs(af, rng):
     par = cg.pack_parameters(af, cfg.dt_s, cfg.stage_weights(3), cfg.stage_weights(3),
                              np.full(3, cfg.r_u))
     x0 = hover_state(af)
-    x0[3:7] = quat_from_axis_angle(rng.normal(size=3), 0.3)
-    x0[7:10], x0[10:12] = rng.normal(size=3), rng.normal(size=2) * 0.5
+    x0[S.Q] = quat_from_axis_angle(rng.normal(size=3), 0.3)
+    x0[S.V], x0[S.W][:2] = rng.normal(size=3), rng.normal(size=2) * 0.5
     u_bar = hover_thrusts(af)[None] + rng.normal(size=(n, 3)) * 0.3
     p_ref, v_ref, a_ref = circle(2.0, 2.0)(np.arange(n + 1) * cfg.dt_s)
     return cfg, (x0, u_bar, p_ref, v_ref, a_ref, par)
@@ -264,7 +253,7 @@ def test_hover_holds_position_while_spinning():
     late = t >= 2.0
     err = np.linalg.norm(x[late, :3] - [0.0, 0.0, 1.0], axis=1)
     assert err.max() < 0.005, err.max()  # measured 0.7 mm
-    assert np.mean(x[late, 12]) == pytest.approx(SPIN_RADPS, abs=0.5)
+    assert np.mean(x[late, S.YAW_RATE]) == pytest.approx(SPIN_RADPS, abs=0.5)
     assert np.all(u >= af.thrust_min_n) and np.all(u <= af.thrust_max_n)
     assert ctrl.qp_failures == 0
     assert ctrl.timing_ms.shape == (len(t),)
@@ -294,7 +283,7 @@ def test_tracks_circle_at_2mps_with_bounded_error():
     assert err[steady].max() < 0.015, err[steady].max()  # measured 3 mm
     assert np.sqrt(np.mean(err[steady] ** 2)) < 0.01
     assert np.all(u >= af.thrust_min_n) and np.all(u <= af.thrust_max_n)
-    assert np.abs(x[:, 12]).max() > 4.0  # still spinning while tracking
+    assert np.abs(x[:, S.YAW_RATE]).max() > 4.0  # still spinning while tracking
     assert ctrl.qp_failures == 0
 
 

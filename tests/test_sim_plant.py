@@ -1,14 +1,14 @@
-"""The compiled truth plant against the foundation's numpy dynamics (eqs. 5-8, 11)."""
+"""The truth plant: the model's one right-hand side with packed parameters, and its inner loop."""
 
 import casadi as ca
 import numpy as np
 import pytest
 
-from spinid.model import dynamics as dyn
+from spinid.model import state as S
 from spinid.model.airframe import load_airframe
-from spinid.model.allocation import allocation_matrix, hover_thrusts
+from spinid.model.allocation import GRAVITY_MPS2, hover_thrusts
 from spinid.model.rotations import quat_normalize, rotate_world_to_body
-from spinid.model.yaw_damping import YawDampingLaw
+from spinid.model.yaw_damping import YawDampingLaw, damping_moment
 from spinid.sim.indi import IndiConfig, control_parameters
 from spinid.sim.inner import InnerLoop, LoopRates, tick_input_layout, tick_output_layout
 from spinid.sim.plant import (
@@ -17,7 +17,6 @@ from spinid.sim.plant import (
     rhs_function,
     rk4_expr,
     truth_parameters,
-    yaw_damping_expr,
 )
 
 LAW = YawDampingLaw("power", k=1.2e-3, n=1.3)
@@ -33,40 +32,44 @@ def _random_case(rng):
     return x, u, wind, force, moment, eff
 
 
-def _numpy_rhs(af, x, u, wind, force, moment, eff, yaw_law):
-    """The same right-hand side assembled from spinid.model.dynamics (the reference)."""
-    q, v, w, f = x[3:7], x[7:10], x[10:13], x[13:]
-    c, A_v, B_w = (np.array(a, float) for a in af.aero.residual_or_zero())
-    c[2], A_v[2], B_w[2] = 0.0, 0.0, 0.0           # truth: yaw row replaced by the law
-    M = allocation_matrix(af)
-    F, tau = dyn.body_wrench(M, eff * f)
-    acc = dyn.translational_acceleration(q, v - wind, F, af.mass_kg, af.aero.drag_or_zero())
-    acc = acc + force / af.mass_kg
-    k_t, I_r = af.thrust_coefficient_n_s2, af.rotor_inertia_kg_m2
-    f_dot = dyn.motor_lag_derivative(f, u, af.motor_time_constant_s)
-    speed = np.sqrt(f / k_t)
-    tau_ip = dyn.rotor_inertia_moment(w, speed, f_dot / (2 * k_t * speed),
-                                      af.rotor_spin_directions, I_r)
-    v_b = rotate_world_to_body(q, v - wind)
-    tau_aero = dyn.aero_residual_moment(v_b, w, c, A_v, B_w)
-    tau_aero[2] += yaw_law.torque(w[2])
-    w_dot = dyn.angular_acceleration(w, tau + moment, tau_ip, tau_aero, af.inertia_kg_m2)
-    sf = dyn.specific_force_body(v_b, F, af.mass_kg, af.aero.drag_or_zero())
-    sf = sf + rotate_world_to_body(q, force) / af.mass_kg
-    return np.concatenate([v, dyn.quaternion_derivative(q, w), acc, w_dot, f_dot]), sf
+def _eval(fn, *args):
+    return tuple(np.asarray(a).ravel() for a in fn(*args))
 
 
-def test_plant_rhs_matches_foundation_dynamics():
+def test_plant_rhs_environment_enters_as_stated():
+    """Wind acts through the air-relative velocity, a world force adds F/m to v_dot, a body
+    moment J^-1 tau_ext to omega_dot, the yaw law -J^-1 D(omega_z) e3; the specific force is
+    R^T (v_dot + g e3); p_dot = v and f_dot = (u - f) / tau_m."""
     af = load_airframe("II")
     p = truth_parameters(af, LAW).vector()
+    p_nolaw = model_parameters(af).vector()
+    truth = truth_parameters(af, LAW)
+    J = np.asarray(af.inertia_kg_m2)
     fn = rhs_function(3)
     rng = np.random.default_rng(0)
-    for _ in range(20):
-        case = _random_case(rng)
-        xd, sf = (np.asarray(a).ravel() for a in fn(*case, p))
-        xd_ref, sf_ref = _numpy_rhs(af, *case, LAW)
-        np.testing.assert_allclose(xd, xd_ref, rtol=1e-10, atol=1e-10)
-        np.testing.assert_allclose(sf, sf_ref, rtol=1e-10, atol=1e-10)
+    z3 = np.zeros(3)
+    for _ in range(10):
+        x, u, wind, force, moment, eff = _random_case(rng)
+        xd, sf = _eval(fn, x, u, wind, force, moment, eff, p)
+        np.testing.assert_allclose(xd[S.P], x[S.V])
+        np.testing.assert_allclose(xd[S.F(3)], (u - x[S.F(3)]) / af.motor_time_constant_s)
+        np.testing.assert_allclose(sf, rotate_world_to_body(x[S.Q], xd[S.V] + [0, 0, GRAVITY_MPS2]),
+                                   atol=1e-12)
+        x_air = x.copy()
+        x_air[S.V] -= wind
+        xd_air, _ = _eval(fn, x_air, u, z3, force, moment, eff, p)
+        np.testing.assert_allclose(xd[S.V], xd_air[S.V], atol=1e-12)
+        xd0, _ = _eval(fn, x, u, wind, z3, z3, eff, p)
+        np.testing.assert_allclose(xd[S.V] - xd0[S.V], force / af.mass_kg, atol=1e-12)
+        np.testing.assert_allclose(xd[S.W] - xd0[S.W], np.linalg.solve(J, moment), atol=1e-12)
+        # the yaw law replaces the yaw row of eq. (8): compare with an airframe whose yaw
+        # row is zeroed the same way but carries no law
+        p_zero_yaw = truth_parameters(af, YawDampingLaw("linear")).vector()
+        xd_nl, _ = _eval(fn, x, u, wind, z3, z3, eff, p_zero_yaw)
+        np.testing.assert_allclose(xd0[S.W] - xd_nl[S.W],
+                                   -np.linalg.solve(J, [0, 0, LAW.torque(x[S.YAW_RATE])]),
+                                   atol=1e-12)
+    assert truth.yaw_law != (0.0, 0.0, 0.0, 1.0) and p_nolaw.size == p.size
 
 
 def test_model_parameters_keep_eq8_yaw_row_but_truth_replaces_it():
@@ -82,11 +85,11 @@ def test_model_parameters_keep_eq8_yaw_row_but_truth_replaces_it():
 def test_yaw_expression_is_the_numpy_law():
     w = ca.SX.sym("w")
     law_p = ca.SX.sym("law", 4)
-    fn = ca.Function("d", [w, law_p], [yaw_damping_expr(w, law_p)])
+    fn = ca.Function("d", [w, law_p], [damping_moment(w, law_p, ca)])
     for law in (LAW, YawDampingLaw("affine", a_n_m=3e-3, b_n_m_s=2e-3)):
-        coeffs = [law.a_n_m, law.b_n_m_s, law.k, law.n]
         for omega in (-12.0, -0.3, 0.0, 4.0, 11.0):
-            assert float(fn(omega, coeffs)) == pytest.approx(law.torque(omega), abs=1e-15)
+            assert float(fn(omega, law.coefficients())) == pytest.approx(law.torque(omega),
+                                                                         abs=1e-15)
 
 
 def test_rk4_converges_at_fourth_order_and_keeps_unit_quaternion():
@@ -98,7 +101,7 @@ def test_rk4_converges_at_fourth_order_and_keeps_unit_quaternion():
     step = ca.Function("s", [x, u, h], [rk4_expr(x, u, (z3, z3, z3, one), p, 3, h)])
     rng = np.random.default_rng(3)
     x0, u0 = _random_case(rng)[:2]
-    x0[12] = 7.0                        # spinning: away from the kink of |omega_z|^n at 0
+    x0[S.YAW_RATE] = 7.0                        # spinning: away from the kink of |omega_z|^n at 0
 
     def run(dt, T=0.2):
         xx = x0.copy()
@@ -109,7 +112,7 @@ def test_rk4_converges_at_fourth_order_and_keeps_unit_quaternion():
     ref = run(1.25e-4)
     e1, e2 = np.linalg.norm(run(2e-3) - ref), np.linalg.norm(run(1e-3) - ref)
     assert 10.0 < e1 / e2 < 22.0        # 2^4 = 16
-    assert abs(np.linalg.norm(run(1e-3)[3:7]) - 1.0) < 1e-14
+    assert abs(np.linalg.norm(run(1e-3)[S.Q]) - 1.0) < 1e-14
 
 
 def test_compiled_inner_loop_equals_casadi_virtual_machine():

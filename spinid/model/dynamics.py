@@ -21,10 +21,28 @@ from spinid.model.rotations import (
     rotate_world_to_body,
 )
 
+#: lower limit [N] of the thrust a rotor speed is computed from (:func:`rotor_speed_from_thrust`):
+#: keeps ``sqrt(f / k_t)`` and the ``1 / varpi`` of its rate finite when a thrust reaches zero.
+#: 1 mN is the airframe's default ``thrust_min_n``, so inside the thrust bounds it never acts.
+THRUST_FLOOR_N = 1e-3
+
 
 def rotor_thrusts_from_speeds(rotor_speeds_radps: np.ndarray, k_t: float) -> np.ndarray:
     """``f_i = k_t varpi_i^2`` [N] (Sec. III-B)."""
     return k_t * np.square(rotor_speeds_radps)
+
+
+def rotor_speed_from_thrust(thrust_n, k_t, xp=np):
+    """``varpi_i = sqrt(max(f_i, THRUST_FLOOR_N) / k_t)`` [rad/s], the inverse of
+    :func:`rotor_thrusts_from_speeds` (Sec. III-B). ``xp`` is ``numpy`` or ``casadi`` (both
+    spell ``sqrt`` and ``fmax``), so the truth plant, the NMPC and the sensors share it."""
+    return xp.sqrt(xp.fmax(thrust_n, THRUST_FLOOR_N) / k_t)
+
+
+def rotor_speed_rate(thrust_rate_n_s, speed_radps, k_t):
+    """``varpi_dot = f_dot / (2 k_t varpi)`` [rad/s^2], the rate of
+    :func:`rotor_speed_from_thrust` (numpy or casadi)."""
+    return thrust_rate_n_s / (2.0 * k_t * speed_radps)
 
 
 def body_wrench(allocation: np.ndarray, thrusts_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -18,21 +18,31 @@ def quat_normalize(q: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
+def hamilton(a, b) -> tuple:
+    """Components of the Hamilton product ``a ⊗ b`` of two ``(w, x, y, z)`` component
+    sequences; plain arithmetic, so the one formula serves numpy arrays and casadi
+    expressions (:mod:`spinid.model.rhs`)."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw)
+
+
+def rotmat_entries(w, x, y, z) -> tuple:
+    """Rows of ``R(q)`` (body -> world) of a unit quaternion's components; plain arithmetic,
+    shared by the numpy :func:`quat_to_rotmat` and the casadi :func:`spinid.model.rhs.rotmat`."""
+    return ((1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+            (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+            (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)))
+
+
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product ``a ⊗ b`` (row-wise, broadcasting)."""
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
+    return np.stack(hamilton(np.moveaxis(a, -1, 0), np.moveaxis(b, -1, 0)), axis=-1)
 
 
 def quat_conjugate(q: np.ndarray) -> np.ndarray:
@@ -43,15 +53,8 @@ def quat_conjugate(q: np.ndarray) -> np.ndarray:
 
 def quat_to_rotmat(q: np.ndarray) -> np.ndarray:
     """Rotation matrix ``R`` (body -> world) of unit quaternion(s); shape ``(..., 3, 3)``."""
-    w, x, y, z = np.moveaxis(quat_normalize(q), -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        axis=-2,
-    )
+    rows = rotmat_entries(*np.moveaxis(quat_normalize(q), -1, 0))
+    return np.stack([np.stack(row, -1) for row in rows], axis=-2)
 
 
 def rotmat_to_quat(R: np.ndarray) -> np.ndarray:

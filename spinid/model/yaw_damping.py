@@ -53,6 +53,13 @@ KINDS = ("linear", "affine", "quadratic", "power")
 CALIBRATION_TABLE = data_path("reference", "hover_spin_rates_paper.csv")
 
 
+def damping_moment(omega_z_radps, law, xp=np):
+    """``D(Omega) = sign(Omega) (a + b |Omega| + k |Omega|^n)`` [N m] for ``law = (a, b, k, n)``;
+    ``xp`` is ``numpy`` or ``casadi`` (the truth plant evaluates the same formula)."""
+    mag = xp.fabs(omega_z_radps)
+    return xp.sign(omega_z_radps) * (law[0] + law[1] * mag + law[2] * mag ** law[3])
+
+
 @dataclass(frozen=True)
 class YawDampingLaw:
     """Odd yaw damping moment ``D(Omega) = sign(Omega) (a + b |Omega| + k |Omega|^n)`` [N m].
@@ -69,10 +76,13 @@ class YawDampingLaw:
 
     def torque(self, omega_z_radps):
         """Damping moment ``D(Omega)`` [N m], same sign as ``Omega`` (subtracted in eq. 7)."""
-        w = np.asarray(omega_z_radps, dtype=float)
-        mag = np.abs(w)
-        out = np.sign(w) * (self.a_n_m + self.b_n_m_s * mag + self.k * mag ** self.n)
+        out = damping_moment(np.asarray(omega_z_radps, dtype=float),
+                             (self.a_n_m, self.b_n_m_s, self.k, self.n))
         return out if out.ndim else float(out)
+
+    def coefficients(self) -> tuple[float, float, float, float]:
+        """``(a, b, k, n)`` of the canonical form, the argument of :func:`damping_moment`."""
+        return (self.a_n_m, self.b_n_m_s, self.k, self.n)
 
     def slope(self, omega_z_radps: float) -> float:
         """``dD/dOmega`` [N m s] at ``Omega != 0`` (the linearised damping there)."""

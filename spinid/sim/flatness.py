@@ -30,15 +30,21 @@ from __future__ import annotations
 
 import casadi as ca
 
+from spinid.model import state as S
+from spinid.model.dynamics import rotor_speed_from_thrust
+from spinid.model.rhs import ModelTerms, aero_residual, rotmat, rotor_momentum
 
-def quat_to_rotmat(q):
-    """Rotation matrix ``R`` (body -> world) of a unit Hamilton quaternion ``[w, x, y, z]``."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    return ca.vertcat(
-        ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
-        ca.horzcat(2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
-        ca.horzcat(2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
-    )
+
+def model_terms(prm: dict) -> ModelTerms:
+    """The nominal model coefficients among the NMPC's runtime parameters
+    (:func:`spinid.sim.nmpc_codegen.parameter_blocks`)."""
+    return ModelTerms(
+        mass_kg=prm["mass_kg"], inertia=prm["inertia"], inertia_inv=prm["inertia_inv"],
+        allocation=prm["allocation"], spin_directions=prm["spin_directions"],
+        k_t=prm["thrust_coefficient"], rotor_inertia=prm["rotor_inertia"],
+        tau_m_s=prm["motor_time_constant_s"], drag_over_mass=prm["drag_over_mass"],
+        c=prm["residual_bias"], A_v=prm["residual_velocity"], B_omega=prm["residual_rate"],
+        gravity=prm["gravity_mps2"])
 
 
 def thrust_vector(acc_ref, vel_ref, rotmat, drag_over_mass, gravity):
@@ -65,23 +71,16 @@ def body_rate_xy(b3_prev, b3_next, span_s, b3, ref_rotmat):
     return ca.mtimes(ref_rotmat.T, ca.cross(b3, b3_dot))[0:2]
 
 
-def roll_pitch_moment(omega, v_body, rotor_momentum_z, inertia, bias, velocity_coeff,
-                      rate_coeff):
+def roll_pitch_moment(omega, v_body, thrusts_n, terms: ModelTerms):
     """Rotor moment ``tau_xy`` [N m] that gives ``omega_dot = 0`` in eq. (7) at ``omega``.
 
-    ``tau = tau_aero + omega x J omega + omega x h_r`` with ``tau_aero`` of eq. (8) and
-    ``h_r = rotor_momentum_z e3``; only the x, y rows are returned.
+    ``tau = tau_aero + omega x J omega + omega x h_r`` with ``tau_aero`` of eq. (8) and the
+    rotor momentum ``h_r`` of the thrusts ``f``; only the x, y rows are returned.
     """
-    tau_aero = bias + ca.mtimes(velocity_coeff, v_body) + ca.mtimes(rate_coeff, omega)
-    gyro = ca.cross(omega, ca.mtimes(inertia, omega))
-    rotor_gyro = ca.cross(omega, ca.vertcat(0, 0, rotor_momentum_z))
-    return (tau_aero + gyro + rotor_gyro)[0:2]
-
-
-def rotor_momentum_z(thrusts, spin_directions, rotor_inertia, thrust_coefficient, floor_n):
-    """``h_r,z = I_r sum_i d_i varpi_i`` [N m s] with ``varpi_i = sqrt(f_i / k_t)``."""
-    speeds = ca.sqrt(ca.fmax(thrusts, floor_n) / thrust_coefficient)
-    return rotor_inertia * ca.dot(spin_directions, speeds)
+    tau_aero = aero_residual(v_body, omega, terms)
+    gyro = ca.cross(omega, ca.mtimes(terms.inertia, omega))
+    h_r = rotor_momentum(rotor_speed_from_thrust(thrusts_n, terms.k_t, ca), terms)
+    return (tau_aero + gyro + ca.cross(omega, h_r))[0:2]
 
 
 def thrust_axis(acc_ref, vel_ref, q, prm):
@@ -90,7 +89,7 @@ def thrust_axis(acc_ref, vel_ref, q, prm):
     ``q`` is the node's attitude on the linearisation trajectory (for the body-frame drag).
     Returns the 4-vector ``[b3_ref, F_ref]``.
     """
-    vec = thrust_vector(acc_ref, vel_ref, quat_to_rotmat(q), prm["drag_over_mass"],
+    vec = thrust_vector(acc_ref, vel_ref, rotmat(q), prm["drag_over_mass"],
                         prm["gravity_mps2"])
     norm = ca.norm_2(vec)
     return ca.vertcat(vec / norm, prm["mass_kg"] * norm)
@@ -115,14 +114,11 @@ def node_reference(state, p_ref, v_ref, axis, axis_prev, axis_next, span_s, omeg
         Nominal model terms (keys of :func:`spinid.sim.nmpc_codegen.parameter_blocks`).
     """
     b3 = axis[0:3]
-    ref_rot = reference_attitude(b3, quat_to_rotmat(state[3:7]))
+    ref_rot = reference_attitude(b3, rotmat(state[S.Q]))
     omega_xy = body_rate_xy(axis_prev[0:3], axis_next[0:3], span_s, b3, ref_rot)
     omega = ca.vertcat(omega_xy, omega_z)
-    h_z = rotor_momentum_z(state[13:], prm["spin_directions"], prm["rotor_inertia"],
-                           prm["thrust_coefficient"], prm["thrust_floor"])
-    tau_xy = roll_pitch_moment(omega, ca.mtimes(ref_rot.T, v_ref), h_z, prm["inertia"],
-                               prm["residual_bias"], prm["residual_velocity"],
-                               prm["residual_rate"])
+    tau_xy = roll_pitch_moment(omega, ca.mtimes(ref_rot.T, v_ref), state[S.N_RIGID:],
+                               model_terms(prm))
     f_ref = ca.mtimes(prm["m_fxy_pinv"], ca.vertcat(axis[3], tau_xy))
     return ca.vertcat(p_ref, b3, v_ref, omega_xy, f_ref)
 
@@ -158,7 +154,7 @@ def node_references(states, p_ref, v_ref, a_ref, omega_z, dt_s, prm, *, axis_fn=
         def node_fn(*args):
             return node_reference(*args, prm)
     n_nodes = states.shape[1]
-    axes = [axis_fn(a_ref[:, k], v_ref[:, k], states[3:7, k]) for k in range(n_nodes)]
+    axes = [axis_fn(a_ref[:, k], v_ref[:, k], states[S.Q, k]) for k in range(n_nodes)]
     cols = []
     for k in range(n_nodes):
         lo, hi = max(k - 1, 0), min(k + 1, n_nodes - 1)

@@ -28,6 +28,7 @@ import numpy as np
 from scipy.signal import butter
 
 from spinid.errors import SpinidError
+from spinid.model import state as S
 from spinid.model.airframe import Airframe
 from spinid.model.allocation import thrust_roll_pitch_inverse, thrust_roll_pitch_matrix
 from spinid.sim.plant import rhs_expr
@@ -82,10 +83,10 @@ def n_control_params(n_rotors: int) -> int:
 
 def desired_rate_expr(x_ctrl: ca.SX, u_nmpc: ca.SX, p_nominal: ca.SX, n: int) -> ca.SX:
     """``omega_dot^des`` (3,): nominal eq. (7) at the NMPC's state with thrusts ``f = u_0``."""
-    x = ca.vertcat(x_ctrl[0:13], u_nmpc)
+    x = ca.vertcat(x_ctrl[S.RIGID], u_nmpc)
     zero3 = ca.DM.zeros(3)
     x_dot, _ = rhs_expr(x, u_nmpc, zero3, zero3, zero3, ca.DM.ones(n), p_nominal, n)
-    return x_dot[10:13]
+    return x_dot[S.W]
 
 
 def indi_tick_expr(fs: ca.SX, gyro_radps: ca.SX, speeds_radps: ca.SX, u_nmpc: ca.SX,

@@ -28,9 +28,11 @@ import casadi as ca
 import numpy as np
 
 from spinid.errors import SpinidError
+from spinid.model import state
+from spinid.model.dynamics import rotor_speed_from_thrust
 from spinid.sim.indi import desired_rate_expr, indi_tick_expr, n_control_params, n_filter_states
 from spinid.sim.nmpc_codegen import cache_dir
-from spinid.sim.plant import n_params, param_slice, rhs_expr, rk4_expr, state_size
+from spinid.sim.plant import n_params, param_slice, rhs_expr, rk4_expr
 
 
 @dataclass(frozen=True)
@@ -69,7 +71,7 @@ def tick_input_layout(n: int) -> dict[str, slice]:
 
 def tick_output_layout(n: int) -> dict[str, slice]:
     """Columns of the per-tick output rows (values at the start of each tick)."""
-    return _layout((("state", state_size(n)), ("specific_force", 3), ("speed", n),
+    return _layout((("state", state.state_size(n)), ("specific_force", 3), ("speed", n),
                     ("gyro", 3), ("accel", 3), ("speed_meas", n), ("u_sent", n),
                     ("omega_dot_f", 3)))
 
@@ -92,7 +94,7 @@ def build_block(n: int, K: int, S: int) -> ca.Function:
     ``T`` is ``(n_in, K)`` (one column per tick, :func:`tick_input_layout`), ``Y`` is
     ``(n_out, K)`` (:func:`tick_output_layout`), ``h`` the plant step [s].
     """
-    nx, nf, npl, npc = state_size(n), n_filter_states(n), n_params(n), n_control_params(n)
+    nx, nf, npl, npc = state.state_size(n), n_filter_states(n), n_params(n), n_control_params(n)
     li, lo = tick_input_layout(n), tick_output_layout(n)
     x, fs = ca.SX.sym("x", nx), ca.SX.sym("fs", nf)
     u_nmpc, w_des = ca.SX.sym("u_nmpc", n), ca.SX.sym("w_des", 3)
@@ -105,8 +107,8 @@ def build_block(n: int, K: int, S: int) -> ca.Function:
     dist = (col("wind_w"), col("force_w"), col("moment_b"), col("efficiency"))
     _, sf = rhs_expr(x, u_nmpc, *dist, p_truth, n)
     k_t = p_truth[param_slice("k_t", n)]
-    speed = ca.sqrt(ca.fmax(x[13:], 0.0) / k_t)
-    gyro = x[10:13] + col("gyro_err")
+    speed = rotor_speed_from_thrust(x[state.F(n)], k_t, ca)
+    gyro = x[state.W] + col("gyro_err")
     accel = sf + col("accel_err")
     speed_meas = ca.fmax(speed + col("speed_err"), 0.0)
     u_sent, w_dot_f, fs_next = indi_tick_expr(fs, gyro, speed_meas, u_nmpc, w_des, pc, n)
@@ -201,7 +203,7 @@ class InnerLoop:
         fn = compiled_block(n, rates.indi_per_nmpc, rates.plant_per_indi, compiled)
         self._fn = fn
         self._buf, self._eval = fn.buffer()
-        nx, nf = state_size(n), n_filter_states(n)
+        nx, nf = state.state_size(n), n_filter_states(n)
         self.x = np.zeros(nx)
         self.fs = np.zeros(nf)
         self.x_ctrl = np.zeros(nx)

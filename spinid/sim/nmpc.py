@@ -26,6 +26,7 @@ import daqp
 import numpy as np
 
 from spinid.errors import SpinidError
+from spinid.model import state as S
 from spinid.model.airframe import Airframe
 from spinid.model.allocation import GRAVITY_MPS2, hover_thrusts
 from spinid.sim import nmpc_codegen
@@ -141,7 +142,7 @@ class NMPC:
             np.copyto(buf, value)
         if not np.isfinite(self._x0).all():
             raise SpinidError(f"NMPC.step: state estimate x is not finite ({self._x0})")
-        self._x0[3:7] /= np.linalg.norm(self._x0[3:7])
+        self._x0[S.Q] /= np.linalg.norm(self._x0[S.Q])
         if self._u_plan is None:
             lift = np.linalg.norm(self._a_ref[:-1] + [0.0, 0.0, GRAVITY_MPS2], axis=1)
             np.copyto(self._u_bar, np.outer(lift / GRAVITY_MPS2, hover_thrusts(self.airframe)))

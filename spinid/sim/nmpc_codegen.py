@@ -16,16 +16,14 @@ The result is the QP ``min 1/2 du^T H du + g^T du`` over the input correction ``
 input weight makes ``H`` positive definite (the state-space Gauss-Newton Hessian is singular
 along yaw and ``|q|``, the condensed one is not).
 
-Prediction model (state ``x = [p, q, v, omega, f]``, 13 + N_rotors values, 16 for the
-tricopter; input ``u`` the rotor-thrust commands): eqs. (5)-(8) with the rotor thrusts ``f``
-of eq. (11), nominal coefficients, and
-``tau_ip`` of eq. (7) in full (gyroscopic ``-omega x h_r`` and spin-up reaction ``-h_r_dot``)
-when the airframe gives ``k_t`` and ``I_r`` (zero otherwise). Rotor lag ``tau_m`` is shorter
-than the node spacing, so inside each interval the linear lag (13) is integrated exactly,
-``f(t) = u + (f_0 - u) exp(-t/tau_m)``, and the rigid body by ``substeps`` RK4 steps that read
-``f`` and ``f_dot`` from that solution at their stage times; the quaternion is renormalised
-after every sub-step. Sign convention of eq. (7) as printed (``tau_aero`` subtracted), as in
-:mod:`spinid.model.dynamics`.
+Prediction model: :func:`spinid.model.rhs.rigid_body_rates` (eqs. 5-8, state layout
+:mod:`spinid.model.state`) with the nominal coefficients
+(:func:`spinid.sim.flatness.model_terms`; ``tau_ip`` in full when the airframe gives ``k_t``
+and ``I_r``, zero otherwise). Rotor lag ``tau_m`` is
+shorter than the node spacing, so inside each interval eq. (11) is solved exactly
+(:func:`spinid.model.rhs.motor_lag_response`) and the rigid body integrated by ``substeps``
+RK4 steps that read ``f`` and ``f_dot`` from that solution at their stage times; the
+quaternion is renormalised after every sub-step.
 
 All model coefficients and weights are a runtime parameter vector
 (:func:`pack_parameters`), so one compiled library serves every airframe with the same rotor
@@ -55,20 +53,12 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from spinid.model import state as S
 from spinid.model.airframe import Airframe
 from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix, thrust_roll_pitch_inverse
-from spinid.sim.flatness import (
-    node_reference,
-    node_references,
-    quat_to_rotmat,
-    rotor_momentum_z,
-    thrust_axis,
-)
-
-
-def state_size(n_rotors: int) -> int:
-    """Length of ``x = [p, q, v, omega, f]``: 13 rigid-body values plus one thrust per rotor."""
-    return 13 + n_rotors
+from spinid.model.rhs import motor_lag_response, rigid_body_rates, rotmat
+from spinid.model.state import state_size
+from spinid.sim.flatness import model_terms, node_reference, node_references, thrust_axis
 
 COMPILER_FLAGS = ("-O2", "-shared", "-fPIC")
 NATIVE_FLAG = "-march=native"  # tried first (FMA etc., ~35 % faster); dropped if unsupported
@@ -89,7 +79,7 @@ def parameter_blocks(n_rotors: int) -> tuple[tuple[str, int, int], ...]:
         ("motor_time_constant_s", 1, 1), ("inertia", 3, 3), ("inertia_inv", 3, 3),
         ("drag_over_mass", 3, 3), ("residual_bias", 3, 1), ("residual_velocity", 3, 3),
         ("residual_rate", 3, 3), ("allocation", 4, n_rotors), ("spin_directions", n_rotors, 1),
-        ("rotor_inertia", 1, 1), ("thrust_coefficient", 1, 1), ("thrust_floor", 1, 1),
+        ("rotor_inertia", 1, 1), ("thrust_coefficient", 1, 1),
         ("m_fxy_pinv", n_rotors, 3), ("w_stage", nz, 1), ("w_terminal", nz, 1),
         ("r_u", n_rotors, 1),
     )
@@ -140,7 +130,6 @@ def pack_parameters(airframe: Airframe, dt_s: float, stage_weights: np.ndarray,
         "spin_directions": airframe.rotor_spin_directions,
         "rotor_inertia": airframe.rotor_inertia_kg_m2 if have_rotor_inertia else 0.0,
         "thrust_coefficient": airframe.thrust_coefficient_n_s2 if have_rotor_inertia else 1.0,
-        "thrust_floor": max(airframe.thrust_min_n, 1e-3),
         "m_fxy_pinv": thrust_roll_pitch_inverse(airframe),
         "w_stage": stage_weights, "w_terminal": terminal_weights, "r_u": input_weights,
     }
@@ -157,55 +146,27 @@ def pack_parameters(airframe: Airframe, dt_s: float, stage_weights: np.ndarray,
 # --------------------------------------------------------------------------- the model
 
 
-def _quat_times_pure(q, omega):
-    """``q ⊗ [0, omega]`` (Hamilton)."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    a, b, c = omega[0], omega[1], omega[2]
-    return ca.vertcat(-x * a - y * b - z * c, w * a + y * c - z * b,
-                      w * b - x * c + z * a, w * c + x * b - y * a)
-
-
-def rigid_body_rates(xr, thrusts, thrust_rates, prm):
-    """``d/dt [p, q, v, omega]`` of eqs. (5)-(8) for rotor thrusts ``f`` and their rates."""
-    q, v, omega = xr[3:7], xr[7:10], xr[10:13]
-    rot = quat_to_rotmat(q)
-    v_body = ca.mtimes(rot.T, v)
-    wrench = ca.mtimes(prm["allocation"], thrusts)
-    accel = (wrench[0] / prm["mass_kg"] * rot[:, 2]
-             - ca.mtimes(rot, ca.mtimes(prm["drag_over_mass"], v_body))
-             - ca.vertcat(0, 0, prm["gravity_mps2"]))
-    floor_n, k_t = prm["thrust_floor"], prm["thrust_coefficient"]
-    h_z = rotor_momentum_z(thrusts, prm["spin_directions"], prm["rotor_inertia"], k_t, floor_n)
-    speed_rates = thrust_rates / (2.0 * ca.sqrt(k_t * ca.fmax(thrusts, floor_n)))
-    h_z_dot = prm["rotor_inertia"] * ca.dot(prm["spin_directions"], speed_rates)
-    tau_ip = -ca.cross(omega, ca.vertcat(0, 0, h_z)) - ca.vertcat(0, 0, h_z_dot)
-    tau_aero = (prm["residual_bias"] + ca.mtimes(prm["residual_velocity"], v_body)
-                + ca.mtimes(prm["residual_rate"], omega))
-    net = (wrench[1:4] + tau_ip - ca.cross(omega, ca.mtimes(prm["inertia"], omega)) - tau_aero)
-    return ca.vertcat(v, 0.5 * _quat_times_pure(q, omega), accel,
-                      ca.mtimes(prm["inertia_inv"], net))
-
-
 def interval_map(x, u, prm, substeps: int):
-    """Transition ``Phi(x, u)`` over one shooting interval (exact lag + RK4 sub-steps)."""
-    dt, tau_m = prm["dt_s"], prm["motor_time_constant_s"]
-    f0 = x[13:]
-    h = dt / substeps
+    """Transition ``Phi(x, u)`` over one shooting interval: eq. (11) solved exactly for the
+    held command, the rigid body of :func:`spinid.model.rhs.rigid_body_rates` by RK4
+    sub-steps reading ``f``, ``f_dot`` from that solution at their stage times."""
+    terms = model_terms(prm)
+    f0 = x[S.F(u.shape[0])]
+    h = prm["dt_s"] / substeps
+    lags = [motor_lag_response(f0, u, k * h / 2, terms.tau_m_s) for k in range(2 * substeps + 1)]
+    xr = x[S.RIGID]
 
-    def lag(k):  # thrust and its rate at t = k h / 2 (eq. 11 solved exactly)
-        decay = ca.exp(-(k * h / 2) / tau_m)
-        return u + (f0 - u) * decay, (u - f0) * (decay / tau_m)
+    def rates(xx, f, f_dot):
+        return rigid_body_rates(xx, f, f_dot, terms)[0]
 
-    lags = [lag(k) for k in range(2 * substeps + 1)]
-    xr = x[:13]
     for i in range(substeps):
         (fa, da), (fb, db), (fc, dc) = lags[2 * i], lags[2 * i + 1], lags[2 * i + 2]
-        k1 = rigid_body_rates(xr, fa, da, prm)
-        k2 = rigid_body_rates(xr + h / 2 * k1, fb, db, prm)
-        k3 = rigid_body_rates(xr + h / 2 * k2, fb, db, prm)
-        k4 = rigid_body_rates(xr + h * k3, fc, dc, prm)
+        k1 = rates(xr, fa, da)
+        k2 = rates(xr + h / 2 * k1, fb, db)
+        k3 = rates(xr + h / 2 * k2, fb, db)
+        k4 = rates(xr + h * k3, fc, dc)
         xr = xr + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        xr = ca.vertcat(xr[0:3], xr[3:7] / ca.norm_2(xr[3:7]), xr[7:13])
+        xr = ca.vertcat(xr[S.P], xr[S.Q] / ca.norm_2(xr[S.Q]), xr[S.Q.stop:S.N_RIGID])
     return ca.vertcat(xr, lags[-1][0])
 
 
@@ -214,9 +175,9 @@ def stage_error(x, ref):
 
     ``ref`` holds the rows of :func:`spinid.sim.flatness.node_references`.
     """
-    thrust_axis = quat_to_rotmat(x[3:7])[:, 2]
-    return ca.vertcat(x[0:3] - ref[0:3], ca.cross(thrust_axis, ref[3:6])[0:2],
-                      x[7:10] - ref[6:9], x[10:12] - ref[9:11], x[13:] - ref[11:])
+    thrust_axis = rotmat(x[S.Q])[:, 2]
+    return ca.vertcat(x[S.P] - ref[0:3], ca.cross(thrust_axis, ref[3:6])[0:2],
+                      x[S.V] - ref[6:9], x[S.W][0:2] - ref[9:11], x[S.N_RIGID:] - ref[11:])
 
 
 # --------------------------------------------------------------------------- casadi functions
@@ -304,7 +265,7 @@ def build_functions(n_rotors: int, horizon: int, substeps: int) -> QPFunctions:
     x_traj = ca.horzcat(*xs)
     prm_mx = unpack_parameters(par_mx, nu)
     refs = node_references(
-        x_traj, p_ref, v_ref, a_ref, x0[12], prm_mx["dt_s"], prm_mx,
+        x_traj, p_ref, v_ref, a_ref, x0[S.YAW_RATE], prm_mx["dt_s"], prm_mx,
         axis_fn=lambda a, v, q: f_axis(a, v, q, par_mx),
         node_fn=lambda st, p, v, ax, ax_lo, ax_hi, sp, om: f_node(
             st, p, v, ca.horzcat(ax, ax_lo, ax_hi), sp, om, par_mx))
@@ -355,13 +316,13 @@ def reference_function(n_nodes: int, n_rotors: int) -> ca.Function:
     """Numeric Function ``(X (13 + N_rotors, n), p_ref, v_ref, a_ref (3, n), params) -> refs``.
 
     The flatness references of :func:`spinid.sim.flatness.node_references` with the spin rate
-    taken from ``X[12, 0]`` (rows ``[p_ref, b3_ref, v_ref, omega_xy_ref, f_ref]``).
+    taken from the first column's yaw rate (rows ``[p_ref, b3_ref, v_ref, omega_xy_ref, f_ref]``).
     """
     xs = ca.SX.sym("X", state_size(n_rotors), n_nodes)
     refs = [ca.SX.sym(name, 3, n_nodes) for name in ("pr", "vr", "ar")]
     par = ca.SX.sym("p", parameter_size(n_rotors))
     prm = unpack_parameters(par, n_rotors)
-    out = node_references(xs, *refs, xs[12, 0], prm["dt_s"], prm)
+    out = node_references(xs, *refs, xs[S.YAW_RATE, 0], prm["dt_s"], prm)
     return ca.Function("flat_refs", [xs, *refs, par], [out])
 
 

@@ -1,18 +1,11 @@
-"""The truth plant: eqs. (5)-(8) and (11) as one casadi expression, compiled for speed.
+"""The truth plant: the model's right-hand side (:mod:`spinid.model.rhs`) with packed parameters.
 
-State ``x = [p (3), q (4, w first), v (3), omega (3), f (N)]``: world position [m], attitude
-body -> world, world velocity [m/s], body rate [rad/s] and the rotors' thrust state [N]
-(first-order lag of eq. 11 towards the saturated command ``u``). The right-hand side is
-
-* ``p_dot = v``; ``q_dot = 1/2 q ⊗ [0, omega]`` (eq. 6);
-* ``v_dot = F/m R e3 - R (D/m) R^T (v - w) - g e3 + F_ext/m`` (eq. 5, drag on the air-relative
-  velocity ``v - w`` with wind ``w``; ``F_ext`` a world force such as a push);
-* ``J omega_dot = tau + tau_ip - omega x J omega - tau_aero + tau_ext`` (eq. 7 as printed),
-  ``tau_aero = c + A_v v_B + B_omega omega + [0, 0, D(omega_z)]`` (eq. 8 plus the yaw damping
-  law of :mod:`spinid.model.yaw_damping`), ``tau_ip = -omega x h_r - h_r_dot`` with the
-  rotors' angular momentum ``h_r = I_r sum d_i varpi_i e3`` and ``varpi_i = sqrt(f_i / k_t)``;
-* ``f_dot = (u - f) / tau_m`` (eq. 11). A rotor efficiency ``eta_i`` in [0, 1] scales the thrust
-  and drag torque a rotor actually delivers (a blade strike), not its speed.
+State layout :mod:`spinid.model.state` (``[p, q, v, omega, f]``). :func:`rhs_expr` evaluates
+:func:`spinid.model.rhs.rhs` (eqs. 5-8, 11) with the coefficients of a flat parameter vector
+(:class:`PlantParameters`, :func:`model_terms`) and the yaw-damping law of
+:mod:`spinid.model.yaw_damping` as an extra resisting yaw moment ``D(omega_z)``; wind, an
+external force/moment and rotor efficiencies enter as the model's
+:class:`~spinid.model.rhs.Environment`.
 
 The same function, evaluated with the *nominal* parameters, gives the controller's model
 (:mod:`spinid.sim.indi` uses it for the desired angular acceleration). Parameters are an input
@@ -31,7 +24,10 @@ import numpy as np
 from spinid.errors import AirframeError
 from spinid.model.airframe import Airframe
 from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix
-from spinid.model.yaw_damping import YawDampingLaw
+from spinid.model.rhs import Environment, ModelTerms, numeric_rhs, rhs
+from spinid.model.state import YAW_RATE, Q, hover_state, state_size  # noqa: F401 - re-exported
+from spinid.model.state import P as P_
+from spinid.model.yaw_damping import YawDampingLaw, damping_moment
 
 #: layout of the parameter vector (name, length as a function of the rotor count N)
 _PARAM_LAYOUT = (
@@ -56,11 +52,6 @@ def param_slice(name: str, n_rotors: int) -> slice:
             return slice(i, i + size(n_rotors))
         i += size(n_rotors)
     raise KeyError(name)
-
-
-def state_size(n_rotors: int) -> int:
-    """``13 + N``: p, q, v, omega and the rotor thrusts."""
-    return 13 + n_rotors
 
 
 @dataclass(frozen=True)
@@ -108,9 +99,7 @@ class PlantParameters:
 
 
 def _law_tuple(law: YawDampingLaw | None) -> tuple[float, float, float, float]:
-    if law is None:
-        return (0.0, 0.0, 0.0, 1.0)
-    return (law.a_n_m, law.b_n_m_s, law.k, law.n)
+    return (0.0, 0.0, 0.0, 1.0) if law is None else law.coefficients()
 
 
 def _k_t(af: Airframe) -> float:
@@ -157,61 +146,27 @@ def _unpack(p: ca.SX, n: int) -> dict[str, ca.SX]:
     return out
 
 
-def rotmat(q: ca.SX) -> ca.SX:
-    """``R(q)`` (body -> world) of a unit quaternion ``[w, x, y, z]`` (casadi)."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    return ca.vertcat(
-        ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
-        ca.horzcat(2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
-        ca.horzcat(2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
-    )
+def model_terms(p: ca.SX, n: int) -> ModelTerms:
+    """The model coefficients of a packed plant vector, with the yaw-damping law
+    ``[0, 0, D(omega_z)]`` as an extra resisting moment."""
+    P = _unpack(p, n)
 
+    def yaw_damping(x_rigid, f, v_b, terms):
+        return None, ca.vertcat(0, 0, damping_moment(x_rigid[YAW_RATE], P["yaw_law"], ca))
 
-def _quat_rate(q: ca.SX, w: ca.SX) -> ca.SX:
-    """``1/2 q ⊗ [0, w]`` (eq. 6)."""
-    return 0.5 * ca.vertcat(
-        -q[1] * w[0] - q[2] * w[1] - q[3] * w[2],
-        q[0] * w[0] + q[2] * w[2] - q[3] * w[1],
-        q[0] * w[1] - q[1] * w[2] + q[3] * w[0],
-        q[0] * w[2] + q[1] * w[1] - q[2] * w[0],
-    )
-
-
-def yaw_damping_expr(omega_z: ca.SX, law: ca.SX) -> ca.SX:
-    """``D(omega_z) = sign (a + b |w| + k |w|^n)``, the casadi twin of
-    :meth:`YawDampingLaw.torque` (equality is tested)."""
-    mag = ca.fabs(omega_z)
-    return ca.sign(omega_z) * (law[0] + law[1] * mag + law[2] * mag ** law[3])
+    return ModelTerms(
+        mass_kg=P["mass"], inertia=P["inertia"], inertia_inv=P["inertia_inv"],
+        allocation=P["allocation"], spin_directions=P["spin_dirs"], k_t=P["k_t"],
+        rotor_inertia=P["rotor_inertia"], tau_m_s=P["tau_m"], drag_over_mass=P["drag"],
+        c=P["c"], A_v=P["A_v"], B_omega=P["B_omega"], gravity=P["gravity"],
+        extra=(yaw_damping,))
 
 
 def rhs_expr(x: ca.SX, u: ca.SX, wind_w: ca.SX, force_w: ca.SX, moment_b: ca.SX, eff: ca.SX,
              p: ca.SX, n: int) -> tuple[ca.SX, ca.SX]:
-    """State derivative and body specific force of the plant (module docstring).
-
-    Returns ``(x_dot, specific_force_b)``; ``specific_force_b = R^T (v_dot + g e3)``, what an
-    ideal accelerometer at the centre of mass reads.
-    """
-    P = _unpack(p, n)
-    q, v, w, f = x[3:7], x[7:10], x[10:13], x[13:13 + n]
-    R = rotmat(q)
-    v_b = R.T @ (v - wind_w)
-    f_eff = eff * f
-    wrench = P["allocation"] @ f_eff
-    thrust, tau = wrench[0], wrench[1:4]
-    f_dot = (u - f) / P["tau_m"]
-    speed = ca.sqrt(ca.fmax(f, 1e-9) / P["k_t"])
-    speed_dot = f_dot / (2.0 * P["k_t"] * speed)
-    e3 = ca.DM([0.0, 0.0, 1.0])
-    h_r = P["rotor_inertia"] * ca.dot(P["spin_dirs"], speed) * e3
-    h_r_dot = P["rotor_inertia"] * ca.dot(P["spin_dirs"], speed_dot) * e3
-    tau_ip = -ca.cross(w, h_r) - h_r_dot
-    tau_aero = P["c"] + P["A_v"] @ v_b + P["B_omega"] @ w
-    tau_aero[2] += yaw_damping_expr(w[2], P["yaw_law"])
-    J = P["inertia"]
-    w_dot = P["inertia_inv"] @ (tau + tau_ip - ca.cross(w, J @ w) - tau_aero + moment_b)
-    sf_b = thrust / P["mass"] * e3 - P["drag"] @ v_b + R.T @ force_w / P["mass"]
-    v_dot = R @ sf_b - P["gravity"] * e3
-    return ca.vertcat(v, _quat_rate(q, w), v_dot, w_dot, f_dot), sf_b
+    """:func:`spinid.model.rhs.rhs` with the coefficients of the packed vector ``p``;
+    returns ``(x_dot, specific_force_b)``."""
+    return rhs(x, u, model_terms(p, n), n, Environment(wind_w, force_w, moment_b, eff))
 
 
 def rk4_expr(x: ca.SX, u: ca.SX, dist: tuple[ca.SX, ...], p: ca.SX, n: int,
@@ -225,25 +180,10 @@ def rk4_expr(x: ca.SX, u: ca.SX, dist: tuple[ca.SX, ...], p: ca.SX, n: int,
     k3 = f(x + 0.5 * h * k2)
     k4 = f(x + h * k3)
     xn = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return ca.vertcat(xn[0:3], xn[3:7] / ca.norm_2(xn[3:7]), xn[7:])
+    return ca.vertcat(xn[P_], xn[Q] / ca.norm_2(xn[Q]), xn[Q.stop:])
 
 
 def rhs_function(n: int) -> ca.Function:
-    """``plant_rhs(x, u, wind_w, force_w, moment_b, eff, p) -> (x_dot, sf_b)`` (numeric
-    checks and the controller-side model)."""
-    x, u = ca.SX.sym("x", state_size(n)), ca.SX.sym("u", n)
-    wind, force, moment, eff = (ca.SX.sym(s, k) for s, k in
-                                (("wind", 3), ("force", 3), ("moment", 3), ("eff", n)))
-    p = ca.SX.sym("p", n_params(n))
-    xd, sf = rhs_expr(x, u, wind, force, moment, eff, p, n)
-    return ca.Function("plant_rhs", [x, u, wind, force, moment, eff, p], [xd, sf])
-
-
-def hover_state(position_m, thrusts_n, spin_radps: float = 0.0) -> np.ndarray:
-    """Level state at rest at ``position_m`` with rotor thrusts ``thrusts_n`` and yaw rate."""
-    x = np.zeros(13 + len(thrusts_n))
-    x[0:3] = position_m
-    x[3] = 1.0
-    x[12] = spin_radps
-    x[13:] = thrusts_n
-    return x
+    """``plant_rhs(x, u, wind_w, force_w, moment_b, eff, p) -> (x_dot, sf_b)``: the numpy
+    evaluation of the model's right-hand side with a packed plant vector ``p``."""
+    return numeric_rhs(lambda p: model_terms(p, n), n_params(n), n, "plant_rhs")

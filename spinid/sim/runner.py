@@ -28,9 +28,11 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from spinid.errors import SpinidError
 from spinid.logs import schema
+from spinid.model import state as S
 from spinid.model.airframe import Airframe
 from spinid.model.allocation import hover_thrusts, require_hoverable
 from spinid.model.rotations import quat_multiply, rotate_body_to_world, rotate_world_to_body
+from spinid.model.state import hover_state, state_size
 from spinid.model.yaw_damping import YawDampingLaw, calibrated_yaw_law
 from spinid.sim import metrics as met
 from spinid.sim.disturbances import disturbance_inputs, onset_s
@@ -43,7 +45,7 @@ from spinid.sim.indi import (
 from spinid.sim.inner import InnerLoop, LoopRates, tick_input_layout, tick_output_layout
 from spinid.sim.models import nominal_airframe, passive_rate
 from spinid.sim.nmpc import NMPC, NMPCConfig
-from spinid.sim.plant import hover_state, model_parameters, state_size, truth_parameters
+from spinid.sim.plant import model_parameters, truth_parameters
 from spinid.sim.sensors import (
     SensorConfig,
     imu_errors,
@@ -218,7 +220,7 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
     x0 = hover_state(P_ref[0, 0] + np.asarray(spec.initial_offset_m, float), f0, spin0)
     loop.x[:] = x0
     loop.fs[:] = initial_filter_state(filter_coefficients(spec.indi.cutoff_hz, rates.indi_hz),
-                                      x0[10:13], f0)
+                                      x0[S.W], f0)
 
     lat = spec.sensors.latency_ticks(rates.indi_hz)
     lat_att = (lat if spec.attitude_latency_s is None
@@ -226,7 +228,7 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
     k_t_nom = float(nominal.thrust_coefficient_n_s2)
     u_lo, u_hi = nominal.thrust_min_n, nominal.thrust_max_n
     sl_state, sl_speed = lo["state"], lo["speed_meas"]
-    odo = np.zeros((n_k, 13))
+    odo = np.zeros((n_k, S.N_RIGID))
     u_nmpc = np.zeros((n_k, n))
     w_des = np.zeros((n_k, 3))
     x_c = np.zeros(state_size(n))
@@ -235,14 +237,14 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
     for k in range(n_k):
         src, att = (_delayed(k * K - d, k * K, x0, loop.x, tout, sl_state)
                     for d in (lat, lat_att))
-        x_c[0:3] = src[0:3] + odo_err.position_m[k]
-        x_c[3:7] = quat_multiply(att[3:7], odo_err.attitude_quat[k])
-        x_c[7:10] = src[7:10] + odo_err.velocity_mps[k]
-        x_c[10:13] = att[10:13] + odo_err.rate_radps[k]
+        x_c[S.P] = src[S.P] + odo_err.position_m[k]
+        x_c[S.Q] = quat_multiply(att[S.Q], odo_err.attitude_quat[k])
+        x_c[S.V] = src[S.V] + odo_err.velocity_mps[k]
+        x_c[S.W] = att[S.W] + odo_err.rate_radps[k]
         if k:
             f_meas = k_t_nom * np.square(tout[k * K - 1, sl_speed])
-        x_c[13:] = f_meas
-        odo[k] = x_c[:13]
+        x_c[S.N_RIGID:] = f_meas
+        odo[k] = x_c[S.RIGID]
         u = np.clip(controller.step(x_c.copy(), P_ref[k], V_ref[k], A_ref[k]), u_lo, u_hi)
         u_nmpc[k] = u
         loop.x_ctrl[:] = x_c
@@ -250,7 +252,7 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
         loop.advance(k)
         w_des[k] = loop.w_dot_des
         if not (np.all(np.isfinite(loop.x))
-                and np.linalg.norm(loop.x[0:3] - P_ref[k, 0]) < DIVERGENCE_M):
+                and np.linalg.norm(loop.x[S.P] - P_ref[k, 0]) < DIVERGENCE_M):
             done = k + 1
             break
 
@@ -301,12 +303,12 @@ def _cols(prefix: str, unit: str, axes: str = "xyz") -> list[str]:
 def _streams(t_k, t_tick, odo, u_nmpc, p_ref, v_ref, a_ref, tout, lo, n, spec,
              rng_att) -> dict[str, pd.DataFrame]:
     """Per-topic samples at native rates (the content of the written log)."""
-    q_odo = odo[:, 3:7]
-    v_body = rotate_world_to_body(q_odo, odo[:, 7:10])
+    q_odo = odo[:, S.Q]
+    v_body = rotate_world_to_body(q_odo, odo[:, S.V])
     state = tout[:, lo["state"]]
     rot = rng_att.normal(0.0, spec.sensors.odom_attitude_noise_rad, (len(t_tick), 3))
     dq = np.column_stack([np.ones(len(t_tick)), 0.5 * rot])
-    q_imu = quat_multiply(state[:, 3:7], dq / np.linalg.norm(dq, axis=1, keepdims=True))
+    q_imu = quat_multiply(state[:, S.Q], dq / np.linalg.norm(dq, axis=1, keepdims=True))
 
     def frame(t, blocks):
         cols = {"t_s": t}
@@ -317,9 +319,9 @@ def _streams(t_k, t_tick, odo, u_nmpc, p_ref, v_ref, a_ref, tout, lo, n, spec,
     quat = ["qw", "qx", "qy", "qz"]
     rotor = [f"rotor_{i}" for i in range(1, n + 1)]
     return {
-        "odometry": frame(t_k, [(_cols("pos", "m"), odo[:, 0:3]), (quat, q_odo),
+        "odometry": frame(t_k, [(_cols("pos", "m"), odo[:, S.P]), (quat, q_odo),
                                 (_cols("vel_body", "mps"), v_body),
-                                (_cols("omega_body", "radps"), odo[:, 10:13])]),
+                                (_cols("omega_body", "radps"), odo[:, S.W])]),
         "imu": frame(t_tick, [(_cols("gyro", "radps"), tout[:, lo["gyro"]]),
                               (_cols("accel", "mps2"), tout[:, lo["accel"]]), (quat, q_imu)]),
         "rotor_speeds": frame(t_tick, [(rotor, tout[:, lo["speed_meas"]])]),
@@ -379,9 +381,9 @@ def _truth(t, tout, tin, lo, li, n, traj, w_des) -> pd.DataFrame:
     rotor = range(1, n + 1)
     cols = {schema.TIME: t}
     blocks = [
-        (_cols("pos", "m"), s[:, 0:3]), (["quat_w", "quat_x", "quat_y", "quat_z"], s[:, 3:7]),
-        (_cols("vel", "mps"), s[:, 7:10]), (_cols("omega", "radps"), s[:, 10:13]),
-        ([f"thrust_{i}_n" for i in rotor], s[:, 13:]),
+        (_cols("pos", "m"), s[:, S.P]), (["quat_w", "quat_x", "quat_y", "quat_z"], s[:, S.Q]),
+        (_cols("vel", "mps"), s[:, S.V]), (_cols("omega", "radps"), s[:, S.W]),
+        ([f"thrust_{i}_n" for i in rotor], s[:, S.F(n)]),
         ([f"rotor_speed_{i}_radps" for i in rotor], tout[:, lo["speed"]]),
         (_cols("specific_force", "mps2"), tout[:, lo["specific_force"]]),
         ([f"thrust_cmd_{i}_n" for i in rotor], tout[:, lo["u_sent"]]),
