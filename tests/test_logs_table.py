@@ -160,13 +160,13 @@ def test_concat_keeps_segments_unique(table):
 def test_slerp_matches_scipy():
     from scipy.spatial.transform import Rotation, Slerp
 
-    from spinid.logs.resample import interp_slerp
+    from spinid.model.rotations import slerp
     rng = np.random.default_rng(5)
     t_src = np.cumsum(rng.uniform(0.005, 0.02, 200))
     q = Rotation.random(200, random_state=3).as_quat(scalar_first=True)
     q[::3] *= -1                                     # sign flips must not matter
     t = np.sort(rng.uniform(t_src[0], t_src[-1], 1000))
-    ours = interp_slerp(t_src, q, t)
+    ours = slerp(t_src, q, t)
     ref = Slerp(t_src, Rotation.from_quat(q, scalar_first=True))(t)
     np.testing.assert_allclose(np.abs(np.einsum("ij,ij->i", ours, ref.as_quat(scalar_first=True))),
                                1.0, atol=1e-12)

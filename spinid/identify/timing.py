@@ -30,11 +30,12 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 from scipy.optimize import minimize_scalar
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from spinid.errors import IdentificationError
 from spinid.identify.regression import segment_slices
 from spinid.logs import schema as S
+from spinid.model.rotations import slerp
 
 #: largest offset searched [s] (either sign)
 MAX_OFFSET_S = 0.05
@@ -114,11 +115,16 @@ def gyro_attitude(t: np.ndarray, omega: np.ndarray) -> Rotation:
 
 @dataclass(frozen=True)
 class _Segment:
-    """One gap-free stretch: the attitude's relative rotations per window, the gyro attitude."""
+    """One gap-free stretch: the attitude's relative rotations per window, the gyro attitude
+    (``[w, x, y, z]`` at ``t``, interpolated by :func:`spinid.model.rotations.slerp`)."""
 
     d_att: Rotation
-    gyro: Slerp
+    t: np.ndarray
+    gyro_wxyz: np.ndarray
     starts: np.ndarray
+
+    def gyro(self, at: np.ndarray) -> Rotation:
+        return Rotation.from_quat(slerp(self.t, self.gyro_wxyz, at), scalar_first=True)
 
     def residual(self, delta: float) -> np.ndarray:
         """Rotation-vector mismatch per window (n, 3) [rad], segment mean removed."""
@@ -145,9 +151,11 @@ def _segments(table: pd.DataFrame) -> list[_Segment]:
         starts = np.arange(ts[0] + margin, ts[-1] - HORIZON_S - margin, STRIDE_S)
         if starts.size < 3:
             continue
-        att = Slerp(ts, Rotation.from_quat(qs[:, [1, 2, 3, 0]]))
-        out.append(_Segment(att(starts).inv() * att(starts + HORIZON_S),
-                            Slerp(ts, gyro_attitude(ts, ws)), starts))
+        def att(at, ts=ts, qs=qs):
+            return Rotation.from_quat(slerp(ts, qs, at), scalar_first=True)
+
+        out.append(_Segment(att(starts).inv() * att(starts + HORIZON_S), ts,
+                            gyro_attitude(ts, ws).as_quat(scalar_first=True), starts))
     return out
 
 
@@ -238,10 +246,8 @@ def advance_columns(table: pd.DataFrame, columns: Sequence[str], offset_s: float
             qn = np.full_like(q, np.nan)
             ok = np.all(np.isfinite(q), 1)
             if ok.sum() >= 2 and inside.any():
-                rot = Slerp(ts[ok], Rotation.from_quat(q[ok][:, [1, 2, 3, 0]]))
                 inner = inside & (tq >= ts[ok][0]) & (tq <= ts[ok][-1])
-                qi = rot(tq[inner]).as_quat()[:, [3, 0, 1, 2]]
-                qn[inner] = qi * np.where(qi[:, :1] < 0, -1.0, 1.0)
+                qn[inner] = slerp(ts[ok], q[ok], tq[inner])
             for j, c in enumerate(S.QUATERNION):
                 out.iloc[sl, out.columns.get_loc(c)] = qn[:, j]
     meta = out.attrs.setdefault("spinid", {})

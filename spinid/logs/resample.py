@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from spinid.model.rotations import slerp
+
 Intervals = list[tuple[float, float]]
 
 
@@ -94,38 +96,5 @@ def interp_hold(t_src: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndar
     return values[idx]
 
 
-def continuous_sign(q: np.ndarray) -> np.ndarray:
-    """Flip quaternion signs (in place) so consecutive samples lie in the same hemisphere
-    (the first sample with ``w >= 0``); rotations are unchanged, the series stays smooth."""
-    if q.shape[0] == 0:
-        return q
-    negative = np.concatenate([[q[0, 0] < 0], np.einsum("ij,ij->i", q[1:], q[:-1]) < 0])
-    flip = np.cumsum(negative) % 2 == 1          # odd number of sign changes so far
-    q[flip] *= -1.0
-    return q
-
-
-def interp_slerp(t_src: np.ndarray, q_wxyz: np.ndarray, t: np.ndarray,
-                 block: int = 1 << 16) -> np.ndarray:
-    """Spherical linear interpolation of unit quaternions ``[w, x, y, z]`` (shortest arc,
-    constant angular rate between samples; instants outside ``t_src`` are clamped).
-    Evaluated ``block`` instants at a time to bound temporary memory."""
-    out = np.empty((t.size, 4))
-    for a in range(0, t.size, block):
-        tt = np.clip(t[a:a + block], t_src[0], t_src[-1])
-        i = np.clip(np.searchsorted(t_src, tt, side="right") - 1, 0, t_src.size - 2)
-        u = ((tt - t_src[i]) / (t_src[i + 1] - t_src[i]))[:, None]
-        q0, q1 = q_wxyz[i], q_wxyz[i + 1]
-        dot = np.einsum("ij,ij->i", q0, q1)[:, None]
-        q1 = np.where(dot < 0, -q1, q1)
-        theta = np.arccos(np.clip(np.abs(dot), 0.0, 1.0))
-        sin = np.sin(theta)
-        tiny = sin < 1e-9
-        safe = np.where(tiny, 1.0, sin)
-        q = np.where(tiny, 1.0 - u, np.sin((1.0 - u) * theta) / safe) * q0
-        q += np.where(tiny, u, np.sin(u * theta) / safe) * q1
-        out[a:a + block] = q / np.linalg.norm(q, axis=1, keepdims=True)
-    return continuous_sign(out)
-
-
-INTERPOLATORS = {"linear": interp_linear, "hold": interp_hold, "slerp": interp_slerp}
+#: quaternions by :func:`spinid.model.rotations.slerp` (shortest arc, sign-continuous)
+INTERPOLATORS = {"linear": interp_linear, "hold": interp_hold, "slerp": slerp}

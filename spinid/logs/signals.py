@@ -17,9 +17,9 @@ import numpy as np
 from spinid.errors import LogError
 from spinid.logs.canonical import SIGNALS, TIME_UNITS
 from spinid.logs.profiles import SignalSpec
-from spinid.logs.resample import interp_slerp, mean_period
+from spinid.logs.resample import mean_period
 from spinid.logs.sources.base import TopicData
-from spinid.model.rotations import quat_multiply, rotate_body_to_world, rotmat_to_quat
+from spinid.model.rotations import quat_multiply, rotate_body_to_world, rotmat_to_quat, slerp
 
 _ENU_FROM_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 _FRD_FROM_FLU = np.diag([1.0, -1.0, -1.0])
@@ -261,7 +261,7 @@ def velocity_to_world(vel: Stream, quat: Stream) -> Stream:
         raise EmptySignal(f"{vel.topic}: velocity and attitude do not overlap in time")
     t = vel.t_ns[inside]
     t0 = quat.t_ns[0]
-    q = interp_slerp((quat.t_ns - t0) * 1e-9, quat.values, (t - t0) * 1e-9)
+    q = slerp((quat.t_ns - t0) * 1e-9, quat.values, (t - t0) * 1e-9)
     vel.values = rotate_body_to_world(q, vel.values[inside])
     vel.t_ns = t
     vel.body_frame = False

@@ -24,14 +24,18 @@ from typing import Protocol
 import numpy as np
 import pandas as pd
 from scipy.signal import lfilter
-from scipy.spatial.transform import Rotation, Slerp
 
 from spinid.errors import SpinidError
 from spinid.logs import schema
 from spinid.model import state as S
 from spinid.model.airframe import Airframe
 from spinid.model.allocation import hover_thrusts, require_hoverable
-from spinid.model.rotations import quat_multiply, rotate_body_to_world, rotate_world_to_body
+from spinid.model.rotations import (
+    quat_multiply,
+    rotate_body_to_world,
+    rotate_world_to_body,
+    slerp,
+)
 from spinid.model.state import hover_state, state_size
 from spinid.model.yaw_damping import YawDampingLaw, calibrated_yaw_law
 from spinid.sim import metrics as met
@@ -342,9 +346,7 @@ def _table(streams: dict[str, pd.DataFrame], traj, n: int) -> pd.DataFrame:
     t = imu["t_s"].to_numpy()
     t = t[t <= t_o[-1]]
     quat = odo[["qw", "qx", "qy", "qz"]].to_numpy()
-    slerp = Slerp(t_o, Rotation.from_quat(quat[:, [1, 2, 3, 0]]))
-    q = slerp(t).as_quat()[:, [3, 0, 1, 2]]
-    q *= np.where(q[:, :1] < 0, -1.0, 1.0)
+    q = slerp(t_o, quat, t)
     pos = np.column_stack([np.interp(t, t_o, odo[c]) for c in _cols("pos", "m")])
     v_odo = rotate_body_to_world(quat, odo[_cols("vel_body", "mps")].to_numpy())
     v_w = np.column_stack([np.interp(t, t_o, v_odo[:, i]) for i in range(3)])
