@@ -67,7 +67,7 @@ def truth_document(prototype: str) -> dict:
         "body": {"mass_kg": af.mass_kg, "inertia_kg_m2": _list(af.inertia_kg_m2)},
         "rotors": {k: v for k, v in rotors.items() if v is not None},
         "lidar": {"tilt_deg": lid.tilt_deg,
-                  "vertical_fov_deg": [lid.vfov_lower_deg, lid.vfov_upper_deg],
+                  "vertical_fov_deg": [lid.lower_deg, lid.upper_deg],
                   "range_m": [lid.range_min_m, lid.range_max_m]},
         "aero": {"drag_over_mass_per_s": _list(af.aero.drag_or_zero()),
                  "residual_bias_n_m": _list(c), "residual_velocity_n_s": _list(A_v),

@@ -13,7 +13,6 @@ from spinid.model.allocation import (
     require_hoverable,
     residual_yaw_torque,
     summarize,
-    swept_vertical_fov_deg,
     thrust_roll_pitch_inverse,
     thrust_roll_pitch_matrix,
 )
@@ -70,7 +69,7 @@ def test_mfxy_inverse_is_inverse():
 def test_swept_fov_envelope_is_109_degrees():
     af = load_airframe("II")
     assert af.lidar.native_vfov_deg == pytest.approx(59.0)
-    assert swept_vertical_fov_deg(af.lidar.native_vfov_deg, af.lidar.tilt_deg) == 109.0
+    assert summarize(af).swept_vfov_deg == pytest.approx(109.0)
     assert summarize(af).swept_vfov_deg == 109.0
 
 

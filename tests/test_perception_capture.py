@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from spinid.model.airframe import load_airframe
+from spinid.model.lidar import LidarModel
 from spinid.perception.capture import (
     Mount,
     bearing_plane_depression_deg,
@@ -15,7 +16,6 @@ from spinid.perception.capture import (
     reference_mounts,
 )
 from spinid.perception.scene import GROUND, NO_HIT, Box, Scene, cast_rays, observed_mask, scan
-from spinid.perception.sensor import LidarModel
 from spinid.perception.trajectory import hover_spin
 
 HEIGHT = 1.2

@@ -9,9 +9,9 @@ import pytest
 from scipy.integrate import quad
 
 from spinid.model.airframe import load_airframe
+from spinid.model.lidar import LidarModel, envelope_deg, swept_vfov_deg
 from spinid.model.rotations import quat_from_axis_angle, quat_multiply
 from spinid.perception import fov, perception_metrics
-from spinid.perception.sensor import LidarModel
 from spinid.perception.trajectory import Trajectory, hover_spin
 
 MID360 = LidarModel()            # (-7, 52) deg, 25 deg tilt
@@ -20,21 +20,21 @@ GRID = fov.DirectionGrid(n_el=240, n_az=480)
 
 
 def test_swept_envelope_is_native_plus_two_beta():
-    assert fov.swept_vfov_deg(MID360) == pytest.approx(109.0)
-    assert fov.envelope_deg(MID360) == pytest.approx((-32.0, 77.0))
+    assert swept_vfov_deg(MID360) == pytest.approx(109.0)
+    assert envelope_deg(MID360) == pytest.approx((-32.0, 77.0))
     for beta in (0.0, 10.0, 25.0, 30.0):
         li = LidarModel(tilt_deg=beta)
-        assert fov.swept_vfov_deg(li) == pytest.approx(59.0 + 2 * beta)
+        assert swept_vfov_deg(li) == pytest.approx(59.0 + 2 * beta)
     # clipped at the zenith once theta_u + beta passes 90 deg
-    assert fov.swept_vfov_deg(LidarModel(tilt_deg=45.0)) == pytest.approx(90.0 + 52.0)
+    assert swept_vfov_deg(LidarModel(tilt_deg=45.0)) == pytest.approx(90.0 + 52.0)
 
 
 def test_fixed_references_downward_reach():
     # horizontal reference: 7 deg downward all around, never more
-    assert fov.envelope_deg(HORIZONTAL)[0] == pytest.approx(-7.0)
+    assert envelope_deg(HORIZONTAL)[0] == pytest.approx(-7.0)
     assert fov.omni_band_deg(HORIZONTAL, spinning=False) == pytest.approx((-7.0, 52.0))
     # tilted reference: reaches 32 deg down, but the all-around band starts 18 deg UP
-    assert fov.envelope_deg(MID360)[0] == pytest.approx(-32.0)
+    assert envelope_deg(MID360)[0] == pytest.approx(-32.0)
     assert fov.omni_band_deg(MID360, spinning=False) == pytest.approx((18.0, 27.0))
     e = np.radians([-32.0 + 1e-6, -20.0, 0.0, 17.9])
     # only a forward arc is seen below 18 deg: the covered length is < 2 pi

@@ -49,6 +49,7 @@ import numpy as np
 
 from spinid.errors import AirframeError
 from spinid.model.allocation import allocation_matrix
+from spinid.model.lidar import LidarModel
 from spinid.resources import data_path
 
 PROTOTYPE_DIR = data_path("airframes")
@@ -90,22 +91,6 @@ class AeroCoefficients:
 
 
 @dataclass(frozen=True)
-class Lidar:
-    """Tilted LiDAR mount (paper Sec. III-A, V-B; Livox Mid-360 defaults)."""
-
-    tilt_deg: float = 25.0
-    vfov_lower_deg: float = -7.0
-    vfov_upper_deg: float = 52.0
-    range_min_m: float = 0.1
-    range_max_m: float = 9.0
-
-    @property
-    def native_vfov_deg(self) -> float:
-        """Native vertical field of view ``theta_u - theta_l`` [deg] (59 for the Mid-360)."""
-        return self.vfov_upper_deg - self.vfov_lower_deg
-
-
-@dataclass(frozen=True)
 class Airframe:
     """A multirotor airframe: rigid body, rotors, LiDAR mount and optional aero coefficients.
 
@@ -126,7 +111,7 @@ class Airframe:
     rotor_inertia_kg_m2: float | None = None
     alpha: float | None = None
     front_arm_m: float | None = None
-    lidar: Lidar = field(default_factory=Lidar)
+    lidar: LidarModel = field(default_factory=LidarModel)
     aero: AeroCoefficients = field(default_factory=AeroCoefficients)
     source: str = "<memory>"
 
@@ -277,20 +262,24 @@ def airframe_from_dict(doc: dict, source: str = "<memory>") -> Airframe:
         raise _fail(source, "rotors.layout", f"must be 'tricopter' or 'custom' (got {layout!r})")
 
     lidar_tbl = _table(doc, "lidar", source, required=False)
-    lidar = Lidar()
+    lidar = LidarModel()
     if lidar_tbl:
-        vfov = _array(lidar_tbl.get("vertical_fov_deg", [-7.0, 52.0]), "lidar.vertical_fov_deg",
-                      source, ((2,),))
-        rng = _array(lidar_tbl.get("range_m", [0.1, 9.0]), "lidar.range_m", source, ((2,),))
+        vfov = _array(lidar_tbl.get("vertical_fov_deg", [lidar.lower_deg, lidar.upper_deg]),
+                      "lidar.vertical_fov_deg", source, ((2,),))
+        rng = _array(lidar_tbl.get("range_m", [lidar.range_min_m, lidar.range_max_m]),
+                     "lidar.range_m", source, ((2,),))
         if vfov[0] >= vfov[1]:
             raise _fail(source, "lidar.vertical_fov_deg",
                         "must be [lower, upper] with lower < upper")
         if not 0.0 <= rng[0] < rng[1]:
             raise _fail(source, "lidar.range_m", "must be [min, max] with 0 <= min < max")
         tilt = _number(lidar_tbl, "tilt_deg", source, "lidar", required=False)
-        lidar = Lidar(tilt_deg=25.0 if tilt is None else tilt, vfov_lower_deg=float(vfov[0]),
-                      vfov_upper_deg=float(vfov[1]), range_min_m=float(rng[0]),
-                      range_max_m=float(rng[1]))
+        try:
+            lidar = LidarModel(tilt_deg=lidar.tilt_deg if tilt is None else tilt,
+                               lower_deg=float(vfov[0]), upper_deg=float(vfov[1]),
+                               range_min_m=float(rng[0]), range_max_m=float(rng[1]))
+        except AirframeError as exc:
+            raise _fail(source, "lidar", str(exc)) from None
 
     af = Airframe(
         name=str(doc.get("name", Path(source).stem)),

@@ -1,4 +1,4 @@
-"""Thrust allocation ``M(alpha)`` and the hover equilibrium (paper Sec. III-B, eqs. 1-4).
+"""Thrust allocation ``M(alpha)`` and the hover equilibrium (paper Sec. III-B, eqs. 1-3).
 
 For rotor *i* at body position ``(x_i, y_i, z_i)`` with spin direction ``d_i`` and thrust
 ``f_i`` along ``+z_B``, the body wrench is
@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from spinid.errors import DesignError
+from spinid.model.lidar import swept_vfov_deg
 
 if TYPE_CHECKING:
     from spinid.model.airframe import Airframe
@@ -69,11 +70,6 @@ def normalized_residual_torque(af: Airframe, gravity: float = GRAVITY_MPS2) -> f
     return residual_yaw_torque(af, gravity) / (af.torque_coefficient_m * af.mass_kg * gravity)
 
 
-def swept_vertical_fov_deg(native_fov_deg: float, tilt_deg: float) -> float:
-    """Accumulated vertical envelope over one rotation, ``FoV_native + 2 beta`` (eq. 4)."""
-    return float(native_fov_deg + 2.0 * tilt_deg)
-
-
 @dataclass(frozen=True)
 class AllocationSummary:
     """What ``spinid airframe show`` prints; all derived from the airframe."""
@@ -98,7 +94,7 @@ def summarize(af: Airframe, gravity: float = GRAVITY_MPS2) -> AllocationSummary:
         residual_yaw_torque_n_m=residual_yaw_torque(af, gravity),
         tau_n=normalized_residual_torque(af, gravity),
         cond_m_fxy=float(np.linalg.cond(thrust_roll_pitch_matrix(af))),
-        swept_vfov_deg=swept_vertical_fov_deg(af.lidar.native_vfov_deg, af.lidar.tilt_deg),
+        swept_vfov_deg=swept_vfov_deg(af.lidar),
         hoverable=bool(np.all(f >= af.thrust_min_n) and np.all(f <= af.thrust_max_n)),
     )
 

@@ -7,6 +7,8 @@ All functions accept a single quaternion of shape ``(4,)`` or a stack ``(n, 4)``
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 E3 = np.array([0.0, 0.0, 1.0])
@@ -55,6 +57,12 @@ def quat_to_rotmat(q: np.ndarray) -> np.ndarray:
     """Rotation matrix ``R`` (body -> world) of unit quaternion(s); shape ``(..., 3, 3)``."""
     rows = rotmat_entries(*np.moveaxis(quat_normalize(q), -1, 0))
     return np.stack([np.stack(row, -1) for row in rows], axis=-2)
+
+
+def rot_y(angle_rad: float) -> np.ndarray:
+    """Rotation matrix about the y axis by ``angle_rad`` (x turns towards -z for > 0)."""
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
 def rotmat_to_quat(R: np.ndarray) -> np.ndarray:

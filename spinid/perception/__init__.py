@@ -1,7 +1,7 @@
 """Swept-FoV perception analysis and inspection coverage (paper Secs. III-B, V-B, VI-A, VI-E,
 VII).
 
-* :mod:`~spinid.perception.sensor` — the tilted LiDAR (native bounds, range, mount).
+* :mod:`~spinid.model.lidar` — the tilted LiDAR (native bounds, range, mount; eq. 4).
 * :mod:`~spinid.perception.fov` — swept envelope (eq. 4), ``Omega_eff``, ``S_FoV``, refresh.
 * :mod:`~spinid.perception.scene` — ray casting, line of sight, the observed set.
 * :mod:`~spinid.perception.capture` — the rear-obstacle experiment for the three mounts.
@@ -9,6 +9,7 @@ VII).
 * :mod:`~spinid.perception.coverage` — voxel coverage ``C_3D``, ``C_3m`` and rates.
 """
 
+from spinid.model.lidar import LidarModel, swept_vfov_deg
 from spinid.perception.capture import (
     Capture,
     Mount,
@@ -22,12 +23,10 @@ from spinid.perception.fov import (
     DirectionGrid,
     swept_coverage,
     swept_solid_angle_sr,
-    swept_vfov_deg,
     time_to_fraction_s,
 )
 from spinid.perception.metrics import perception_metrics
 from spinid.perception.scene import Box, Scene, cast_rays, observed_mask, scan
-from spinid.perception.sensor import LidarModel
 from spinid.perception.trajectory import Trajectory, hover_spin, read_trajectory
 
 __all__ = [

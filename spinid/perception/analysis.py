@@ -16,6 +16,7 @@ from spinid.errors import LogError
 from spinid.jsonsafe import json_safe
 from spinid.model.airframe import Airframe
 from spinid.model.allocation import residual_yaw_torque
+from spinid.model.lidar import LidarModel, envelope_deg, swept_vfov_deg
 from spinid.perception import fov
 from spinid.perception.capture import (
     Capture,
@@ -26,7 +27,6 @@ from spinid.perception.capture import (
     reference_mounts,
 )
 from spinid.perception.scene import Box, Scene
-from spinid.perception.sensor import LidarModel
 from spinid.perception.trajectory import Trajectory
 
 #: 1-deg-class equal-area grid for trajectory windows (65 k cells)
@@ -60,12 +60,12 @@ class MountFigures:
 def mount_figures(mount: Mount, fractions: tuple[float, ...]) -> MountFigures:
     """Closed-form figures of ``mount`` (spinning or fixed) and its times to ``fractions``."""
     li, w = mount.lidar, mount.spin_rate_radps
-    lo, hi = fov.envelope_deg(li)
+    lo, hi = envelope_deg(li)
     omega = fov.swept_solid_angle_sr(li) if mount.spinning else fov.native_solid_angle_sr(li)
     return MountFigures(
         name=mount.name, tilt_deg=li.tilt_deg, spin_rate_radps=w, lowest_deg=lo,
         highest_deg=hi, omni_band_deg=fov.omni_band_deg(li, mount.spinning),
-        swept_vfov_deg=fov.swept_vfov_deg(li, mount.spinning),
+        swept_vfov_deg=swept_vfov_deg(li, mount.spinning),
         omega_eff_sr=omega, s_fov=omega / fov.FULL_SPHERE_SR,
         refresh_period_s=2.0 * math.pi / abs(w) if mount.spinning else math.inf,
         time_to_fraction_s={f"{f:g}": fov.time_to_fraction_s(li, w, f) for f in fractions})
@@ -178,7 +178,7 @@ def fov_analysis(airframe: Airframe, spin_rate_radps: float | None = None, *,
             obs.append(ObstacleFigures(box, dep, sector, [caps[m.name][i] for m in mounts]))
     traj = None
     if trajectory is not None:
-        traj = trajectory_figures(trajectory, LidarModel.from_airframe(airframe), fractions,
+        traj = trajectory_figures(trajectory, airframe.lidar, fractions,
                                   start_s=start_s, turns=turns)
     return FovAnalysis(airframe=airframe.name, spin_rate_radps=float(spin_rate_radps),
                        spin_rate_source=source, hover_height_m=hover_height_m, mounts=figs,

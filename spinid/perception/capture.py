@@ -23,8 +23,8 @@ import numpy as np
 
 from spinid.errors import SpinidError
 from spinid.model.airframe import Airframe
+from spinid.model.lidar import LidarModel
 from spinid.perception.scene import Box, Scene, scan
-from spinid.perception.sensor import LidarModel
 from spinid.perception.trajectory import hover_spin
 
 
@@ -46,9 +46,9 @@ def reference_mounts(airframe: Airframe, spin_rate_radps: float) -> tuple[Mount,
     """The paper's comparison (Sec. VI-A): the airframe's tilted LiDAR spinning at
     ``spin_rate_radps``; the same sensor horizontal on a fixed-heading vehicle; the same
     sensor tilted by ``beta`` on a fixed-heading vehicle."""
-    tilted = LidarModel.from_airframe(airframe)
+    tilted = airframe.lidar
     return (Mount("spinning tilted", tilted, float(spin_rate_radps)),
-            Mount("fixed horizontal", LidarModel.from_airframe(airframe, tilt_deg=0.0), 0.0),
+            Mount("fixed horizontal", airframe.lidar.with_tilt(0.0), 0.0),
             Mount("fixed tilted", tilted, 0.0))
 
 

@@ -2,7 +2,7 @@
 
 Closed forms (level body spinning about world z)
 ------------------------------------------------
-With the sensor pitched down by ``beta`` (see :mod:`spinid.perception.sensor`), a body
+With the sensor pitched down by ``beta`` (see :mod:`spinid.model.lidar`), a body
 direction at elevation ``e`` and body azimuth ``a`` has sensor vertical angle
 ``sin theta_S = sin(beta) cos(e) cos(a) + cos(beta) sin(e)``. It is seen when
 ``sin theta_l <= sin theta_S <= sin theta_u``, i.e. when ``cos a`` lies in
@@ -43,24 +43,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from spinid.perception.sensor import LidarModel
+from spinid.model.lidar import LidarModel, envelope_deg
 from spinid.perception.trajectory import Trajectory
 
 FULL_SPHERE_SR = 4.0 * math.pi
 
 
 # ----------------------------------------------------------------- closed forms (level hover)
-
-
-def envelope_deg(lidar: LidarModel) -> tuple[float, float]:
-    """Lowest and highest world elevation [deg] seen at *some* azimuth by a level body:
-    ``theta_l - beta`` and ``theta_u + beta``, clipped at the poles.
-
-    A spinning body sees each of them at every azimuth after one turn; a fixed one only in
-    a sector (its lowest ray looks forward, its highest rearward for ``beta > 0``).
-    """
-    b = abs(lidar.tilt_deg)
-    return max(lidar.lower_deg - b, -90.0), min(lidar.upper_deg + b, 90.0)
 
 
 def omni_band_deg(lidar: LidarModel, spinning: bool) -> tuple[float, float] | None:
@@ -71,15 +60,6 @@ def omni_band_deg(lidar: LidarModel, spinning: bool) -> tuple[float, float] | No
     b = abs(lidar.tilt_deg)
     lo, hi = lidar.lower_deg + b, lidar.upper_deg - b
     return (lo, hi) if lo <= hi else None
-
-
-def swept_vfov_deg(lidar: LidarModel, spinning: bool = True) -> float:
-    """Vertical envelope over one rotation [deg]: ``FoV_native + 2 beta`` (eq. 4), clipped at
-    the poles; the native ``theta_u - theta_l`` for a body that does not turn."""
-    if not spinning:
-        return lidar.native_vfov_deg
-    lo, hi = envelope_deg(lidar)
-    return hi - lo
 
 
 def native_solid_angle_sr(lidar: LidarModel) -> float:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 
 from spinid.model.airframe import Airframe
+from spinid.model.lidar import envelope_deg, swept_vfov_deg
 from spinid.perception import fov
-from spinid.perception.sensor import LidarModel
 
 
 def perception_metrics(airframe: Airframe, spin_rate_radps: float) -> dict:
@@ -37,17 +37,17 @@ def perception_metrics(airframe: Airframe, spin_rate_radps: float) -> dict:
             heading [s] (``inf`` when not spinning): shorter than ``T_s`` because the band
             ``[theta_l + beta, theta_u - beta]`` is seen all around at once.
     """
-    lidar = LidarModel.from_airframe(airframe)
+    lidar = airframe.lidar
     w = abs(float(spin_rate_radps))
     if not math.isfinite(w):
         raise ValueError(f"spin rate must be finite (got {spin_rate_radps})")
     spinning = w > 0.0
-    lo, hi = fov.envelope_deg(lidar) if spinning else (lidar.lower_deg,
+    lo, hi = envelope_deg(lidar) if spinning else (lidar.lower_deg,
                                                                  lidar.upper_deg)
     omega_eff = fov.swept_solid_angle_sr(lidar) if spinning else fov.native_solid_angle_sr(lidar)
     period = 2.0 * math.pi / w if spinning else math.inf
     return {
-        "swept_vfov_deg": fov.swept_vfov_deg(lidar, spinning),
+        "swept_vfov_deg": swept_vfov_deg(lidar, spinning),
         "envelope_lower_deg": lo,
         "envelope_upper_deg": hi,
         "omega_eff_sr": omega_eff,

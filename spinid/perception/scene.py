@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from spinid.perception.sensor import LidarModel
+from spinid.model.lidar import LidarModel
 from spinid.perception.trajectory import Trajectory
 
 NO_HIT = -1      #: hit id of a ray that meets nothing within range

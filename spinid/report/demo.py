@@ -114,7 +114,7 @@ def build(seed: int = 0) -> Report:
 
     rep.section("Perception")
     lidar = airframes["II"].lidar
-    lo, hi = lidar.vfov_lower_deg, lidar.vfov_upper_deg
+    lo, hi = lidar.lower_deg, lidar.upper_deg
     rep.figure(plots.fov_envelope({"horizontal mount": (lo, hi),
                                    "tilted, fixed": (lo - lidar.tilt_deg, hi - lidar.tilt_deg),
                                    "tilted, self-rotating": (lo - lidar.tilt_deg,

@@ -149,8 +149,8 @@ def sweep_report(result: SweepResult, command: list[str] | None = None) -> Repor
     rep.table(lem[cols].set_index("alpha"), caption="Perception figures per alpha.",
               float_fmt="{:.3f}", highlight_min=["refresh_period_s", "t90_s"],
               highlight_max=["coverage_rate_sr_per_s"])
-    rep.figure(plots.fov_envelope({"native (not spinning)": (plan.base.lidar.vfov_lower_deg,
-                                                             plan.base.lidar.vfov_upper_deg),
+    rep.figure(plots.fov_envelope({"native (not spinning)": (plan.base.lidar.lower_deg,
+                                                             plan.base.lidar.upper_deg),
                                    "swept, self-rotating": (float(chosen["envelope_lower_deg"]),
                                                             float(chosen["envelope_upper_deg"]))}),
                caption="Native vs swept vertical field of view.")

@@ -1,4 +1,4 @@
-"""LiDAR sensor model: native vertical bounds, range limits and the tilted mount (Sec. V-B).
+"""The LiDAR model: native vertical bounds, range limits, the tilted mount (Sec. V-B), eq. (4).
 
 Frames
 ------
@@ -17,23 +17,20 @@ at pose ``(p_k, R_k)`` when ``r_min <= |x - p_k| <= R_l`` and
 ``theta_l <= theta_S,k(x) <= theta_u`` with ``u_S = R_BS^T R_k^T (x - p_k)`` — the first two
 conditions of the observed set ``O_n`` (Sec. V-B); line of sight is checked by ray casting in
 :mod:`spinid.perception.scene`. The horizontal field of view is the full 360 deg.
+
+Eq. (4), the vertical envelope accumulated over one rotation, ``FoV_native + 2 beta``, is
+:func:`swept_vfov_deg` (clipped at the poles; 109 deg for the Mid-360 at 25 deg).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from spinid.errors import AirframeError
-from spinid.model.airframe import Airframe
-
-
-def rot_y(angle_rad: float) -> np.ndarray:
-    """Rotation matrix about the y axis by ``angle_rad`` (x turns towards -z for > 0)."""
-    c, s = math.cos(angle_rad), math.sin(angle_rad)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+from spinid.model.rotations import rot_y
 
 
 @dataclass(frozen=True)
@@ -66,14 +63,9 @@ class LidarModel:
         if not -90.0 <= self.tilt_deg <= 90.0:
             raise AirframeError(f"lidar tilt must lie in [-90, 90] deg (got {self.tilt_deg})")
 
-    @classmethod
-    def from_airframe(cls, airframe: Airframe, tilt_deg: float | None = None) -> LidarModel:
-        """The airframe's ``[lidar]`` table, optionally with another tilt (e.g. 0 for a
-        horizontal reference mount)."""
-        li = airframe.lidar
-        return cls(lower_deg=li.vfov_lower_deg, upper_deg=li.vfov_upper_deg,
-                   range_min_m=li.range_min_m, range_max_m=li.range_max_m,
-                   tilt_deg=li.tilt_deg if tilt_deg is None else float(tilt_deg))
+    def with_tilt(self, tilt_deg: float) -> LidarModel:
+        """The same sensor on another mount tilt (e.g. 0 for a horizontal reference)."""
+        return replace(self, tilt_deg=float(tilt_deg))
 
     @property
     def native_vfov_deg(self) -> float:
@@ -105,3 +97,23 @@ class LidarModel:
         E, A = np.meshgrid(el, az, indexing="ij")
         return np.stack([np.cos(E) * np.cos(A), np.cos(E) * np.sin(A), np.sin(E)],
                         axis=-1).reshape(-1, 3)
+
+
+def envelope_deg(lidar: LidarModel) -> tuple[float, float]:
+    """Lowest and highest world elevation [deg] seen at *some* azimuth by a level body:
+    ``theta_l - beta`` and ``theta_u + beta``, clipped at the poles.
+
+    A spinning body sees each of them at every azimuth after one turn; a fixed one only in
+    a sector (its lowest ray looks forward, its highest rearward for ``beta > 0``).
+    """
+    b = abs(lidar.tilt_deg)
+    return max(lidar.lower_deg - b, -90.0), min(lidar.upper_deg + b, 90.0)
+
+
+def swept_vfov_deg(lidar: LidarModel, spinning: bool = True) -> float:
+    """Vertical envelope over one rotation [deg]: ``FoV_native + 2 beta`` (eq. 4), clipped at
+    the poles; the native ``theta_u - theta_l`` for a body that does not turn."""
+    if not spinning:
+        return lidar.native_vfov_deg
+    lo, hi = envelope_deg(lidar)
+    return hi - lo
