@@ -38,7 +38,7 @@ from functools import partial
 import numpy as np
 
 from spinid.errors import IdentificationError
-from spinid.identify.base import r_squared
+from spinid.identify.base import Estimator, r_squared
 from spinid.identify.commands import CommandThrustModel
 from spinid.identify.data import FlightData
 from spinid.identify.regression import fit_linear, lowpass
@@ -187,7 +187,7 @@ class AllocationFit:
         return out
 
 
-class AllocationEstimator:
+class AllocationEstimator(Estimator):
     """Identify ``k_t`` (mode ``"thrust"``) or ``k_t`` and the moment map (``"full"``).
 
     Parameters
@@ -196,38 +196,60 @@ class AllocationEstimator:
         Mass and inertia are used; geometry/``k_t`` only in mode ``"thrust"`` (geometry kept).
     mode : {"thrust", "full"}
     uncertainty : {"hac", "bootstrap"}
+
+    Attributes (after fit): ``result_`` (:class:`AllocationFit`), ``fit_`` (the thrust-
+    coefficient regression of the body z specific force that :meth:`predict` evaluates).
     """
 
     def __init__(self, airframe: Airframe, mode: str = "full", uncertainty: str = "hac",
                  seed: int = 0, prefilter_hz: float = 2.0):
         if mode not in ("thrust", "full"):
             raise ValueError(f"mode must be 'thrust' or 'full' (got {mode!r})")
-        self.airframe, self.mode, self.uncertainty, self.seed = airframe, mode, uncertainty, seed
+        super().__init__(airframe)
+        self.mode, self.uncertainty, self.seed = mode, uncertainty, seed
         self.prefilter_hz = prefilter_hz
 
-    def fit(self, data: FlightData, mask: np.ndarray | None = None) -> AllocationFit:
-        """Fit on the samples of ``data`` selected by ``mask`` (airborne ones, typically)."""
-        af = self.airframe
+    def _thrust_regressors(self, data: FlightData) -> np.ndarray:
+        """``[sum varpi^2 / m, -v_B,z]`` per sample (the z-force model's columns)."""
         rs = data.require("rotor_speed", "allocation identification")
+        return np.column_stack([(rs**2).sum(1) / self.airframe.mass_kg, -data.v_body[:, 2]])
+
+    def target(self, data) -> np.ndarray:
+        """Body z specific force ``e3 . R^T (p_ddot + g e3)`` [m/s^2] (n,)."""
+        data = self._data(data)
         acc = data.require("acc_world", "the thrust coefficient from the z force")
+        return rotate_world_to_body(data.q, acc + GRAVITY_MPS2 * E3)[:, 2]
+
+    def predict(self, data) -> np.ndarray:
+        """``k_t sum varpi^2 / m - d_z v_B,z`` [m/s^2] with the fitted coefficients (n,)."""
+        self._check_fitted()
+        return self._thrust_regressors(self._data(data)) @ self.fit_.coef[:, 0]
+
+    def fit(self, data, mask: np.ndarray | None = None) -> AllocationEstimator:
+        """Fit on the samples of ``data`` selected by ``mask`` (airborne ones, typically)."""
+        data = self._data(data)
+        af = self.airframe
+        sq = data.require("rotor_speed", "allocation identification")**2
+        sf_z = self.target(data)
         mask = np.ones(data.n, bool) if mask is None else mask
-        sq = rs**2
-        sf_z = rotate_world_to_body(data.q, acc + GRAVITY_MPS2 * E3)[:, 2]
         ok = mask & np.isfinite(sf_z) & np.all(np.isfinite(sq), 1) & np.isfinite(data.v_body[:, 2])
         if ok.sum() < 50:
             raise IdentificationError(f"{data.source}: too few usable samples ({ok.sum()}) to "
                                       "identify the thrust coefficient")
-        X = np.column_stack([sq.sum(1) / af.mass_kg, -data.v_body[:, 2]])[ok]
-        kfit = fit_linear(X, sf_z[ok], segments=data.segment[ok], uncertainty=self.uncertainty,
+        kfit = fit_linear(self._thrust_regressors(data)[ok], sf_z[ok],
+                          segments=data.segment[ok], uncertainty=self.uncertainty,
                           seed=self.seed)
         kt, kt_se = float(kfit.coef[0, 0]), float(kfit.stderr[0, 0])
         if not kt > 0:
             raise IdentificationError(f"{data.source}: identified thrust coefficient {kt:.3g} "
                                       "is not positive (rotor speeds do not explain the z force)")
+        self.fit_ = kfit
         if self.mode == "thrust":
-            return AllocationFit(AllocationModel.from_airframe(af, kt), kt_se, None, None, None,
-                                 None, None, kfit.uncertainty)
-        return self._moment_map(data, ok, kt, kt_se)
+            self.result_ = AllocationFit(AllocationModel.from_airframe(af, kt), kt_se, None,
+                                         None, None, None, None, kfit.uncertainty)
+        else:
+            self.result_ = self._moment_map(data, ok, kt, kt_se)
+        return self
 
     def _moment_map(self, data: FlightData, ok, kt: float, kt_se: float) -> AllocationFit:
         af = self.airframe

@@ -304,7 +304,7 @@ def _allocation(data: FlightData, usable: np.ndarray, airframe: Airframe,
             alloc = AllocationModel.from_airframe(airframe)
         else:
             alloc_fit = AllocationEstimator(airframe, mode, options.uncertainty,
-                                            options.seed).fit(data, usable)
+                                            options.seed).fit(data, usable).result_
             alloc = alloc_fit.model
             if mode == "full":
                 warns += check_identified_map(alloc_fit, airframe)

@@ -25,10 +25,12 @@ import numpy as np
 import pandas as pd
 
 from spinid.errors import IdentificationError
+from spinid.identify.base import Estimator
 from spinid.identify.data import table_source
 from spinid.identify.excitation import airborne
 from spinid.identify.regression import segment_slices
 from spinid.logs import schema as S
+from spinid.model.airframe import Airframe
 from spinid.model.rotations import quat_to_rotmat
 
 
@@ -154,28 +156,41 @@ def estimate_spin_rate(table: pd.DataFrame, window: tuple[float, float] | None =
     return _result(t, wz, best[1])
 
 
-class SpinRateEstimator:
-    """Estimator face of :func:`estimate_spin_rate` (fit / predict / score).
+class SpinRateEstimator(Estimator):
+    """Estimator face of :func:`estimate_spin_rate` (fit / predict / target / score).
 
-    ``predict`` returns the steady rate for every sample of a table; ``score`` compares it with
-    the steady rate of another (held-out) hover log: ``-|Omega_bar - Omega_bar_table|``
-    [rad/s], so higher is better and 0 is perfect agreement.
+    ``data`` is one canonical hover table (the steady-hover window search needs its columns).
+    ``predict`` returns the steady rate for every sample, ``target`` the measured ``omega_z``;
+    ``score`` compares the steady rate with that of another (held-out) hover log:
+    ``-|Omega_bar - Omega_bar_table|`` [rad/s], so higher is better and 0 is perfect agreement.
+
+    Attributes (after fit): ``result_`` (:class:`SpinRateResult`).
     """
 
-    def __init__(self, window: tuple[float, float] | None = None, window_s: float = 12.0,
+    def __init__(self, airframe: Airframe | None = None,
+                 window: tuple[float, float] | None = None, window_s: float = 12.0,
                  **criteria):
+        super().__init__(airframe)
         self.window, self.window_s, self.criteria = window, window_s, criteria
 
-    def fit(self, table: pd.DataFrame) -> SpinRateEstimator:
-        """Find the window and estimate ``Omega_z_bar``, ``sigma``, ``T_s``."""
+    def fit(self, data: pd.DataFrame, mask: np.ndarray | None = None) -> SpinRateEstimator:
+        """Find the window and estimate ``Omega_z_bar``, ``sigma``, ``T_s`` (rows selected by
+        ``mask``, all by default)."""
+        table = data if mask is None else data[np.asarray(mask, bool)]
         self.result_ = estimate_spin_rate(table, self.window, self.window_s, **self.criteria)
         return self
 
-    def predict(self, table: pd.DataFrame) -> np.ndarray:
+    def predict(self, data: pd.DataFrame) -> np.ndarray:
         """``Omega_z_bar`` per sample [rad/s]."""
-        return np.full(len(table), self.result_.omega_z_mean_radps)
+        if not hasattr(self, "result_"):
+            raise RuntimeError("SpinRateEstimator is not fitted yet; call fit() first")
+        return np.full(len(data), self.result_.omega_z_mean_radps)
 
-    def score(self, table: pd.DataFrame) -> float:
-        """``-|Omega_bar - Omega_bar(table)|`` with ``table``'s own steady-hover window."""
-        other = estimate_spin_rate(table, None, self.window_s, **self.criteria)
-        return -abs(self.result_.omega_z_mean_radps - other.omega_z_mean_radps)
+    def target(self, data: pd.DataFrame) -> np.ndarray:
+        """Measured ``omega_z`` per sample [rad/s]."""
+        return data[S.ANGULAR_RATE[2]].to_numpy(dtype=float)
+
+    def score(self, data: pd.DataFrame) -> float:
+        """``-|Omega_bar - Omega_bar(table)|`` with ``data``'s own steady-hover window."""
+        other = estimate_spin_rate(data, None, self.window_s, **self.criteria)
+        return -abs(self.predict(data[:1])[0] - other.omega_z_mean_radps)
