@@ -1,9 +1,11 @@
+import casadi as ca
 import numpy as np
 import pytest
 
 from spinid.model import dynamics as dyn
 from spinid.model.airframe import load_airframe
 from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix, hover_thrusts
+from spinid.model.rhs import motor_lag, quat_rate
 from spinid.model.rotations import (
     quat_from_axis_angle,
     quat_multiply,
@@ -88,8 +90,10 @@ def test_quaternion_kinematics_preserve_norm_and_match_exact_rotation():
     assert min(np.abs(q - exact).max(), np.abs(q + exact).max()) < 1e-9
     # the derivative of eq. (6) is tangent: d|q|^2/dt = 2 q . q_dot = 0
     qs = quat_normalize(np.random.default_rng(2).normal(size=(10, 4)))
-    qd = dyn.quaternion_derivative(qs, np.random.default_rng(3).normal(size=(10, 3)))
-    np.testing.assert_allclose(np.sum(qs * qd, axis=1), 0.0, atol=1e-14)
+    q_sym, w_sym = ca.SX.sym("q", 4), ca.SX.sym("w", 3)
+    rate = ca.Function("q_dot", [q_sym, w_sym], [quat_rate(q_sym, w_sym)])
+    for qi, wi in zip(qs, np.random.default_rng(3).normal(size=(10, 3)), strict=True):
+        assert abs(qi @ np.asarray(rate(qi, wi)).ravel()) < 1e-14
 
 
 def test_rotmat_quat_round_trip_and_hamilton_product():
@@ -103,4 +107,4 @@ def test_rotmat_quat_round_trip_and_hamilton_product():
 
 
 def test_motor_lag():
-    assert dyn.motor_lag_derivative(1.0, 3.0, 0.02) == pytest.approx(100.0)
+    assert motor_lag(1.0, 3.0, 0.02) == pytest.approx(100.0)

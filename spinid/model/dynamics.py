@@ -1,4 +1,4 @@
-"""Self-rotating flight dynamics, eqs. (5)-(8) and (11): the one source of truth.
+"""Vectorised numpy terms of eqs. (1), (5), (7)-(10) for identification and validation.
 
 Every function is vectorised over a leading sample axis: vectors are ``(n, 3)`` (or
 ``(3,)``), quaternions ``(n, 4)`` Hamilton ``[w, x, y, z]`` body -> world, rotor arrays
@@ -82,13 +82,6 @@ def drag_residual(q: np.ndarray, accel_world: np.ndarray, thrust_n: np.ndarray, 
         q, np.asarray(accel_world) + gravity * E3)
 
 
-def quaternion_derivative(q: np.ndarray, omega_body: np.ndarray) -> np.ndarray:
-    """Quaternion kinematics of eq. (6): ``q_dot = 1/2 q ⊗ [0, omega]``."""
-    omega_body = np.asarray(omega_body, dtype=float)
-    pure = np.concatenate([np.zeros(omega_body.shape[:-1] + (1,)), omega_body], axis=-1)
-    return 0.5 * quat_multiply(q, pure)
-
-
 def quaternion_step(q: np.ndarray, omega_body: np.ndarray, dt: float) -> np.ndarray:
     """Exact integration of eq. (6) for constant ``omega`` over ``dt``: ``q ⊗ exp(omega dt/2)``.
 
@@ -149,9 +142,3 @@ def rotational_residual(omega_body: np.ndarray, omega_dot_body: np.ndarray, tau:
     omega``; equals ``tau_aero`` under eq. (7)."""
     return (np.asarray(tau) + tau_ip - np.asarray(omega_dot_body) @ np.asarray(inertia).T
             - gyroscopic_moment(omega_body, inertia))
-
-
-def motor_lag_derivative(thrust_n: np.ndarray, command_n: np.ndarray,
-                         time_constant_s: float) -> np.ndarray:
-    """First-order rotor response of eq. (11): ``f_dot = (u - f) / tau_m``."""
-    return (np.asarray(command_n) - np.asarray(thrust_n)) / time_constant_s

@@ -28,7 +28,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import casadi as ca
-import numpy as np
 
 from spinid.model import state as S
 from spinid.model.dynamics import rotor_speed_from_thrust, rotor_speed_rate
@@ -188,10 +187,3 @@ def numeric_rhs(terms_of: Callable[[ca.SX], ModelTerms], n_params: int, n_rotors
     p = ca.SX.sym("p", n_params)
     xd, sf = rhs(x, u, terms_of(p), n_rotors, Environment(wind, force, moment, eff))
     return ca.Function(name, [x, u, wind, force, moment, eff, p], [xd, sf])
-
-
-def evaluate(fn: ca.Function, *args) -> tuple[np.ndarray, ...]:
-    """Outputs of a casadi Function as flat numpy arrays."""
-    out = fn(*args)
-    out = out if isinstance(out, tuple | list) else (out,)
-    return tuple(np.asarray(o, dtype=float).ravel() for o in out)
