@@ -1,4 +1,4 @@
-"""Self-rotating flight dynamics, eqs. (5)-(8) and (11): the one source of truth.
+"""Vectorised numpy terms of eqs. (1), (5), (7)-(10) for identification and validation.
 
 Every function is vectorised over a leading sample axis: vectors are ``(n, 3)`` (or
 ``(3,)``), quaternions ``(n, 4)`` Hamilton ``[w, x, y, z]`` body -> world, rotor arrays
@@ -21,10 +21,28 @@ from spinid.model.rotations import (
     rotate_world_to_body,
 )
 
+#: lower limit [N] of the thrust a rotor speed is computed from (:func:`rotor_speed_from_thrust`):
+#: keeps ``sqrt(f / k_t)`` and the ``1 / varpi`` of its rate finite when a thrust reaches zero.
+#: 1 mN is the airframe's default ``thrust_min_n``, so inside the thrust bounds it never acts.
+THRUST_FLOOR_N = 1e-3
+
 
 def rotor_thrusts_from_speeds(rotor_speeds_radps: np.ndarray, k_t: float) -> np.ndarray:
     """``f_i = k_t varpi_i^2`` [N] (Sec. III-B)."""
     return k_t * np.square(rotor_speeds_radps)
+
+
+def rotor_speed_from_thrust(thrust_n, k_t, xp=np):
+    """``varpi_i = sqrt(max(f_i, THRUST_FLOOR_N) / k_t)`` [rad/s], the inverse of
+    :func:`rotor_thrusts_from_speeds` (Sec. III-B). ``xp`` is ``numpy`` or ``casadi`` (both
+    spell ``sqrt`` and ``fmax``), so the truth plant, the NMPC and the sensors share it."""
+    return xp.sqrt(xp.fmax(thrust_n, THRUST_FLOOR_N) / k_t)
+
+
+def rotor_speed_rate(thrust_rate_n_s, speed_radps, k_t):
+    """``varpi_dot = f_dot / (2 k_t varpi)`` [rad/s^2], the rate of
+    :func:`rotor_speed_from_thrust` (numpy or casadi)."""
+    return thrust_rate_n_s / (2.0 * k_t * speed_radps)
 
 
 def body_wrench(allocation: np.ndarray, thrusts_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -62,13 +80,6 @@ def drag_residual(q: np.ndarray, accel_world: np.ndarray, thrust_n: np.ndarray, 
     thrust_n = np.asarray(thrust_n, dtype=float)
     return thrust_n[..., None] / mass_kg * E3 - rotate_world_to_body(
         q, np.asarray(accel_world) + gravity * E3)
-
-
-def quaternion_derivative(q: np.ndarray, omega_body: np.ndarray) -> np.ndarray:
-    """Quaternion kinematics of eq. (6): ``q_dot = 1/2 q ⊗ [0, omega]``."""
-    omega_body = np.asarray(omega_body, dtype=float)
-    pure = np.concatenate([np.zeros(omega_body.shape[:-1] + (1,)), omega_body], axis=-1)
-    return 0.5 * quat_multiply(q, pure)
 
 
 def quaternion_step(q: np.ndarray, omega_body: np.ndarray, dt: float) -> np.ndarray:
@@ -131,12 +142,6 @@ def rotational_residual(omega_body: np.ndarray, omega_dot_body: np.ndarray, tau:
     omega``; equals ``tau_aero`` under eq. (7)."""
     return (np.asarray(tau) + tau_ip - np.asarray(omega_dot_body) @ np.asarray(inertia).T
             - gyroscopic_moment(omega_body, inertia))
-
-
-def motor_lag_derivative(thrust_n: np.ndarray, command_n: np.ndarray,
-                         time_constant_s: float) -> np.ndarray:
-    """First-order rotor response of eq. (11): ``f_dot = (u - f) / tau_m``."""
-    return (np.asarray(command_n) - np.asarray(thrust_n)) / time_constant_s
 
 
 def body_point_kinematics(position_w: np.ndarray, q: np.ndarray, v_world: np.ndarray,

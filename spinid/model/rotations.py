@@ -7,6 +7,8 @@ All functions accept a single quaternion of shape ``(4,)`` or a stack ``(n, 4)``
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 E3 = np.array([0.0, 0.0, 1.0])
@@ -18,21 +20,31 @@ def quat_normalize(q: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
+def hamilton(a, b) -> tuple:
+    """Components of the Hamilton product ``a ⊗ b`` of two ``(w, x, y, z)`` component
+    sequences; plain arithmetic, so the one formula serves numpy arrays and casadi
+    expressions (:mod:`spinid.model.rhs`)."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw)
+
+
+def rotmat_entries(w, x, y, z) -> tuple:
+    """Rows of ``R(q)`` (body -> world) of a unit quaternion's components; plain arithmetic,
+    shared by the numpy :func:`quat_to_rotmat` and the casadi :func:`spinid.model.rhs.rotmat`."""
+    return ((1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+            (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+            (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)))
+
+
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product ``a ⊗ b`` (row-wise, broadcasting)."""
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
+    return np.stack(hamilton(np.moveaxis(a, -1, 0), np.moveaxis(b, -1, 0)), axis=-1)
 
 
 def quat_conjugate(q: np.ndarray) -> np.ndarray:
@@ -43,15 +55,14 @@ def quat_conjugate(q: np.ndarray) -> np.ndarray:
 
 def quat_to_rotmat(q: np.ndarray) -> np.ndarray:
     """Rotation matrix ``R`` (body -> world) of unit quaternion(s); shape ``(..., 3, 3)``."""
-    w, x, y, z = np.moveaxis(quat_normalize(q), -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        axis=-2,
-    )
+    rows = rotmat_entries(*np.moveaxis(quat_normalize(q), -1, 0))
+    return np.stack([np.stack(row, -1) for row in rows], axis=-2)
+
+
+def rot_y(angle_rad: float) -> np.ndarray:
+    """Rotation matrix about the y axis by ``angle_rad`` (x turns towards -z for > 0)."""
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
 def rotmat_to_quat(R: np.ndarray) -> np.ndarray:
@@ -100,3 +111,40 @@ def yaw_of(q: np.ndarray) -> np.ndarray:
     """Heading angle [rad] of the body x axis projected on the world xy plane."""
     R = quat_to_rotmat(q)
     return np.arctan2(R[..., 1, 0], R[..., 0, 0])
+
+
+def continuous_sign(q: np.ndarray) -> np.ndarray:
+    """Flip quaternion signs (in place) so consecutive samples lie in the same hemisphere
+    (the first sample with ``w >= 0``); rotations are unchanged, the series stays smooth."""
+    if q.shape[0] == 0:
+        return q
+    negative = np.concatenate([[q[0, 0] < 0], np.einsum("ij,ij->i", q[1:], q[:-1]) < 0])
+    flip = np.cumsum(negative) % 2 == 1          # odd number of sign changes so far
+    q[flip] *= -1.0
+    return q
+
+
+def slerp(t_src: np.ndarray, q_wxyz: np.ndarray, t: np.ndarray,
+          block: int = 1 << 16) -> np.ndarray:
+    """Spherical linear interpolation of unit quaternions ``[w, x, y, z]`` sampled at sorted
+    ``t_src`` onto ``t`` (shortest arc, constant angular rate between samples; instants outside
+    ``t_src`` are clamped). The one sign convention: the result is sign-continuous with its
+    first sample at ``w >= 0`` (:func:`continuous_sign`). Evaluated ``block`` instants at a
+    time to bound temporary memory."""
+    t = np.asarray(t, dtype=float)
+    out = np.empty((t.size, 4))
+    for a in range(0, t.size, block):
+        tt = np.clip(t[a:a + block], t_src[0], t_src[-1])
+        i = np.clip(np.searchsorted(t_src, tt, side="right") - 1, 0, t_src.size - 2)
+        u = ((tt - t_src[i]) / (t_src[i + 1] - t_src[i]))[:, None]
+        q0, q1 = q_wxyz[i], q_wxyz[i + 1]
+        dot = np.einsum("ij,ij->i", q0, q1)[:, None]
+        q1 = np.where(dot < 0, -q1, q1)
+        theta = np.arccos(np.clip(np.abs(dot), 0.0, 1.0))
+        sin = np.sin(theta)
+        tiny = sin < 1e-9
+        safe = np.where(tiny, 1.0, sin)
+        q = np.where(tiny, 1.0 - u, np.sin((1.0 - u) * theta) / safe) * q0
+        q += np.where(tiny, u, np.sin(u * theta) / safe) * q1
+        out[a:a + block] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    return continuous_sign(out)
