@@ -1,7 +1,9 @@
 """Atomic file output: write a temporary sibling, fsync, then ``os.replace`` it into place.
 
 Every command's outputs (tables, params, logs, reports, CSVs) go through here, so a failure
-never leaves a half-written file and an existing file is only ever replaced whole.
+never leaves a half-written file and an existing file is only ever replaced whole. An OS
+error while writing (read-only directory, full disk, file-size limit, name too long) becomes
+one :class:`~spinid.errors.OutputError` line naming the destination and the cause.
 """
 
 from __future__ import annotations
@@ -11,6 +13,27 @@ import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+
+from spinid.errors import OutputError
+
+#: characters of the destination name kept in the temporary name (NAME_MAX: 255 bytes)
+_PREFIX_CHARS = 50
+
+
+def os_cause(exc: BaseException) -> OSError | None:
+    """The :class:`OSError` that ``exc`` is or was raised from (libraries wrap them)."""
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, OSError):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+def write_error(dest: str | os.PathLike, exc: OSError) -> OutputError:
+    """One-line error for an OS failure writing ``dest``."""
+    return OutputError(f"{dest}: cannot write ({exc.strerror or exc})")
 
 
 @contextmanager
@@ -28,7 +51,14 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
         Destination file; its parent directory must exist.
     """
     dest = Path(path)
-    fd, tmp_name = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.name}.", suffix=".tmp")
+    if len(os.fsencode(dest.name)) > 255:
+        raise OutputError(f"{dest}: cannot write (File name too long: "
+                          f"{len(os.fsencode(dest.name))} bytes, the limit is 255)")
+    try:
+        fd, tmp_name = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.name[:_PREFIX_CHARS]}.",
+                                        suffix=".tmp")
+    except OSError as exc:
+        raise write_error(dest, exc) from None
     os.close(fd)
     tmp = Path(tmp_name)
     try:
@@ -37,8 +67,11 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
             os.fsync(fh.fileno())
         os.chmod(tmp, 0o644)
         os.replace(tmp, dest)
-    except BaseException:
+    except BaseException as exc:
         tmp.unlink(missing_ok=True)
+        cause = os_cause(exc) if isinstance(exc, Exception) else None
+        if cause is not None and not isinstance(exc, OutputError):
+            raise write_error(dest, cause) from None
         raise
 
 

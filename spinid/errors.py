@@ -25,3 +25,17 @@ class IdentificationError(SpinidError):
 
 class DesignError(SpinidError):
     """A design/sweep request is invalid (e.g. an alpha that cannot hover)."""
+
+
+class OutputError(SpinidError):
+    """An output cannot be written (read-only directory, full disk, name too long, ...)."""
+
+
+class ResourceError(SpinidError):
+    """A request would exceed a stated bound (memory, duration, run count)."""
+
+
+class SimulationError(SpinidError):
+    """A simulated flight diverged (exit 3: the inputs were valid, the flight was not)."""
+
+    exit_code = 3

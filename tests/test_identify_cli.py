@@ -124,7 +124,7 @@ def test_bad_inputs_are_one_line_errors(flights, capsys, tmp_path):
                          "--window", "x")
     assert "expected t0:t1" in err
     err = one_line_error(capsys, "fit", "logs", a, "--airframe", af, "-o", a)
-    assert "overwrite an input" in err
+    assert "would overwrite the input log" in err
     err = one_line_error(capsys, "fit", "logs", a, "--airframe", af, "-o", out, "--loss", "l1")
     assert "--loss must be one of ols, huber" in err
     err = one_line_error(capsys, "validate", "held-out", c, "--airframe", af, "--params",

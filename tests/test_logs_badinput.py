@@ -349,4 +349,4 @@ def test_inputs_are_opened_read_only_and_unchanged(capsys, flight, tmp_path):
         for f in files:
             os.chmod(f, 0o644)
     rc, _out, err = cli(capsys, bag, "-o", bag)
-    assert rc == 2 and "output would overwrite an input log" in err
+    assert rc == 2 and "would overwrite the input log" in err

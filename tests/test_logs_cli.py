@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 
 import pytest
 from test_logs_synth import Flight, sim_bag, write_neurobem_csv
@@ -69,4 +70,7 @@ def test_ingest_with_profile_and_progress_bar(capsys, tmp_path, monkeypatch):
     monkeypatch.setattr(base, "PROGRESS_MIN_BYTES", 0)
     bag = sim_bag(tmp_path, Flight(duration_s=1.0), "mcap", "small")
     assert main(["ingest", str(bag), "-o", str(tmp_path / "s.parquet")]) == 0
-    assert "msg" in capsys.readouterr().err                 # tqdm bar on stderr
+    assert capsys.readouterr().err == ""                    # stderr is no terminal: no bar
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    assert main(["ingest", str(bag), "-o", str(tmp_path / "s.parquet")]) == 0
+    assert "msg" in capsys.readouterr().err                 # tqdm bar on a terminal

@@ -8,6 +8,7 @@ import pytest
 from matplotlib.figure import Figure
 
 from spinid import atomic
+from spinid.errors import OutputError
 from spinid.report import Report
 
 
@@ -47,7 +48,7 @@ def test_failure_mid_write_leaves_previous_file(tmp_path, monkeypatch):
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(atomic.os, "fsync", failing_fsync)
-    with pytest.raises(OSError, match="No space left"):
+    with pytest.raises(OutputError, match=r"r\.html: cannot write \(No space left"):
         _report("new").write(out)
     assert len(seen["tmp"]) == 1  # the failure really happened mid-write
     assert out.read_bytes() == old
@@ -61,7 +62,7 @@ def test_failure_mid_write_leaves_no_file(tmp_path, monkeypatch):
         raise OSError(18, "Invalid cross-device link")
 
     monkeypatch.setattr(atomic.os, "replace", failing_replace)
-    with pytest.raises(OSError, match="cross-device"):
+    with pytest.raises(OutputError, match=r"r\.html: cannot write \(Invalid cross-device"):
         _report("new").write(out)
     assert _listing(tmp_path) == []
 
@@ -89,7 +90,7 @@ def test_failure_while_writing_bytes(tmp_path, monkeypatch):
             raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(atomic.os, "fdopen", lambda fd, mode: Truncating(real_fdopen(fd, mode)))
-    with pytest.raises(OSError):
+    with pytest.raises(OutputError, match="No space left"):
         _report("new").write(out)
     assert out.read_bytes() == old
     assert _listing(tmp_path) == ["r.html"]

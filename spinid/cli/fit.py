@@ -15,7 +15,8 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from spinid.errors import IdentificationError, LogError
+from spinid.cli.guard import guarded
+from spinid.errors import IdentificationError
 from spinid.jsonsafe import json_safe
 
 fit_app = typer.Typer(help="Identify model parameters (paper Sec. IV-B).", no_args_is_help=True)
@@ -38,6 +39,8 @@ TimeOffsetOpt = Annotated[str, typer.Option(
     "(estimate and compensate), off, or seconds (e.g. 0.004).")]
 ReportOpt = Annotated[Path | None, typer.Option("--report", help="Write an HTML report.")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
+#: the parameters of fit/validate that name files read (spinid.cli.guard)
+_LOG_INPUTS = ("logs", "airframe", "profile", "topics", "msg_dir")
 
 
 def register(app: typer.Typer) -> None:
@@ -62,11 +65,6 @@ def _read(paths: list[Path], profile, topics, msg_dirs, rate) -> list:
             tables.append(read_log(p, profile=profile, topic_map=topics, msg_dirs=msg_dirs or (),
                                    rate_hz=rate))
     return tables
-
-
-def _guard_output(output: Path | None, inputs: list[Path]) -> None:
-    if output is not None and output.resolve() in {p.resolve() for p in inputs}:
-        raise LogError(f"{output}: output would overwrite an input log")
 
 
 def _parse_window(text: str | None) -> tuple[float, float] | None:
@@ -102,6 +100,7 @@ def _fmt(value, stderr) -> str:
 
 
 @fit_app.command("logs")
+@guarded(inputs=_LOG_INPUTS, outputs=("output", "report"), distinct=("logs",))
 def fit_logs_cmd(
     logs: Logs,
     airframe: AirframeOpt,
@@ -153,7 +152,6 @@ def fit_logs_cmd(
             raise IdentificationError(f"{name} must be one of {', '.join(allowed)} "
                                       f"(got {val!r})")
     offset = _parse_time_offset(time_offset)
-    _guard_output(output, logs)
     af = load_airframe(airframe)
     opts = FitOptions(drag_structure=drag, nonnegative_drag=nonneg_drag, loss=loss,
                       uncertainty=uncertainty, allocation=allocation, select=select,
@@ -236,6 +234,7 @@ def fit_bench_cmd(
 
 
 @fit_app.command("motor")
+@guarded(inputs=_LOG_INPUTS, distinct=("logs",))
 def fit_motor_cmd(logs: Logs, airframe: AirframeOpt, profile: Profile = None,
                   topics: Topics = None, msg_dir: MsgDirs = None, rate: Rate = None,
                   as_json: JsonOpt = False) -> None:
@@ -257,6 +256,7 @@ def fit_motor_cmd(logs: Logs, airframe: AirframeOpt, profile: Profile = None,
 
 
 @validate_app.command("held-out")
+@guarded(inputs=(*_LOG_INPUTS, "params"), outputs=("output", "report"), distinct=("logs",))
 def held_out_cmd(
     logs: Logs,
     airframe: AirframeOpt,
@@ -283,10 +283,14 @@ def held_out_cmd(
     from spinid.validate import held_out
 
     offset = _parse_time_offset(time_offset)
-    _guard_output(output, logs)
     af = load_airframe(airframe, params)
-    res = held_out(_read(logs, profile, topics, msg_dir, rate), af, read_allocation(params),
-                   time_offset=offset)
+    tables = _read(logs, profile, topics, msg_dir, rate)
+    with np.errstate(over="ignore", invalid="ignore"):     # overflow is reported below
+        res = held_out(tables, af, read_allocation(params), time_offset=offset)
+    bad = res.non_finite()
+    if bad:
+        raise IdentificationError(f"{params}: the model's predictions overflow on the held-out "
+                                  f"logs (RMSE of {', '.join(bad)} not finite); nothing written")
     if output is not None:
         res.write_csv(output)
     if report is not None:

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from spinid.errors import LogError
+from spinid.cli.guard import guarded
 
 MSG_DIR_HELP = "Directory of extra .msg definitions laid out as <pkg>/msg/<Name>.msg."
 
@@ -45,6 +46,8 @@ def inspect(
     typer.echo(json.dumps(report.to_dict(), indent=2) if as_json else report.to_text())
 
 
+@guarded(inputs=("logs", "profile", "topics", "msg_dir"), outputs=("output",),
+         distinct=("logs",))
 def ingest(
     logs: Annotated[list[Path], typer.Argument(help="Log files or ROS 2 bag directories.")],
     output: Annotated[Path, typer.Option("-o", "--output", help="Parquet table to write.")],
@@ -61,13 +64,10 @@ def ingest(
     """Read logs into one canonical flight table (Parquet, metadata in the file)."""
     from spinid.logs import concat_tables, read_log, write_table
 
-    resolved = {p.resolve() for p in logs}
-    if output.resolve() in resolved:
-        raise LogError(f"{output}: output would overwrite an input log")
     tables = []
     for log in logs:
         df = read_log(log, profile=profile, topic_map=topics, msg_dirs=msg_dir or (), rate_hz=rate,
-                      progress=True)
+                      progress=sys.stderr is not None and sys.stderr.isatty())
         _warn(df.attrs["spinid"]["warnings"])
         tables.append(df)
     table = concat_tables(tables)

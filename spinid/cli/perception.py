@@ -9,6 +9,7 @@ from typing import Annotated
 
 import typer
 
+from spinid.cli.guard import guarded
 from spinid.errors import SpinidError
 
 
@@ -24,6 +25,7 @@ def _num(x, fmt: str = "{:.3f}", unit: str = "") -> str:
     return fmt.format(x) + unit
 
 
+@guarded(inputs=("airframe", "trajectory"), outputs=("report",))
 def fov(
     airframe: Annotated[str, typer.Option("--airframe", "-a",
                                           help="Airframe TOML, or I/II/III.")],
@@ -121,6 +123,7 @@ def fov(
     typer.echo("\n".join(lines))
 
 
+@guarded(inputs=("runs", "trajectory"), outputs=("report",), distinct=("runs", "trajectory"))
 def coverage(
     runs: Annotated[list[Path], typer.Argument(
         help="Runs: .ply/.pcd clouds or bags (.bag, .mcap, rosbag2 directory) with "

@@ -10,11 +10,13 @@ from typing import Annotated
 
 import typer
 
-from spinid.errors import SpinidError
+from spinid.cli.guard import guarded
+from spinid.errors import SimulationError, SpinidError
 from spinid.model.airframe import PROTOTYPE_DIR, PROTOTYPES, load_airframe
 from spinid.sim.bench import BenchConfig, bench_truth, simulate_bench, write_bench_csv
 from spinid.sim.disturbances import PRESETS, preset
 from spinid.sim.logwriter import write_log
+from spinid.sim.metrics import spin_model_disagreement
 from spinid.sim.models import has_aero, truth_airframe
 from spinid.sim.runner import ScenarioSpec, run_scenario
 from spinid.sim.trajectories import TRAJECTORIES
@@ -43,6 +45,7 @@ def _log_format(fmt: str | None, output: Path) -> str:
     return _FORMAT_ALIASES[fmt]
 
 
+@guarded(inputs=("airframe", "params"), outputs=("output",))
 def simulate(
     airframe: Annotated[str, typer.Option(
         "--airframe", help="Airframe TOML or prototype I/II/III (the truth; without [aero] it "
@@ -70,23 +73,40 @@ def simulate(
         "-o", "--output", help="Flight log to write.")] = None,
     compress: Annotated[bool, typer.Option(
         "--compress", help="Compress the log's chunks (mcap: zstd, bag: bz2).")] = False,
+    keep_diverged: Annotated[bool, typer.Option(
+        "--keep-diverged", help="A diverged flight still writes its log and exits 0 "
+        "(default: no log, exit 3).")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
-    """Simulate a closed-loop flight (truth plant, sensors, NMPC + INDI) and print its metrics."""
+    """Simulate a closed-loop flight (truth plant, sensors, NMPC + INDI) and print its metrics.
+
+    A flight that diverges (leaves the reference by more than 20 m) exits 3 without writing
+    the log unless --keep-diverged is given.
+    """
     base = load_airframe(airframe, _params_path(params))
     truth = truth_airframe(base)
     log_fmt = _log_format(fmt, output) if output is not None else None
     if compress and log_fmt == "db3":
         raise SpinidError("--compress is available for mcap and bag logs, not db3")
-    if output is not None and output.exists() and output.is_dir():
-        raise SpinidError(f"{output}: is a directory; give the log file to write")
+    if not (math.isfinite(disturbance_at) and disturbance_at >= 0):
+        raise SpinidError(f"--disturbance-at must be a finite time >= 0 s (got {disturbance_at})")
     spec = ScenarioSpec(truth, trajectory=trajectory, speed_mps=speed, duration_s=duration,
                         seed=seed, use_indi=not no_indi,
                         disturbances=tuple(preset(d, disturbance_at) for d in disturbance or ()))
     result = run_scenario(spec)
+    m = result.metrics
+    if m["diverged"] and not keep_diverged:
+        raise SimulationError(f"the flight diverged after {m['duration_s']:.2f} s (state "
+                              "non-finite or more than "
+                              "20 m off the reference); no log written. Pass --keep-diverged "
+                              "to keep it")
     if output is not None:
         write_log(result, output, fmt=log_fmt, compress=compress)
-    m = result.metrics
+    if trajectory == "hover":
+        warning = spin_model_disagreement(m["omega_z_mean_radps"], m["omega_z_passive_radps"],
+                                          f"{truth.name} hover")
+        if warning:
+            typer.echo(f"spinid: warning: {warning}", err=True)
     if as_json:
         typer.echo(json.dumps({
             "airframe": truth.name, "trajectory": trajectory, "speed_mps": speed, "seed": seed,
@@ -118,6 +138,7 @@ def simulate(
     typer.echo("\n".join(lines))
 
 
+@guarded(inputs=("airframe",), outputs=("output",))
 def simulate_bench_cmd(
     airframe: Annotated[str, typer.Option(
         "--airframe", help="Airframe TOML or prototype I/II/III (its k_t, kappa_tau and spin "

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import typer
 
+from spinid.cli.guard import guarded
 from spinid.errors import DesignError
 
 
@@ -26,6 +27,7 @@ def _floats(text: str, option: str, scale: float = 1.0) -> tuple[float, ...]:
     return values
 
 
+@guarded(inputs=("airframe", "uncertainty"), outputs=("output", "report"))
 def sweep_alpha(
     alpha: str = typer.Option(None, "--alpha", help="Comma-separated alphas in (0, 1) "
                               "[default: the prototypes' 0.5,0.65,0.75]."),
@@ -87,8 +89,6 @@ def sweep_alpha(
     if output is None:
         raise DesignError("-o: missing; give the path of the sweep table CSV to write")
     output = Path(output)
-    if output.is_dir():
-        raise DesignError(f"-o: {output} is a directory, expected a CSV file path")
     plan = SweepPlan(load_airframe(airframe), alphas, parse_speeds(speeds), n_seeds=seeds,
                      base_seed=base_seed, hover_duration_s=hover_duration,
                      flight_duration_s=duration)
@@ -102,6 +102,8 @@ def sweep_alpha(
     result = run_sweep(plan, sel_rule, config, gates=gates, spin_law=spin_law,
                        calibration=calibration, uncertainty=profile)
 
+    for warning in result.spin_warnings():
+        typer.echo(f"spinid: warning: {warning}", err=True)
     output.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(output, result.table.to_csv(index=False).encode())
     if report is not None:
@@ -115,6 +117,7 @@ def sweep_alpha(
         typer.echo(f"wrote {output}" + (f" and {report}" if report else ""))
 
 
+@guarded(inputs=("airframe",), outputs=("output", "grid_csv"))
 def calibrate_uncertainty(
     prototype: str = typer.Option("II", "--prototype", help="The ONE prototype of the paper's "
                                   "measured Table II whose row is the calibration target."),

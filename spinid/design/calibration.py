@@ -178,7 +178,7 @@ def calibrate_uncertainty(prototype: str = "II", grid: CalibrationGrid | None = 
     tasks = plan.survey_tasks()
     items = [(i, p, t) for i, p in enumerate(profiles) for t in tasks]
     t0 = time.perf_counter()
-    with TaskRunner(executor or ExecutorConfig()) as runner:
+    with TaskRunner(executor or ExecutorConfig(), max_tasks=len(items)) as runner:
         done = runner.run(_run_point, items,
                           key=lambda it: (it[0], it[2].key), desc="calibration").results
     rows = []

@@ -3,15 +3,25 @@
 The executor never influences the numbers: every task carries its own seed, so a run's
 result depends only on the task. Results come back as a dict sorted by key, whatever the
 worker count or the order in which tasks finished.
+
+Workers never outlive the run: local workers ignore SIGINT (the parent decides), and when
+the parent leaves a :class:`TaskRunner` through an exception (an error, or
+:class:`spinid.cli.signals.Stopped` on SIGINT/SIGTERM) it terminates them, and the local Dask
+cluster is closed. A worker whose parent died without cleaning up (SIGKILL) notices within
+a second and exits. The worker count is clamped to the CPUs and to the tasks of the run.
 """
 
 from __future__ import annotations
 
+import logging
 import os
+import signal
 import sys
+import threading
 import time
-from collections.abc import Callable, Hashable, Sequence
+from collections.abc import Callable, Hashable, Iterator, Sequence
 from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import partial
 from typing import Any
@@ -61,8 +71,9 @@ class ExecutorConfig:
 
     @property
     def workers(self) -> int:
-        """Local worker count (``jobs`` or the number of CPUs)."""
-        return self.jobs or os.cpu_count() or 1
+        """Local worker count: ``jobs`` clamped to the number of CPUs (which is the default)."""
+        cpus = os.cpu_count() or 1
+        return min(self.jobs or cpus, cpus)
 
 
 @dataclass(frozen=True)
@@ -86,6 +97,35 @@ def _timed(fn: Callable[[Any], Any], item: Any) -> tuple[Any, float]:
     return out, time.perf_counter() - t0
 
 
+def _watch_parent(parent_pid: int) -> None:
+    while True:
+        time.sleep(1.0)
+        if os.getppid() != parent_pid:
+            os._exit(1)
+
+
+def _worker_init(parent_pid: int) -> None:
+    """Process-pool worker set-up: SIGINT is the parent's business, SIGTERM ends the worker,
+    and the worker exits when its parent is gone."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
+
+
+@contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """Ignore SIGINT while child processes are started (main thread only), so a Ctrl-C to the
+    process group reaches only this process, which then shuts the children down."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 def _bar(cfg: ExecutorConfig, total: int, desc: str) -> tqdm:
     disable = None if cfg.progress is None else not cfg.progress    # None: only on a tty
     return tqdm(total=total, desc=desc, unit="run", disable=disable, file=sys.stderr,
@@ -96,11 +136,13 @@ class TaskRunner:
     """Workers that stay up across batches (one process pool or Dask client per sweep).
 
     Use as a context manager; :meth:`run` may be called several times. With one worker the
-    tasks run in this process, in order.
+    tasks run in this process, in order. ``max_tasks`` (the largest batch to come) caps the
+    local worker count, so five runs never start more than five workers.
     """
 
-    def __init__(self, config: ExecutorConfig) -> None:
+    def __init__(self, config: ExecutorConfig, max_tasks: int | None = None) -> None:
         self.config = config
+        self._n_local = max(1, min(config.workers, max_tasks or config.workers))
         self._pool: ProcessPoolExecutor | None = None
         self._client = None
         self._cluster = None
@@ -111,8 +153,10 @@ class TaskRunner:
             from distributed import Client, LocalCluster
 
             if cfg.scheduler is None:
-                self._cluster = LocalCluster(n_workers=cfg.workers, threads_per_worker=1,
-                                             dashboard_address=None)
+                with _sigint_ignored():   # inherited by the spawned nannies and workers
+                    self._cluster = LocalCluster(n_workers=self._n_local, threads_per_worker=1,
+                                                 dashboard_address=None,
+                                                 silence_logs=logging.ERROR)
             try:
                 self._client = Client(cfg.scheduler or self._cluster,
                                       timeout=f"{cfg.connect_timeout_s}s")
@@ -120,13 +164,17 @@ class TaskRunner:
                 self.__exit__(None, None, None)
                 raise DesignError(f"--scheduler: cannot reach Dask scheduler {cfg.scheduler} "
                                   f"({exc})") from None
-        elif cfg.workers > 1:
-            self._pool = ProcessPoolExecutor(max_workers=cfg.workers)
+        elif self._n_local > 1:
+            self._pool = ProcessPoolExecutor(max_workers=self._n_local, initializer=_worker_init,
+                                             initargs=(os.getpid(),))
         return self
 
-    def __exit__(self, *exc_info) -> None:
+    def __exit__(self, exc_type=None, exc=None, tb=None) -> None:
         if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
+            if exc_type is not None:
+                self._terminate_pool()
+            else:
+                self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
         if self._client is not None:
             self._client.close()
@@ -135,12 +183,24 @@ class TaskRunner:
             self._cluster.close()
             self._cluster = None
 
+    def _terminate_pool(self) -> None:
+        """Stop the local workers now (the run failed or was stopped): SIGTERM, then SIGKILL."""
+        procs = list(getattr(self._pool, "_processes", {}).values())  # no public accessor
+        for proc in procs:
+            proc.terminate()
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        for proc in procs:
+            proc.join(timeout=5.0)
+            if proc.is_alive():
+                proc.kill()
+                proc.join(timeout=5.0)
+
     @property
     def workers(self) -> int:
         """Workers tasks are spread over."""
         if self._client is not None:
             return max(1, sum(self._client.nthreads().values()))
-        return self.config.workers if self._pool is not None else 1
+        return self._n_local if self._pool is not None else 1
 
     def _local(self, call, items, bar: tqdm) -> list:
         if self._pool is None:
@@ -193,5 +253,5 @@ class TaskRunner:
 def execute(fn: Callable[[Any], Any], items: Sequence[Any], key: Callable[[Any], Hashable],
             config: ExecutorConfig, desc: str = "runs") -> Execution:
     """One batch on fresh workers: ``TaskRunner(config).run(fn, items, key, desc)``."""
-    with TaskRunner(config) as runner:
+    with TaskRunner(config, max_tasks=len(items)) as runner:
         return runner.run(fn, items, key, desc)

@@ -14,13 +14,17 @@ import numpy as np
 
 from spinid.design.grid import airframes_for
 from spinid.errors import DesignError
+from spinid.limits import check_count
 from spinid.model.airframe import Airframe
 from spinid.model.yaw_damping import YawDampingLaw
+from spinid.sim.trajectories import make_trajectory
 
 HOVER = "hover"
 LEMNISCATE = "lemniscate"
 GATES = "gates"
 _TASK_CODES = {HOVER: 1, LEMNISCATE: 2, GATES: 3}
+MAX_SEEDS = 1000     #: seeds per (alpha, speed)
+MAX_RUNS = 20_000    #: runs of one sweep (hours of CPU per thousand runs)
 
 
 @dataclass(frozen=True, order=True)
@@ -111,9 +115,24 @@ class SweepPlan:
                               f"{self.spin_window_s:g} s steady-hover window")
         if self.flight_duration_s is not None and not self.flight_duration_s > 0:
             raise DesignError(f"--duration: must be > 0 s (got {self.flight_duration_s:g})")
+        check_count(self.n_seeds, "--seeds", 1, MAX_SEEDS)
+        check_count(self.n_runs, "the number of runs (alphas x seeds x (1 + 2 speeds))", 1,
+                    MAX_RUNS)
         object.__setattr__(self, "_airframes", dict(zip(self.alphas,
                                                         airframes_for(self.base, self.alphas),
                                                         strict=True)))
+
+    @property
+    def n_runs(self) -> int:
+        """Runs of the survey and the gate task: hovers, lemniscates and gates."""
+        return len(self.alphas) * self.n_seeds * (1 + 2 * len(self.speeds_mps))
+
+    @property
+    def longest_run_s(self) -> float:
+        """Longest flight of the plan [s] (the simulator's default length where unset)."""
+        flights = [make_trajectory(task, v, self.flight_duration_s).duration_s
+                   for task in (LEMNISCATE, GATES) for v in self.speeds_mps]
+        return max(self.hover_duration_s, *flights)
 
     def airframe(self, alpha: float) -> Airframe:
         """The validated airframe at one alpha of the grid."""

@@ -43,6 +43,8 @@ from spinid.design.table import criterion_label, spin_statistics, sweep_table, t
 from spinid.errors import DesignError
 from spinid.perception.metrics import perception_metrics
 from spinid.resources import data_path
+from spinid.sim.budget import check_flight
+from spinid.sim.metrics import spin_model_disagreement
 from spinid.sim.uncertainty import DEFAULT as DEFAULT_UNCERTAINTY
 from spinid.sim.uncertainty import UncertaintyProfile, load_profile
 
@@ -130,6 +132,14 @@ class SweepResult:
             "timing": {"elapsed_s": self.elapsed_s, "parallel_efficiency": self.efficiency,
                        "runs": len(self.outcomes)},
         }
+
+    def spin_warnings(self) -> list[str]:
+        """Alphas whose simulated hover spin and the spin-rate model disagree by a large
+        factor (:func:`spinid.sim.metrics.spin_model_disagreement`)."""
+        rows = self.table[self.table["task"] == LEMNISCATE]     # one per alpha, hover spin
+        out = [spin_model_disagreement(r["omega_z_mean_radps"], r["omega_z_model_radps"],
+                                       f"alpha {r['alpha']:g} hover") for _, r in rows.iterrows()]
+        return [w for w in out if w]
 
     def text(self) -> str:
         """The plain-text summary printed by ``spinid sweep-alpha``."""
@@ -265,8 +275,13 @@ def run_sweep(plan: SweepPlan, rule: SelectionRule | None = None,
     truth_model = spin_model_from_paper(plan.base, spin_law, calibration)
     paper_model = spin_model_from_paper(plan.base, spin_law)
     plan = dataclasses.replace(plan, yaw_law=truth_model.law)
-    with TaskRunner(executor) as runner:
-        survey = runner.run(task_fn, plan.survey_tasks(), key=lambda t: t.key, desc="survey")
+    survey_tasks = plan.survey_tasks()
+    workers = max(1, min(executor.workers, len(survey_tasks)))
+    check_flight(plan.longest_run_s, f"sweep runs of up to {plan.longest_run_s:.4g} s on "
+                 f"{workers} worker(s)", "a shorter --duration/--hover-duration, higher "
+                 "--speeds or fewer --jobs", workers=workers)
+    with TaskRunner(executor, max_tasks=len(survey_tasks)) as runner:
+        survey = runner.run(task_fn, survey_tasks, key=lambda t: t.key, desc="survey")
         outcomes: dict[RunKey, RunOutcome] = dict(survey.results)
         sim_model = fit_spin_rate_model(
             plan.base, plan.alphas,

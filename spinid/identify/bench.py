@@ -52,8 +52,13 @@ class BenchResult:
 def read_bench_csv(path: str | Path) -> pd.DataFrame:
     """Read and check a bench CSV (columns of :data:`BENCH_COLUMNS`)."""
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise LogError(f"{p}: no such file")
+    if not p.is_file():
+        raise LogError(f"{p}: not a regular file (a directory or device); give a bench CSV")
+    if p.stat().st_size == 0:
+        raise LogError(f"{p}: empty file; expected a bench CSV with columns "
+                       f"{', '.join(BENCH_COLUMNS)}")
     try:
         df = pd.read_csv(p, comment="#", skipinitialspace=True)
     except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:

@@ -11,6 +11,7 @@ import pandas as pd
 
 from spinid import __version__
 from spinid.errors import LogError
+from spinid.limits import check_memory
 from spinid.logs import schema
 from spinid.logs.canonical import SIGNALS
 from spinid.logs.derivatives import make_differentiator
@@ -19,6 +20,8 @@ from spinid.logs.resolve import Plan, choose_plan
 from spinid.logs.signals import EmptySignal, Stream, build_stream, clean_stream, velocity_to_world
 from spinid.logs.sources import Source, TopicData, open_source
 
+#: highest table rate accepted [Hz] (IMUs log at most a few kHz)
+MAX_RATE_HZ = 100_000.0
 _KINEMATIC = ("position", "velocity", "quaternion", "angular_rate", "specific_force")
 _ZERO_SUSPECT = ("position", "velocity", "angular_rate", "specific_force", "rotor_speed")
 #: log parameters kept in the table metadata (PX4: rotor geometry, PWM range, thrust curve)
@@ -179,9 +182,11 @@ def build_table(src: Source, plan: Plan, *, rate_hz: float | None = None,
     t0 = min(int(s.t_ns[0]) for s in streams.values())
     rel = {k: (s.t_ns - t0) * 1e-9 for k, s in streams.items()}
     span, gaps = _span(src, plan, streams, rel, warns)
-    rate = float(rate_hz) if rate_hz else _default_rate(streams)
-    if rate <= 0 or not np.isfinite(rate):
-        raise LogError(f"--rate must be a positive number of Hz, got {rate_hz}")
+    rate = float(rate_hz) if rate_hz is not None else _default_rate(streams)
+    check_rate(rate)
+    n_cols = 1 + sum(s.values.shape[1] for s in streams.values()) * 2     # + derivatives
+    check_memory(total(span) * rate * n_cols * 8 * 3,
+                 f"{src.path}: the table at {rate:g} Hz", "a lower --rate")
     t, seg = grid(span, rate)
     diffs = _derivative_specs(streams)
     filters = {name: make_differentiator(opts["derivative_window_s"],
@@ -258,6 +263,14 @@ def build_table(src: Source, plan: Plan, *, rate_hz: float | None = None,
     return df
 
 
+def check_rate(rate_hz: float | None) -> None:
+    """Refuse a table rate that is not a number of Hz in ``(0, MAX_RATE_HZ]`` (None: the
+    default, the fastest native rate)."""
+    if rate_hz is not None and not (np.isfinite(rate_hz) and 0 < rate_hz <= MAX_RATE_HZ):
+        raise LogError(f"--rate must be a number of Hz in (0, {MAX_RATE_HZ:g}] "
+                       f"(got {rate_hz:g})")
+
+
 def _signal_meta(plan: Plan, k: str, s: Stream) -> dict:
     spec = plan.chosen[k].spec
     return {"topic": s.topic, "type": plan.chosen[k].msgtype, "fields": list(spec.fields),
@@ -271,6 +284,7 @@ def read_log(path: str | Path, *, profile: str | Path | None = None,
              topic_map: str | Path | None = None, msg_dirs: Iterable[str | Path] = (),
              rate_hz: float | None = None, progress: bool = False) -> pd.DataFrame:
     """Read one flight log into the canonical flight table (see :mod:`spinid.logs`)."""
+    check_rate(rate_hz)
     src = open_source(path, msg_dirs)
     try:
         plan = choose_plan(src, profile, topic_map)

@@ -189,7 +189,8 @@ def _number(tbl: dict, key: str, source: str, prefix: str, *, required: bool = T
     return float(val)
 
 
-def _array(val: Any, key: str, source: str, shapes: tuple[tuple[int, ...], ...]) -> np.ndarray:
+def _array(val: Any, key: str, source: str, shapes: tuple[tuple[int, ...], ...],
+           bound: float | None = None) -> np.ndarray:
     try:
         arr = np.array(val, dtype=float)
     except (TypeError, ValueError):
@@ -200,13 +201,37 @@ def _array(val: Any, key: str, source: str, shapes: tuple[tuple[int, ...], ...])
         raise _fail(source, key, f"has shape {arr.shape}, expected {want}")
     if not np.all(np.isfinite(arr)):
         raise _fail(source, key, "contains NaN or Inf")
+    if bound is not None and np.any(np.abs(arr) > bound):
+        bad = float(arr.flat[np.argmax(np.abs(arr))])
+        raise _fail(source, key, f"has {bad:g}, outside the physical bound |value| <= "
+                    f"{bound:g} {_AERO_UNITS[key]}")
     return arr
 
 
-def _matrix3(val: Any, key: str, source: str) -> np.ndarray:
+#: physical bounds of the [aero] coefficients: about 30x the largest identified value
+#: (prototype II: |D/m| <= 0.33 1/s, |c|, |A_v|, |B_omega| <= 0.04) and beyond what the
+#: rotors could balance (u_max 7 N at 0.125 m: < 1 N m); a D/m diagonal below -1 1/s
+#: would pump energy into every motion and the simulated flight diverges
+AERO_BOUNDS = {"aero.drag_over_mass_per_s": 10.0, "aero.residual_bias_n_m": 10.0,
+               "aero.residual_velocity_n_s": 10.0, "aero.residual_rate_n_m_s": 10.0}
+_AERO_UNITS = {"aero.drag_over_mass_per_s": "1/s", "aero.residual_bias_n_m": "N m",
+               "aero.residual_velocity_n_s": "N s", "aero.residual_rate_n_m_s": "N m s"}
+MIN_DRAG_DIAGONAL_PER_S = -1.0
+
+
+def _matrix3(val: Any, key: str, source: str, bound: float | None = None) -> np.ndarray:
     """A 3x3 matrix given as its diagonal (3 values) or in full."""
-    arr = _array(val, key, source, ((3,), (3, 3)))
+    arr = _array(val, key, source, ((3,), (3, 3)), bound)
     return np.diag(arr) if arr.shape == (3,) else arr
+
+
+def _drag(val: Any, key: str, source: str) -> np.ndarray:
+    """``D/m``: a 3x3 matrix given as its diagonal (3 values) or in full, within bounds."""
+    mat = _matrix3(val, key, source, AERO_BOUNDS[key])
+    if np.any(np.diag(mat) < MIN_DRAG_DIAGONAL_PER_S):
+        raise _fail(source, key, f"has a diagonal {float(np.diag(mat).min()):g} 1/s below "
+                    f"{MIN_DRAG_DIAGONAL_PER_S:g} 1/s (negative drag: the model diverges)")
+    return mat
 
 
 def _parse_aero(tbl: dict, source: str) -> AeroCoefficients:
@@ -220,13 +245,13 @@ def _parse_aero(tbl: dict, source: str) -> AeroCoefficients:
         return parse(tbl[key], f"aero.{key}", source) if key in tbl else None
 
     return AeroCoefficients(
-        drag_over_mass=get("drag_over_mass_per_s", _matrix3),
+        drag_over_mass=get("drag_over_mass_per_s", _drag),
         residual_bias=get("residual_bias_n_m",
-                          lambda v, k, s: _array(v, k, s, ((3,),))),
+                          lambda v, k, s: _array(v, k, s, ((3,),), AERO_BOUNDS[k])),
         residual_velocity=get("residual_velocity_n_s",
-                              lambda v, k, s: _array(v, k, s, ((3, 3),))),
+                              lambda v, k, s: _array(v, k, s, ((3, 3),), AERO_BOUNDS[k])),
         residual_rate=get("residual_rate_n_m_s",
-                          lambda v, k, s: _array(v, k, s, ((3, 3),))),
+                          lambda v, k, s: _array(v, k, s, ((3, 3),), AERO_BOUNDS[k])),
     )
 
 
@@ -345,6 +370,7 @@ def load_airframe(path: str | Path, params: str | Path | None = None) -> Airfram
         extra = read_toml(params)
         if "aero" not in extra:
             raise AirframeError(f"{params}: has no [aero] table to merge")
+        _parse_aero(_table(extra, "aero", str(params)), str(params))   # errors name the file
         doc.setdefault("aero", {}).update(extra["aero"])
     return airframe_from_dict(doc, source=str(path))
 
@@ -352,8 +378,10 @@ def load_airframe(path: str | Path, params: str | Path | None = None) -> Airfram
 def read_toml(path: str | Path) -> dict:
     """Parse a TOML file, turning I/O and syntax problems into one-line errors."""
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise AirframeError(f"{p}: no such file")
+    if not p.is_file():
+        raise AirframeError(f"{p}: not a regular file (a directory or device); give a TOML file")
     try:
         with p.open("rb") as fh:
             return tomllib.load(fh)

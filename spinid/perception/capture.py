@@ -22,10 +22,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from spinid.errors import SpinidError
+from spinid.limits import check_count, check_memory
 from spinid.model.airframe import Airframe
 from spinid.perception.scene import Box, Scene, scan
 from spinid.perception.sensor import LidarModel
 from spinid.perception.trajectory import hover_spin
+
+#: finest ray/yaw step of the obstacle scan [deg]: 0.25 deg is ~340k rays at each of ~1440
+#: headings per turn (minutes of ray casting); finer grids add time, not information
+MIN_STEP_DEG = 0.25
+_BYTES_PER_RAY = 256   #: ray, rotated ray, distances and hit ids of one sweep, with slack
 
 
 @dataclass(frozen=True)
@@ -119,6 +125,11 @@ def capture_obstacles(mount: Mount, scene: Scene, hover_height_m: float, duratio
 
     The heading starts at ``yaw0_rad``; a fixed mount is scanned once (nothing changes).
     """
+    check_count(ray_step_deg, "--ray-step [deg]", MIN_STEP_DEG, 30.0)
+    check_count(yaw_step_deg, "yaw step [deg]", MIN_STEP_DEG, 30.0)
+    n_rays = (mount.lidar.native_vfov_deg / ray_step_deg + 2) * (360.0 / ray_step_deg + 1)
+    check_memory(n_rays * _BYTES_PER_RAY, f"an obstacle scan at --ray-step {ray_step_deg:g} deg "
+                 f"({n_rays:.3g} rays)", "a larger --ray-step")
     rays = mount.lidar.ray_grid(ray_step_deg, ray_step_deg)
     traj = hover_spin(hover_height_m, mount.spin_rate_radps,
                       duration_s if mount.spinning else 0.0,

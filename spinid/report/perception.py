@@ -174,7 +174,7 @@ def fov_report(res: FovAnalysis, af: Airframe, inputs: Sequence[str | Path] = ()
            "fixed horizontal": (li.lower_deg, li.upper_deg),
            "fixed tilted, forward": (li.lower_deg - li.tilt_deg, li.upper_deg - li.tilt_deg),
            "fixed tilted, rearward": (li.lower_deg + li.tilt_deg, li.upper_deg + li.tilt_deg)}
-    marks = {f"{o.box.name} edge": -o.depression.min_deg for o in res.obstacles}
+    marks = {f"{plots.literal(o.box.name)} edge": -o.depression.min_deg for o in res.obstacles}
     rep.figure(plots.fov_envelope(env, marks), caption="Vertical coverage (elevation) of each "
                "mount; dashed: the depression an obstacle needs")
     rep.section("Sphere coverage over time")
@@ -247,7 +247,7 @@ def _coverage_maps(rep: CoverageReport, runs: Sequence[Run]) -> Figure:
             if run.path_xy_m is not None:
                 ax.plot(run.path_xy_m[:, 0], run.path_xy_m[:, 1], color=plots.PALETTE[1],
                         lw=1.4)
-            ax.set_title(run.name, fontsize=10)
+            ax.set_title(plots.literal(run.name), fontsize=10)
             ax.set_xlabel("x [m]")
             ax.grid(False)
         axes[0].set_ylabel("y [m]")

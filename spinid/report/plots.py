@@ -45,6 +45,12 @@ STYLE = {
 }
 
 
+def literal(text: object) -> str:
+    """User text (file names, obstacle names, airframe names) shown verbatim in a figure:
+    ``$`` is escaped so matplotlib never parses it as mathtext (``$\\bad{$`` would raise)."""
+    return str(text).replace("$", r"\$")
+
+
 def _figure(width_in: float, height_in: float) -> Figure:
     fig = Figure(figsize=(width_in, height_in), layout="constrained")
     FigureCanvasAgg(fig)

@@ -32,9 +32,12 @@ import pandas as pd
 
 from spinid.atomic import atomic_write_bytes
 from spinid.errors import SpinidError
+from spinid.limits import check_count
 from spinid.model.airframe import Airframe
 
 BENCH_COLUMNS = ("rotor_speed_radps", "thrust_n", "torque_n_m")
+MAX_STEPS = 10_000       #: thrust levels per direction (a real stand logs tens)
+MAX_READINGS = 1_000     #: readings per level
 
 
 @dataclass(frozen=True)
@@ -83,6 +86,8 @@ def _check(cfg: BenchConfig) -> None:
     if cfg.n_steps < 2 or cfg.readings_per_step < 1:
         raise SpinidError(f"bench needs >= 2 steps and >= 1 reading per step (got "
                           f"{cfg.n_steps}, {cfg.readings_per_step})")
+    check_count(cfg.n_steps, "--steps", 2, MAX_STEPS)
+    check_count(cfg.readings_per_step, "--readings", 1, MAX_READINGS)
     noise = (cfg.thrust_noise_n, cfg.thrust_noise_rel, cfg.torque_noise_n_m,
              cfg.torque_noise_rel, cfg.speed_noise_radps)
     if min(noise) < 0.0:

@@ -122,3 +122,27 @@ def passage_metrics(table: pd.DataFrame, length_m: float, height_m: float) -> di
     if dev.size == 0:
         return {"passage_mean_dev_m": float("nan"), "passage_max_dev_m": float("nan")}
     return {"passage_mean_dev_m": float(np.mean(dev)), "passage_max_dev_m": float(np.max(dev))}
+
+
+#: measured/model spin-rate ratio beyond which the yaw-damping model is called out
+SPIN_MODEL_FACTOR = 3.0
+
+
+def spin_model_disagreement(measured_radps: float, model_radps: float, where: str,
+                            factor: float = SPIN_MODEL_FACTOR) -> str | None:
+    """A warning when a measured hover spin rate and the eq.-(3) yaw-damping model's steady
+    rate differ by more than ``factor`` (either way), else None.
+
+    Near alpha = 1 the residual yaw torque of eq. (3) vanishes, the model predicts almost no
+    spin and what is measured is set by effects the model omits (noise, disturbances,
+    attitude coupling); the model's Omega_z is then no guide.
+    """
+    m, p = abs(float(measured_radps)), abs(float(model_radps))
+    if not (np.isfinite(m) and np.isfinite(p)) or max(m, p) < 1e-3:
+        return None
+    ratio = m / p if p > 0 else np.inf
+    if 1.0 / factor <= ratio <= factor:
+        return None
+    times = f"{ratio:.3g}x" if np.isfinite(ratio) else "infinitely many times"
+    return (f"{where}: the measured spin {m:.3g} rad/s is {times} the yaw-damping model's "
+            f"{p:.3g} rad/s (eq. 3); the model does not describe this regime")

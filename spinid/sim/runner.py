@@ -26,13 +26,14 @@ import pandas as pd
 from scipy.signal import lfilter
 from scipy.spatial.transform import Rotation, Slerp
 
-from spinid.errors import SpinidError
+from spinid.errors import SimulationError, SpinidError
 from spinid.logs import schema
 from spinid.model.airframe import Airframe
 from spinid.model.allocation import hover_thrusts, require_hoverable
 from spinid.model.rotations import quat_multiply, rotate_body_to_world, rotate_world_to_body
 from spinid.model.yaw_damping import YawDampingLaw, calibrated_yaw_law
 from spinid.sim import metrics as met
+from spinid.sim.budget import check_flight
 from spinid.sim.disturbances import disturbance_inputs, onset_s
 from spinid.sim.indi import (
     IndiConfig,
@@ -179,6 +180,10 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
     n, rates = truth_af.n_rotors, spec.rates
     K = rates.indi_per_nmpc
     traj = make_trajectory(spec.trajectory, spec.speed_mps, spec.duration_s)
+    at = "" if spec.trajectory == "hover" else f" at {spec.speed_mps:g} m/s"
+    check_flight(traj.duration_s, f"a {traj.duration_s:.4g} s {spec.trajectory} flight{at}",
+                 "a shorter --duration" + ("" if spec.duration_s is not None or not at
+                                           else " or a higher --speed"))
     n_k = max(int(math.floor(traj.duration_s * rates.nmpc_hz + 1e-9)), 2)
     n_ticks = n_k * K
     t_tick = np.arange(n_ticks) / rates.indi_hz
@@ -255,6 +260,10 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
             break
 
     n_ticks, diverged = done * K, done < n_k
+    if done < 2:
+        raise SimulationError(f"{truth_af.source}: the flight diverged in its first NMPC "
+                              f"period (state non-finite or > {DIVERGENCE_M:g} m off); check "
+                              "the airframe and params")
     streams = _streams(t_k[:done], t_tick[:n_ticks], odo[:done], u_nmpc[:done],
                        P_ref[:done, 0], V_ref[:done, 0], A_ref[:done, 0], tout[:n_ticks], lo,
                        n, spec, rng_att)

@@ -93,6 +93,11 @@ class HeldOutResult:
                      f" {self.n_samples} samples from {len(self.logs)} log(s)")
         return "\n".join(lines + [f"note: {n}" for n in self.notes])
 
+    def non_finite(self) -> list[str]:
+        """``quantity/model`` of every RMSE that is NaN or infinite (the model overflowed)."""
+        return [f"{q}/{tier}" for q in QUANTITIES for tier in TIERS
+                if not all(np.isfinite(v) for v in getattr(self, q)[tier].values())]
+
     def write_csv(self, path: str | Path) -> None:
         """The table as CSV (written atomically)."""
         atomic_write_text(path, self.to_frame().to_csv(index=False, float_format="%.6g"))

@@ -1,0 +1,171 @@
+"""The one guard between a command's inputs and its outputs: nothing a user gave is lost.
+
+Every command that writes a file declares, once, which of its parameters are inputs and
+which are outputs; :func:`guarded` checks them before the command body runs:
+
+* an output that resolves to an input (the same path after following symlinks, the same
+  file through a hard link: equal ``st_dev``/``st_ino``, or a file inside an input
+  directory such as a ROS 2 bag) is refused;
+* two outputs that are the same file are refused;
+* an output that is an existing directory is refused;
+* inputs listed in ``distinct`` (the logs of ``fit``/``validate``/``ingest``, coverage runs)
+  must not repeat: the same resolved path twice, or two files with byte-identical content
+  (equal size, then equal SHA-256), is refused. Refused rather than merged once with a
+  warning because a log counted twice doubles its samples and falsely narrows every
+  standard error (D/m stderr 0.0039 -> 0.0027 on the bundled logs), and a warning scrolls
+  past in a pipeline such as ``make reproduce``; dropping the repeat is a one-word fix.
+
+Use it on a new command (``inputs``/``outputs``/``distinct`` are parameter names; values may be
+None, a path or string, or a list of them; strings that are not existing files, such as
+the prototype names ``II`` or a profile name, are skipped)::
+
+    @app.command("metrics")
+    @guarded(inputs=("logs", "airframe"), outputs=("output", "report"), distinct=("logs",))
+    def metrics(logs: list[Path], airframe: str, output: Path, report: Path | None = None):
+        ...
+
+Outputs computed inside a command (defaults) can be checked with :func:`check_files`.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import inspect
+import os
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from spinid.errors import SpinidError
+
+#: how a parameter is spelled on the command line when its name is not ``--<name>``
+_LABELS = {"output": "-o", "logs": "log", "runs": "run", "csv": "csv", "log": "log"}
+
+
+class OverwriteError(SpinidError):
+    """An output would replace an input, or inputs repeat."""
+
+
+def label(name: str) -> str:
+    """Command-line spelling of a parameter (``grid_csv`` -> ``--grid-csv``)."""
+    return _LABELS.get(name, "--" + name.replace("_", "-"))
+
+
+def _paths(value: Any) -> list[Path]:
+    if value is None:
+        return []
+    if isinstance(value, str | os.PathLike):
+        return [Path(value)]
+    if isinstance(value, Iterable):
+        return [p for v in value for p in _paths(v)]
+    return []
+
+
+def _same(a: Path, b: Path) -> bool:
+    """Whether ``a`` names the file ``b`` (symlinks followed, hard links by inode)."""
+    if a.resolve() == b.resolve():
+        return True
+    try:
+        sa, sb = a.stat(), b.stat()
+    except OSError:
+        return False
+    return (sa.st_dev, sa.st_ino) == (sb.st_dev, sb.st_ino)
+
+
+def _inside(out: Path, directory: Path) -> bool:
+    return directory.is_dir() and out.resolve().is_relative_to(directory.resolve())
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with path.open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _check_distinct(name: str, paths: list[Path]) -> None:
+    what = label(name)
+    for i, a in enumerate(paths):
+        for b in paths[:i]:
+            if a.exists() and b.exists() and _same(a, b):
+                raise OverwriteError(f"{what} {a} is given twice ({b} is the same file); "
+                                     "give each once")
+    files = [p for p in paths if p.is_file()]
+    by_size: dict[int, list[Path]] = {}
+    for p in files:
+        by_size.setdefault(p.stat().st_size, []).append(p)
+    for group in (g for g in by_size.values() if len(g) > 1):
+        seen: dict[str, Path] = {}
+        for p in group:
+            digest = _sha256(p)
+            if digest in seen:
+                raise OverwriteError(f"{what} {p} has the same content as {seen[digest]} "
+                                     f"(SHA-256 {digest[:12]}...): a log counted twice "
+                                     "doubles its samples; give each once")
+            seen[digest] = p
+
+
+def check_files(inputs: Mapping[str, Any], outputs: Mapping[str, Any],
+                distinct: Iterable[str] = ()) -> None:
+    """Refuse outputs that are inputs, each other or directories, and repeated inputs.
+
+    Parameters
+    ----------
+    inputs, outputs : mapping of parameter name to value
+        Values are None, a path/string or a list of them.
+    distinct : iterable of str
+        Names in ``inputs`` whose files must all differ (path and content).
+
+    Raises
+    ------
+    OverwriteError
+        One line naming the option, the output and the input it would replace.
+    """
+    ins = [(label(k), p) for k, v in inputs.items() for p in _paths(v) if p.exists()]
+    seen_out: list[tuple[str, Path]] = []
+    for key, value in outputs.items():
+        for out in _paths(value):
+            what = label(key)
+            for in_label, src in ins:
+                if _same(out, src) or _inside(out, src):
+                    raise OverwriteError(f"{what} {out}: would overwrite the input "
+                                         f"{in_label} {src}")
+            if out.is_dir():
+                raise OverwriteError(f"{what} {out}: is a directory; give a file path")
+            for other_label, other in seen_out:
+                if _same(out, other):
+                    raise OverwriteError(f"{what} {out}: is also the {other_label} output; "
+                                         "give different files")
+            seen_out.append((what, out))
+    for name in distinct:
+        _check_distinct(name, _paths(inputs.get(name)))
+
+
+def guarded(*, inputs: Iterable[str] = (), outputs: Iterable[str] = (),
+            distinct: Iterable[str] = ()) -> Callable:
+    """Decorator: run :func:`check_files` on the named parameters before the command.
+
+    Put it below the ``@app.command`` decorator; the signature is kept (``functools.wraps``),
+    so typer sees the command's own options.
+    """
+    inputs, outputs, distinct = tuple(inputs), tuple(outputs), tuple(distinct)
+
+    def decorate(fn: Callable) -> Callable:
+        sig = inspect.signature(fn)
+        unknown = [n for n in (*inputs, *outputs, *distinct) if n not in sig.parameters]
+        if unknown:
+            raise TypeError(f"{fn.__name__}: guarded names {unknown} are not parameters")
+
+        @functools.wraps(fn)
+        def wrapper(*args, **kwargs):
+            bound = sig.bind(*args, **kwargs)
+            bound.apply_defaults()
+            arg = bound.arguments
+            check_files({n: arg[n] for n in inputs}, {n: arg[n] for n in outputs}, distinct)
+            return fn(*args, **kwargs)
+
+        return wrapper
+
+    return decorate
