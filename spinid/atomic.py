@@ -9,6 +9,7 @@ one :class:`~spinid.errors.OutputError` line naming the destination and the caus
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -32,8 +33,13 @@ def os_cause(exc: BaseException) -> OSError | None:
 
 
 def write_error(dest: str | os.PathLike, exc: OSError) -> OutputError:
-    """One-line error for an OS failure writing ``dest``."""
-    return OutputError(f"{dest}: cannot write ({exc.strerror or exc})")
+    """One-line error for an OS failure writing ``dest`` (the errno's own words when known:
+    pyarrow raises ``OSError("... Detail: [errno 27] File too large")`` without ``errno``)."""
+    code = exc.errno
+    if code is None:
+        found = re.search(r"\[errno (\d+)\]", str(exc))
+        code = int(found.group(1)) if found else None
+    return OutputError(f"{dest}: cannot write ({os.strerror(code) if code else exc})")
 
 
 @contextmanager

@@ -7,7 +7,9 @@ which are outputs; :func:`guarded` checks them before the command body runs:
   file through a hard link: equal ``st_dev``/``st_ino``, or a file inside an input
   directory such as a ROS 2 bag) is refused;
 * two outputs that are the same file are refused;
-* an output that is an existing directory is refused;
+* an output that is an existing directory, device, FIFO or socket is refused (atomic writes
+  rename over the path: ``-o /dev/null`` would replace the device node), and so is a name
+  component longer than 255 bytes;
 * inputs listed in ``distinct`` (the logs of ``fit``/``validate``/``ingest``, coverage runs)
   must not repeat: the same resolved path twice, or two files with byte-identical content
   (equal size, then equal SHA-256), is refused. Refused rather than merged once with a
@@ -40,6 +42,7 @@ from typing import Any
 from spinid.errors import SpinidError
 
 #: how a parameter is spelled on the command line when its name is not ``--<name>``
+NAME_MAX = 255   #: bytes per path component (Linux, macOS)
 _LABELS = {"output": "-o", "logs": "log", "runs": "run", "csv": "csv", "log": "log"}
 
 
@@ -128,12 +131,20 @@ def check_files(inputs: Mapping[str, Any], outputs: Mapping[str, Any],
     for key, value in outputs.items():
         for out in _paths(value):
             what = label(key)
+            long = [part for part in out.parts if len(os.fsencode(part)) > NAME_MAX]
+            if long:
+                raise OverwriteError(f"{what} {out}: cannot write (File name too long: "
+                                     f"{len(os.fsencode(long[0]))} bytes, the limit is "
+                                     f"{NAME_MAX})")
             for in_label, src in ins:
                 if _same(out, src) or _inside(out, src):
                     raise OverwriteError(f"{what} {out}: would overwrite the input "
                                          f"{in_label} {src}")
             if out.is_dir():
                 raise OverwriteError(f"{what} {out}: is a directory; give a file path")
+            if out.exists() and not out.is_file():
+                raise OverwriteError(f"{what} {out}: is not a regular file (a device, FIFO or "
+                                     "socket); outputs are written beside and renamed over")
             for other_label, other in seen_out:
                 if _same(out, other):
                     raise OverwriteError(f"{what} {out}: is also the {other_label} output; "
@@ -166,6 +177,7 @@ def guarded(*, inputs: Iterable[str] = (), outputs: Iterable[str] = (),
             check_files({n: arg[n] for n in inputs}, {n: arg[n] for n in outputs}, distinct)
             return fn(*args, **kwargs)
 
+        wrapper.spinid_guard = {"inputs": inputs, "outputs": outputs, "distinct": distinct}
         return wrapper
 
     return decorate

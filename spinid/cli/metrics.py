@@ -8,6 +8,7 @@ from typing import Annotated
 
 import typer
 
+from spinid.cli.guard import guarded
 from spinid.errors import SpinidError
 
 
@@ -16,6 +17,8 @@ def register(app: typer.Typer) -> None:
     app.command("metrics")(metrics)
 
 
+@guarded(inputs=("logs", "airframe", "reference", "profile", "topics"),
+         outputs=("output", "report"), distinct=("logs",))
 def metrics(
     logs: Annotated[list[Path], typer.Argument(help="Flight logs of ONE prototype: tracking "
                                                "runs (lemniscate/gates) and hovers.")],
@@ -67,11 +70,6 @@ def metrics(
         raise SpinidError(f"--task: must be lemniscate or gates (got {task!r})")
     if append and output is None:
         raise SpinidError("--append: needs -o, the measured table to merge into")
-    for path in (output, report):
-        if path is not None and path.is_dir():
-            raise SpinidError(f"{path}: is a directory; give the file to write")
-    if output is not None and output.resolve() in {p.resolve() for p in logs}:
-        raise SpinidError(f"{output}: output would overwrite an input log")
     af = load_airframe(airframe)
     ref = read_reference(reference) if reference is not None else None
     results = []

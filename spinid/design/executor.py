@@ -14,6 +14,7 @@ a second and exits. The worker count is clamped to the CPUs and to the tasks of 
 from __future__ import annotations
 
 import logging
+import multiprocessing
 import os
 import signal
 import sys
@@ -114,8 +115,9 @@ def _worker_init(parent_pid: int) -> None:
 
 @contextmanager
 def _sigint_ignored() -> Iterator[None]:
-    """Ignore SIGINT while child processes are started (main thread only), so a Ctrl-C to the
-    process group reaches only this process, which then shuts the children down."""
+    """Ignore SIGINT for the block (main thread only): processes forked meanwhile inherit
+    the ignored disposition, so a Ctrl-C to the process group reaches only this process,
+    which then shuts them down."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -124,6 +126,20 @@ def _sigint_ignored() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGINT, old)
+
+
+def _spawn(cluster, n: int, timeout_s: float) -> list:
+    """Scale a local Dask cluster to ``n`` workers and return as soon as their processes
+    exist (forked, not yet ready), so the SIGINT-ignoring window lasts milliseconds."""
+    before = set(multiprocessing.active_children())
+    cluster.scale(n)
+    deadline = time.monotonic() + timeout_s
+    while len(set(multiprocessing.active_children()) - before) < n:
+        if time.monotonic() > deadline:
+            raise DesignError(f"--executor dask: {n} local workers did not start within "
+                              f"{timeout_s:g} s")
+        time.sleep(0.005)
+    return list(set(multiprocessing.active_children()) - before)
 
 
 def _bar(cfg: ExecutorConfig, total: int, desc: str) -> tqdm:
@@ -146,6 +162,7 @@ class TaskRunner:
         self._pool: ProcessPoolExecutor | None = None
         self._client = None
         self._cluster = None
+        self._procs: list = []     #: the local Dask cluster's worker processes
 
     def __enter__(self) -> TaskRunner:
         cfg = self.config
@@ -153,13 +170,21 @@ class TaskRunner:
             from distributed import Client, LocalCluster
 
             if cfg.scheduler is None:
-                with _sigint_ignored():   # inherited by the spawned nannies and workers
-                    self._cluster = LocalCluster(n_workers=self._n_local, threads_per_worker=1,
+                try:
+                    self._cluster = LocalCluster(n_workers=0, threads_per_worker=1,
                                                  dashboard_address=None,
                                                  silence_logs=logging.ERROR)
+                    with _sigint_ignored():           # only until the workers are forked
+                        self._procs = _spawn(self._cluster, self._n_local,
+                                             cfg.connect_timeout_s)
+                    self._client = Client(self._cluster, timeout=f"{cfg.connect_timeout_s}s")
+                    self._client.wait_for_workers(self._n_local)
+                except BaseException as exc:          # Ctrl-C/SIGTERM during start-up too
+                    self.__exit__(type(exc), exc, None)
+                    raise
+                return self
             try:
-                self._client = Client(cfg.scheduler or self._cluster,
-                                      timeout=f"{cfg.connect_timeout_s}s")
+                self._client = Client(cfg.scheduler, timeout=f"{cfg.connect_timeout_s}s")
             except OSError as exc:
                 self.__exit__(None, None, None)
                 raise DesignError(f"--scheduler: cannot reach Dask scheduler {cfg.scheduler} "
@@ -176,12 +201,22 @@ class TaskRunner:
             else:
                 self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
-        if self._client is not None:
-            self._client.close()
-            self._client = None
-        if self._cluster is not None:
-            self._cluster.close()
-            self._cluster = None
+        abort = exc_type is not None and bool(self._procs)
+        if abort:                  # failed or stopped: no graceful drain, no nanny laments
+            logging.disable(logging.CRITICAL)
+            for proc in self._procs:
+                proc.terminate()
+        try:
+            if self._client is not None:
+                self._client.close()
+                self._client = None
+            if self._cluster is not None:
+                self._cluster.close()
+                self._cluster = None
+        finally:
+            self._procs = []
+            if abort:
+                logging.disable(logging.NOTSET)
 
     def _terminate_pool(self) -> None:
         """Stop the local workers now (the run failed or was stopped): SIGTERM, then SIGKILL."""

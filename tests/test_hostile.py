@@ -1,0 +1,296 @@
+"""Hostile situations an unlucky user meets (issue 12), beyond malformed files.
+
+Every case asserts the same five things: no traceback; a non-zero exit with exactly one
+line on stderr (matching the expected cause); every file in the working directory, inputs
+included, byte-for-byte unchanged; no new file (no partial output, no temporary file); and
+no process left behind. Cases run in-process through :func:`spinid.cli.main` (the same
+error handling as the console script) unless the real process boundary matters: signals,
+a closed or full stdout and a file-size limit run the installed ``spinid`` in a subprocess.
+
+The case table of the issue's closing note is :data:`CASES` (id, item of the issue, argv).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import resource
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import psutil
+import pytest
+
+from spinid.cli import main
+from spinid.limits import ENV as MEMORY_ENV
+from spinid.model.airframe import PROTOTYPE_DIR
+
+ROOT = Path(__file__).resolve().parents[1]
+DATASETS = ROOT / "datasets"
+SPINID = Path(sys.executable).with_name("spinid")
+LONG = "x" * 300 + ".parquet"
+PARAMS = """[aero]
+drag_over_mass_per_s = [0.307, 0.325, 0.145]
+residual_bias_n_m = [-0.023, 0.012, 0.036]
+residual_velocity_n_s = [[-0.005, -0.0135, -0.0008], [0.0148, 0.0002, 0.001],
+                         [-0.014, -0.003, 0.002]]
+residual_rate_n_m_s = [[-0.0008, -0.0073, 0.0032], [-0.0047, 0.0013, -0.001],
+                       [0.0036, 0.003, -0.0013]]
+"""
+
+
+@dataclass(frozen=True)
+class Case:
+    """One hostile situation: ``argv`` of ``spinid`` in the prepared working directory."""
+
+    id: str
+    item: int
+    argv: tuple[str, ...]
+    message: str                 #: regex the single stderr line must match
+    run: str = "inproc"          #: inproc, subprocess, closed-stdout, full-stdout, fsize,
+    rc: int = 2                  #: SIGTERM, SIGINT
+
+
+def C(id_: str, item: int, argv: str, message: str, **kw) -> Case:
+    return Case(id_, item, tuple(argv.split()), message, **kw)
+
+
+SWEEP = "sweep-alpha --alpha 0.5,0.65 --speeds 2 --jobs 2 -o s.csv --no-gates --no-progress"
+CASES = [
+    # 1. an output resolving to an input (path, symlink, hard link, inside a bag directory)
+    C("fit-report-over-log", 1, "fit logs a.mcap h.mcap --airframe II -o p2.toml --report a.mcap",
+      r"--report a\.mcap: would overwrite the input log a\.mcap"),
+    C("validate-o-over-params", 1, "validate held-out h.mcap --airframe II --params p.toml "
+      "-o p.toml", r"-o p\.toml: would overwrite the input --params p\.toml"),
+    C("validate-report-over-log", 1, "validate held-out h.mcap --airframe II --params p.toml "
+      "--report h.mcap", r"--report h\.mcap: would overwrite the input log"),
+    C("fit-o-over-airframe", 1, "fit logs a.mcap --airframe af.toml -o af.toml",
+      r"-o af\.toml: would overwrite the input --airframe af\.toml"),
+    C("simulate-o-over-params", 1, "simulate --airframe II --params p.toml -o p.toml",
+      r"would overwrite the input --params"),
+    C("sweep-o-over-airframe", 1, "sweep-alpha --airframe af.toml -o af.toml",
+      r"would overwrite the input --airframe"),
+    C("fov-report-over-trajectory", 1, "fov --airframe II --trajectory t.csv --report t.csv",
+      r"--report t\.csv: would overwrite the input --trajectory"),
+    C("ingest-o-symlink-to-log", 1, "ingest a.mcap -o link.mcap",
+      r"-o link\.mcap: would overwrite the input log a\.mcap"),
+    C("ingest-o-hardlink-of-log", 1, "ingest a.mcap -o hard.parquet",
+      r"-o hard\.parquet: would overwrite the input log a\.mcap"),
+    C("ingest-o-inside-bag-dir", 1, "ingest bag -o bag/metadata.yaml",
+      r"would overwrite the input log bag"),
+    C("ingest-o-over-topics", 1, "ingest a.mcap --topics topics.toml -o topics.toml",
+      r"would overwrite the input --topics"),
+    C("fit-o-equals-report", 1, "fit logs a.mcap --airframe II -o out.toml --report out.toml",
+      r"--report out\.toml: is also the -o output"),
+    C("bench-o-over-airframe", 1, "simulate-bench --airframe af.toml -o af.toml",
+      r"would overwrite the input --airframe"),
+    C("calibrate-grid-over-airframe", 1, "calibrate-uncertainty --airframe af.toml "
+      "--grid-csv af.toml", r"--grid-csv af\.toml: would overwrite the input --airframe"),
+    C("coverage-report-over-run", 1, "coverage run.ply --report run.ply",
+      r"would overwrite the input run run\.ply"),
+    C("metrics-o-over-log", 1, "metrics a.mcap --airframe II -o a.mcap",
+      r"would overwrite the input log a\.mcap"),
+    C("validate-o-symlink-to-params", 1, "validate held-out h.mcap --airframe II --params "
+      "p.toml -o plink.toml", r"would overwrite the input --params p\.toml"),
+    C("sweep-o-over-profile", 1, "sweep-alpha --uncertainty prof.toml -o prof.toml",
+      r"would overwrite the input --uncertainty"),
+    # 5. duplicate inputs: refused (same path, another spelling, a link, identical bytes)
+    C("fit-same-log-twice", 5, "fit logs a.mcap a.mcap --airframe II -o q.toml",
+      r"log a\.mcap is given twice"),
+    C("fit-byte-identical-copy", 5, "fit logs a.mcap copy.mcap --airframe II -o q.toml",
+      r"log copy\.mcap has the same content as a\.mcap \(SHA-256"),
+    C("validate-same-log-respelled", 5, "validate held-out h.mcap ./h.mcap --airframe II "
+      "--params p.toml", r"log h\.mcap is given twice"),
+    C("ingest-log-and-its-symlink", 5, "ingest a.mcap link.mcap -o x.parquet",
+      r"log link\.mcap is given twice"),
+    C("motor-same-log-twice", 5, "fit motor a.mcap a.mcap --airframe II", r"given twice"),
+    # 2. bounds before allocation
+    C("simulate-duration-1e6", 2, "simulate --airframe II --trajectory hover --duration 1e6",
+      r"a 1e\+06 s hover flight needs about .* GiB of memory, over the .* GiB limit; use a "
+      r"shorter --duration"),
+    C("simulate-speed-0.01", 2, "simulate --airframe II --speed 0.01",
+      r"lemniscate flight at 0\.01 m/s needs about .* higher --speed"),
+    C("ingest-rate-1e7", 2, "ingest a.mcap -o x.parquet --rate 1e7",
+      r"--rate must be a number of Hz in \(0, 100000\] \(got 1e\+07\)"),
+    C("ingest-table-over-memory-limit", 2, "--max-memory 0.01 ingest a.mcap -o x.parquet "
+      "--rate 50000", r"a\.mcap: the table at 50000 Hz needs about .* a lower --rate"),
+    C("fov-ray-step-0.001", 2, "fov --airframe II --obstacle paper --ray-step 0.001",
+      r"--ray-step \[deg\] must lie in \[0\.25, 30\]"),
+    C("bench-steps-1e9", 2, "simulate-bench --airframe II --steps 1000000000 -o b.csv",
+      r"--steps must lie in \[2, 10000\]"),
+    C("sweep-speed-0.01", 2, "sweep-alpha --alpha 0.5 --speeds 0.01 -o s.csv",
+      r"sweep runs of up to .* s on .* worker\(s\) needs about"),
+    C("sweep-seeds-1e5", 2, "sweep-alpha --alpha 0.5 --speeds 2 --seeds 100000 -o s.csv",
+      r"--seeds must lie in \[1, 1000\]"),
+    C("max-memory-zero", 2, "--max-memory 0 simulate --airframe II",
+      r"--max-memory must be a positive number of GiB"),
+    C("simulate-duration-inf", 2, "simulate --airframe II --duration inf",
+      r"duration must be a positive number of seconds"),
+    # 4. OS errors: one line naming the path and the cause
+    C("output-in-read-only-dir", 4, "ingest a.mcap -o RO/x.parquet",
+      r"x\.parquet: cannot write \((Permission denied|Read-only file system)\)"),
+    C("output-is-a-directory", 4, "ingest a.mcap -o bag2", r"-o bag2: is a directory"),
+    C("output-name-over-255-bytes", 4, f"ingest a.mcap -o {LONG}",
+      r"cannot write \(File name too long: 308 bytes, the limit is 255\)"),
+    C("output-parent-is-a-file", 4, "ingest a.mcap -o p.toml/x.parquet",
+      r"p\.toml.*: (cannot write \()?(Not a directory|File exists)"),
+    C("output-is-a-device", 4, "simulate-bench --airframe II -o /dev/null",
+      r"-o /dev/null: is not a regular file"),
+    C("stdout-closed", 4, "airframe show II", r"stdout: is closed", run="closed-stdout"),
+    C("stdout-full", 4, "airframe show II", r"stdout: No space left on device",
+      run="full-stdout"),
+    C("file-size-limit", 4, "ingest a.mcap -o big.parquet",
+      r"big\.parquet: cannot write \(File too large\)", run="fsize"),
+    # 6. params files: physical bounds and finiteness, errors naming the params file
+    C("validate-params-1e300", 6, "validate held-out h.mcap --airframe II --params big.toml "
+      "-o v.csv", r"big\.toml: aero\.drag_over_mass_per_s has 1e\+300, outside the physical"),
+    C("simulate-params-negative-drag", 6, "simulate --airframe II --params neg.toml",
+      r"neg\.toml: aero\.drag_over_mass_per_s has -50"),
+    C("params-nan", 6, "airframe show II --params nan.toml",
+      r"nan\.toml: aero\.residual_bias_n_m contains NaN or Inf"),
+    C("params-without-aero", 6, "validate held-out h.mcap --airframe II --params af2.toml",
+      r"af2\.toml: has no \[aero\] table"),
+    C("simulate-diverges", 6, "simulate --airframe tiny.toml --trajectory hover --duration 2",
+      r"the flight diverged after .* no log written\. Pass --keep-diverged", rc=3),
+    # 7. the small ones
+    C("ingest-rate-0", 7, "ingest a.mcap -o x.parquet --rate 0",
+      r"--rate must be a number of Hz in \(0, 100000\] \(got 0\)"),
+    C("disturbance-at-nan", 7, "simulate --airframe II --disturbance gust --disturbance-at nan",
+      r"--disturbance-at must be a finite time >= 0 s \(got nan\)"),
+    C("bench-dev-null", 7, "fit bench /dev/null", r"/dev/null: not a regular file"),
+    C("bench-empty-file", 7, "fit bench empty.csv", r"empty\.csv: empty file"),
+    # 3. signals: every worker ended, no traceback, 128 + signal
+    C("sigterm-sweep-jobs-2", 3, SWEEP, r"spinid: stopped by SIGTERM", run="SIGTERM", rc=143),
+    C("sigint-sweep-jobs-2", 3, SWEEP, r"spinid: stopped by SIGINT", run="SIGINT", rc=130),
+]
+
+
+def _prepare(root: Path) -> None:
+    shutil.copy(DATASETS / "fit" / "II" / "lemniscate_2mps.mcap", root / "a.mcap")
+    shutil.copy(DATASETS / "heldout" / "II" / "lemniscate_2.5mps.mcap", root / "h.mcap")
+    shutil.copy(root / "a.mcap", root / "copy.mcap")
+    (root / "link.mcap").symlink_to("a.mcap")
+    os.link(root / "a.mcap", root / "hard.parquet")
+    (root / "p.toml").write_text(PARAMS)
+    (root / "plink.toml").symlink_to("p.toml")
+    af = (PROTOTYPE_DIR / "prototype_II.toml").read_text()
+    (root / "af.toml").write_text(af)
+    (root / "af2.toml").write_text(af.split("[aero]")[0])
+    (root / "tiny.toml").write_text(re.sub(r"(?m)^inertia_kg_m2 = .*$",
+                                           "inertia_kg_m2 = [5.9e-5, 5.4e-5, 4.6e-5]", af))
+    (root / "big.toml").write_text(PARAMS.replace("0.307,", "1e300,"))
+    (root / "neg.toml").write_text(PARAMS.replace("[0.307, 0.325, 0.145]", "[-50, -50, -50]"))
+    (root / "nan.toml").write_text(PARAMS.replace("-0.023,", "nan,"))
+    shutil.copy(DATASETS / "uncertainty_prototype_II.toml", root / "prof.toml")
+    (root / "topics.toml").write_text("[topics]\n")
+    (root / "t.csv").write_text("t_s,qw,qx,qy,qz\n")
+    (root / "run.ply").write_text("ply\n")
+    (root / "empty.csv").write_bytes(b"")
+    for d in ("bag", "bag2"):
+        (root / d).mkdir()
+    (root / "bag" / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    ro = root / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+
+
+def _read_only_dir(root: Path) -> str:
+    """A directory this user cannot create files in (root ignores permission bits: /sys)."""
+    return "/sys" if os.geteuid() == 0 else str(root / "ro")
+
+
+def _snapshot(root: Path) -> dict[str, str]:
+    out = {}
+    for p in sorted(root.rglob("*")):
+        rel = str(p.relative_to(root))
+        if p.is_symlink():
+            out[rel] = "-> " + os.readlink(p)
+        elif p.is_dir():
+            out[rel] = "dir"
+        else:
+            out[rel] = hashlib.sha256(p.read_bytes()).hexdigest()
+    return out
+
+
+def _descendants(pid: int) -> list[psutil.Process]:
+    try:
+        return psutil.Process(pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        return []
+
+
+def _alive(procs: list[psutil.Process]) -> list[int]:
+    gone, alive = psutil.wait_procs(procs, timeout=10)
+    return [p.pid for p in alive]
+
+
+def _run_subprocess(case: Case, argv: list[str], root: Path) -> tuple[int, str, list[int]]:
+    cmd, stdout, preexec = [str(SPINID), *argv], subprocess.DEVNULL, None
+    if case.run == "closed-stdout":
+        cmd = ["bash", "-c", 'exec "$0" "$@" >&-', *cmd]
+    elif case.run == "full-stdout":
+        stdout = open("/dev/full", "wb")  # noqa: SIM115 - closed below
+    elif case.run == "fsize":
+        def preexec():
+            resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))
+    proc = subprocess.Popen(cmd, cwd=root, stdout=stdout, stderr=subprocess.PIPE,
+                            preexec_fn=preexec, start_new_session=True)
+    seen: list[psutil.Process] = []
+    if case.run in ("SIGTERM", "SIGINT"):
+        deadline = time.monotonic() + 120
+        while len(seen) < 2 and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.1)
+            seen = [p for p in _descendants(proc.pid) if "spinid" in " ".join(p.cmdline())]
+        assert len(seen) >= 2, "the sweep never started its 2 workers"
+        time.sleep(0.5)
+        if case.run == "SIGINT":          # Ctrl-C: the whole foreground process group
+            os.killpg(proc.pid, signal.SIGINT)
+        else:
+            proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    if stdout is not subprocess.DEVNULL:
+        stdout.close()
+    return proc.returncode, err.decode(), _alive(seen)
+
+
+@pytest.fixture
+def workdir(tmp_path, monkeypatch):
+    monkeypatch.delenv(MEMORY_ENV, raising=False)      # --max-memory sets it
+    root = tmp_path / "w"
+    root.mkdir()
+    _prepare(root)
+    monkeypatch.chdir(root)
+    yield root
+    (root / "ro").chmod(0o755)
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
+def test_hostile(case: Case, workdir: Path, capsys) -> None:
+    argv = [a.replace("RO", _read_only_dir(workdir)) for a in case.argv]
+    before = _snapshot(workdir)
+    children_before = {p.pid for p in _descendants(os.getpid())}
+    if case.run == "inproc":
+        rc = main(argv)
+        err = capsys.readouterr().err
+        left = [p.pid for p in _descendants(os.getpid()) if p.pid not in children_before]
+    else:
+        rc, err, left = _run_subprocess(case, argv, workdir)
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert re.search(case.message, lines[0]), lines[0]
+    assert rc == case.rc != 0
+    assert _snapshot(workdir) == before          # inputs unchanged; nothing new, no temp file
+    assert left == []
+
+
+def test_the_table_covers_every_item_and_enough_cases() -> None:
+    assert len(CASES) >= 40
+    assert {c.item for c in CASES} == set(range(1, 8))
+    assert len({c.id for c in CASES}) == len(CASES)
