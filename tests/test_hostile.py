@@ -261,7 +261,8 @@ def _run_subprocess(case: Case, argv: list[str], root: Path) -> tuple[int, str, 
 
 @pytest.fixture
 def workdir(tmp_path, monkeypatch):
-    monkeypatch.delenv(MEMORY_ENV, raising=False)      # --max-memory sets it
+    monkeypatch.setenv(MEMORY_ENV, "8")                # --max-memory sets it: undo removes
+    monkeypatch.delenv(MEMORY_ENV)
     root = tmp_path / "w"
     root.mkdir()
     _prepare(root)

@@ -115,7 +115,7 @@ def test_gap_splits_segments_instead_of_interpolating(tmp_path, flight):
 def test_rate_override_and_bad_rate(sim_mcap):
     df = read_log(sim_mcap, rate_hz=100)
     assert df.attrs["spinid"]["rate_hz"] == 100.0 and len(df) == 601
-    with pytest.raises(LogError, match="--rate must be a positive"):
+    with pytest.raises(LogError, match="--rate must be a number of Hz"):
         read_log(sim_mcap, rate_hz=-5)
 
 

@@ -32,7 +32,6 @@ Outputs computed inside a command (defaults) can be checked with :func:`check_fi
 from __future__ import annotations
 
 import functools
-import hashlib
 import inspect
 import os
 from collections.abc import Callable, Iterable, Mapping
@@ -80,14 +79,6 @@ def _inside(out: Path, directory: Path) -> bool:
     return directory.is_dir() and out.resolve().is_relative_to(directory.resolve())
 
 
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with path.open("rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def _check_distinct(name: str, paths: list[Path]) -> None:
     what = label(name)
     for i, a in enumerate(paths):
@@ -100,9 +91,11 @@ def _check_distinct(name: str, paths: list[Path]) -> None:
     for p in files:
         by_size.setdefault(p.stat().st_size, []).append(p)
     for group in (g for g in by_size.values() if len(g) > 1):
+        from spinid.logs.ingest import sha256_of  # only for files of equal size
+
         seen: dict[str, Path] = {}
         for p in group:
-            digest = _sha256(p)
+            digest = sha256_of(p)[0]["sha256"]
             if digest in seen:
                 raise OverwriteError(f"{what} {p} has the same content as {seen[digest]} "
                                      f"(SHA-256 {digest[:12]}...): a log counted twice "
