@@ -33,6 +33,7 @@ from spinid.model.airframe import PROTOTYPE_DIR
 
 ROOT = Path(__file__).resolve().parents[1]
 DATASETS = ROOT / "datasets"
+UNCERTAINTY = ROOT / "spinid" / "data" / "uncertainty" / "prototype_II.toml"
 SPINID = Path(sys.executable).with_name("spinid")
 LONG = "x" * 300 + ".parquet"
 PARAMS = """[aero]
@@ -187,7 +188,7 @@ def _prepare(root: Path) -> None:
     (root / "big.toml").write_text(PARAMS.replace("0.307,", "1e300,"))
     (root / "neg.toml").write_text(PARAMS.replace("[0.307, 0.325, 0.145]", "[-50, -50, -50]"))
     (root / "nan.toml").write_text(PARAMS.replace("-0.023,", "nan,"))
-    shutil.copy(DATASETS / "uncertainty_prototype_II.toml", root / "prof.toml")
+    shutil.copy(UNCERTAINTY, root / "prof.toml")
     (root / "topics.toml").write_text("[topics]\n")
     (root / "t.csv").write_text("t_s,qw,qx,qy,qz\n")
     (root / "run.ply").write_text("ply\n")
