@@ -8,6 +8,7 @@ from typing import Annotated
 
 import typer
 
+from spinid.cli.guard import guarded
 from spinid.errors import DesignError
 
 
@@ -17,6 +18,7 @@ def register(app: typer.Typer) -> None:
     app.command("calibrate-uncertainty")(calibrate_uncertainty)
 
 
+@guarded(inputs=("airframe", "uncertainty"), outputs=("output", "report"))
 def sweep_alpha(
     alpha: str = typer.Option(None, "--alpha", help="Comma-separated alphas in (0, 1) "
                               "[default: the prototypes' 0.5,0.65,0.75]."),
@@ -92,7 +94,8 @@ def sweep_alpha(
     profile = resolve_uncertainty(uncertainty)
     result = run_sweep(plan, sel_rule, config, gates=gates, spin_law=spin_law,
                        calibration=calibration, uncertainty=profile)
-
+    for warning in result.spin_warnings():
+        typer.echo(f"spinid: warning: {warning}", err=True)
     output.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(output, result.table.to_csv(index=False).encode())
     if report is not None:
@@ -125,6 +128,7 @@ def _fixed_value(name: str, text: str):
         raise DesignError(f"--fix: {name}={text!r} is not a number or true/false") from None
 
 
+@guarded(inputs=("airframe", "measured"), outputs=("output", "history_csv", "report"))
 def calibrate_uncertainty(
     prototype: str = typer.Option(None, "--prototype", help="Comma-separated prototypes of the "
                                   "measured table whose rows are fitted at once (e.g. "

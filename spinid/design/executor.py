@@ -3,15 +3,26 @@
 The executor never influences the numbers: every task carries its own seed, so a run's
 result depends only on the task. Results come back as a dict sorted by key, whatever the
 worker count or the order in which tasks finished.
+
+Workers never outlive the run: local workers ignore SIGINT (the parent decides), and when
+the parent leaves a :class:`TaskRunner` through an exception (an error, or
+:class:`spinid.cli.signals.Stopped` on SIGINT/SIGTERM) it terminates them, and the local Dask
+cluster is closed. A worker whose parent died without cleaning up (SIGKILL) notices within
+a second and exits. The worker count is clamped to the CPUs and to the tasks of the run.
 """
 
 from __future__ import annotations
 
+import logging
+import multiprocessing
 import os
+import signal
 import sys
+import threading
 import time
-from collections.abc import Callable, Hashable, Sequence
+from collections.abc import Callable, Hashable, Iterator, Sequence
 from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import partial
 from typing import Any
@@ -61,8 +72,9 @@ class ExecutorConfig:
 
     @property
     def workers(self) -> int:
-        """Local worker count (``jobs`` or the number of CPUs)."""
-        return self.jobs or os.cpu_count() or 1
+        """Local worker count: ``jobs`` clamped to the number of CPUs (which is the default)."""
+        cpus = os.cpu_count() or 1
+        return min(self.jobs or cpus, cpus)
 
 
 @dataclass(frozen=True)
@@ -86,6 +98,50 @@ def _timed(fn: Callable[[Any], Any], item: Any) -> tuple[Any, float]:
     return out, time.perf_counter() - t0
 
 
+def _watch_parent(parent_pid: int) -> None:
+    while True:
+        time.sleep(1.0)
+        if os.getppid() != parent_pid:
+            os._exit(1)
+
+
+def _worker_init(parent_pid: int) -> None:
+    """Process-pool worker set-up: SIGINT is the parent's business, SIGTERM ends the worker,
+    and the worker exits when its parent is gone."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
+
+
+@contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """Ignore SIGINT for the block (main thread only): processes forked meanwhile inherit
+    the ignored disposition, so a Ctrl-C to the process group reaches only this process,
+    which then shuts them down."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def _spawn(cluster, n: int, timeout_s: float) -> list:
+    """Scale a local Dask cluster to ``n`` workers and return as soon as their processes
+    exist (forked, not yet ready), so the SIGINT-ignoring window lasts milliseconds."""
+    before = set(multiprocessing.active_children())
+    cluster.scale(n)
+    deadline = time.monotonic() + timeout_s
+    while len(set(multiprocessing.active_children()) - before) < n:
+        if time.monotonic() > deadline:
+            raise DesignError(f"--executor dask: {n} local workers did not start within "
+                              f"{timeout_s:g} s")
+        time.sleep(0.005)
+    return list(set(multiprocessing.active_children()) - before)
+
+
 def _bar(cfg: ExecutorConfig, total: int, desc: str) -> tqdm:
     disable = None if cfg.progress is None else not cfg.progress    # None: only on a tty
     return tqdm(total=total, desc=desc, unit="run", disable=disable, file=sys.stderr,
@@ -96,14 +152,17 @@ class TaskRunner:
     """Workers that stay up across batches (one process pool or Dask client per sweep).
 
     Use as a context manager; :meth:`run` may be called several times. With one worker the
-    tasks run in this process, in order.
+    tasks run in this process, in order. ``max_tasks`` (the largest batch to come) caps the
+    local worker count, so five runs never start more than five workers.
     """
 
-    def __init__(self, config: ExecutorConfig) -> None:
+    def __init__(self, config: ExecutorConfig, max_tasks: int | None = None) -> None:
         self.config = config
+        self._n_local = max(1, min(config.workers, max_tasks or config.workers))
         self._pool: ProcessPoolExecutor | None = None
         self._client = None
         self._cluster = None
+        self._procs: list = []     #: the local Dask cluster's worker processes
 
     def __enter__(self) -> TaskRunner:
         cfg = self.config
@@ -111,36 +170,72 @@ class TaskRunner:
             from distributed import Client, LocalCluster
 
             if cfg.scheduler is None:
-                self._cluster = LocalCluster(n_workers=cfg.workers, threads_per_worker=1,
-                                             dashboard_address=None)
+                try:
+                    self._cluster = LocalCluster(n_workers=0, threads_per_worker=1,
+                                                 dashboard_address=None,
+                                                 silence_logs=logging.ERROR)
+                    with _sigint_ignored():           # only until the workers are forked
+                        self._procs = _spawn(self._cluster, self._n_local,
+                                             cfg.connect_timeout_s)
+                    self._client = Client(self._cluster, timeout=f"{cfg.connect_timeout_s}s")
+                    self._client.wait_for_workers(self._n_local)
+                except BaseException as exc:          # Ctrl-C/SIGTERM during start-up too
+                    self.__exit__(type(exc), exc, None)
+                    raise
+                return self
             try:
-                self._client = Client(cfg.scheduler or self._cluster,
-                                      timeout=f"{cfg.connect_timeout_s}s")
+                self._client = Client(cfg.scheduler, timeout=f"{cfg.connect_timeout_s}s")
             except OSError as exc:
                 self.__exit__(None, None, None)
                 raise DesignError(f"--scheduler: cannot reach Dask scheduler {cfg.scheduler} "
                                   f"({exc})") from None
-        elif cfg.workers > 1:
-            self._pool = ProcessPoolExecutor(max_workers=cfg.workers)
+        elif self._n_local > 1:
+            self._pool = ProcessPoolExecutor(max_workers=self._n_local, initializer=_worker_init,
+                                             initargs=(os.getpid(),))
         return self
 
-    def __exit__(self, *exc_info) -> None:
+    def __exit__(self, exc_type=None, exc=None, tb=None) -> None:
         if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
+            if exc_type is not None:
+                self._terminate_pool()
+            else:
+                self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
-        if self._client is not None:
-            self._client.close()
-            self._client = None
-        if self._cluster is not None:
-            self._cluster.close()
-            self._cluster = None
+        abort = exc_type is not None and bool(self._procs)
+        if abort:                  # failed or stopped: no graceful drain, no nanny laments
+            logging.disable(logging.CRITICAL)
+            for proc in self._procs:
+                proc.terminate()
+        try:
+            if self._client is not None:
+                self._client.close()
+                self._client = None
+            if self._cluster is not None:
+                self._cluster.close()
+                self._cluster = None
+        finally:
+            self._procs = []
+            if abort:
+                logging.disable(logging.NOTSET)
+
+    def _terminate_pool(self) -> None:
+        """Stop the local workers now (the run failed or was stopped): SIGTERM, then SIGKILL."""
+        procs = list(getattr(self._pool, "_processes", {}).values())  # no public accessor
+        for proc in procs:
+            proc.terminate()
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        for proc in procs:
+            proc.join(timeout=5.0)
+            if proc.is_alive():
+                proc.kill()
+                proc.join(timeout=5.0)
 
     @property
     def workers(self) -> int:
         """Workers tasks are spread over."""
         if self._client is not None:
             return max(1, sum(self._client.nthreads().values()))
-        return self.config.workers if self._pool is not None else 1
+        return self._n_local if self._pool is not None else 1
 
     def _local(self, call, items, bar: tqdm) -> list:
         if self._pool is None:
@@ -193,5 +288,5 @@ class TaskRunner:
 def execute(fn: Callable[[Any], Any], items: Sequence[Any], key: Callable[[Any], Hashable],
             config: ExecutorConfig, desc: str = "runs") -> Execution:
     """One batch on fresh workers: ``TaskRunner(config).run(fn, items, key, desc)``."""
-    with TaskRunner(config) as runner:
+    with TaskRunner(config, max_tasks=len(items)) as runner:
         return runner.run(fn, items, key, desc)
