@@ -37,6 +37,11 @@ TimeOffsetOpt = Annotated[str, typer.Option(
     "--time-offset", help="Lag of the attitude/velocity stream behind the gyro: auto "
     "(estimate and compensate), off, or seconds (e.g. 0.004).")]
 ReportOpt = Annotated[Path | None, typer.Option("--report", help="Write an HTML report.")]
+RegressorsOpt = Annotated[str, typer.Option(
+    "--regressors", help="Regressor library of the force/torque residuals: paper (D/m, c, "
+    "A_v, B_omega only), rotor-aero (+ rotor drag, inflow, lift, hub moment, body drag, "
+    "per-rotor thrust; terms selected by leave-one-log-out error) or a FILE.toml of user "
+    "terms.")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
 
 
@@ -127,6 +132,7 @@ def fit_logs_cmd(
         "--select", help="excited (2 s blocks with enough excitation) or all.")] = "excited",
     seed: Annotated[int, typer.Option("--seed", help="Bootstrap seed.")] = 0,
     time_offset: TimeOffsetOpt = "auto",
+    regressors: RegressorsOpt = "paper",
     strict: Annotated[bool, typer.Option(
         "--strict", help="Fail if any group (D/m, c, A_v, B_omega, spin) cannot be "
         "determined.")] = False,
@@ -138,7 +144,9 @@ def fit_logs_cmd(
     --json keys: D_over_m (3 diagonal values or 3x3), c (3), A_v (3x3), B_omega (3x3), spin
     {omega_z_mean, omega_z_std, T_s, window, log}, each with *_stderr, *_ci95 and *_reason
     (null values with a reason when the logs cannot determine a group), plus uncertainty,
-    identifiability, allocation, selection, input, scores_r2, notes, logs, airframe, params.
+    identifiability, allocation, selection, input, scores_r2, notes, logs, airframe, params,
+    regressors and, unless --regressors paper, aero_model {library, terms {name: value,
+    stderr, ci95, unit, selected, separability, reason}, cross_validation, uncertainty}.
     """
     from spinid.identify import FitOptions, fit_logs, write_params
     from spinid.model.airframe import load_airframe
@@ -155,9 +163,14 @@ def fit_logs_cmd(
     offset = _parse_time_offset(time_offset)
     _guard_output(output, logs)
     af = load_airframe(airframe)
+    if regressors != "paper":
+        from spinid.identify.features import resolve_library
+
+        resolve_library(regressors, drag, af.n_rotors)     # bad --regressors fails here
     opts = FitOptions(drag_structure=drag, nonnegative_drag=nonneg_drag, loss=loss,
                       uncertainty=uncertainty, allocation=allocation, select=select,
-                      window=_parse_window(window), seed=seed, time_offset=offset)
+                      window=_parse_window(window), seed=seed, time_offset=offset,
+                      regressors=regressors)
     tables = _read(logs, profile, topics, msg_dir, rate)
     rep = fit_logs(tables, af, opts)
     missing = [f"{k}: {g.reason}" for k, g in rep.groups.items() if not g.identified]
@@ -199,6 +212,8 @@ def _fit_text(rep, output: Path) -> str:
                      f"{s.window[1]:.2f} s of {rep.spin_log}")
     else:
         lines.append(f"spin      not determined: {rep.spin_reason}")
+    if rep.aero_model is not None:
+        lines.append(_aero_model_text(rep.aero_model))
     lines.append(f"allocation {rep.allocation_text()}")
     rows = rep.scores_rows
     if rows:
@@ -209,6 +224,22 @@ def _fit_text(rep, output: Path) -> str:
     lines += [f"note: {n}" for n in rep.notes]
     lines += [f"warning: {w}" for w in rep.warnings]
     lines.append(f"wrote {output}")
+    return "\n".join(lines)
+
+
+def _aero_model_text(est) -> str:
+    cv = est.cv_
+    head = (f"regressors {est.library.name}: {len(est.selected())} of {len(est.terms_)} terms "
+            "selected")
+    if cv is not None:
+        head += f" ({cv.method}, STLSQ threshold {cv.threshold:.3g})"
+    lines = [head]
+    for t in est.terms_:
+        if t.selected:
+            lines.append(f"  {t.name:<14}{t.value:+.4g} ± {t.stderr:.2g} {t.unit}")
+    left = [t for t in est.terms_ if not t.selected and t.reason
+            and t.reason.startswith("not identifiable")]
+    lines += [f"  {t.name:<14}{t.reason}" for t in left]
     return "\n".join(lines)
 
 
@@ -269,14 +300,19 @@ def held_out_cmd(
     msg_dir: MsgDirs = None,
     rate: Rate = None,
     time_offset: TimeOffsetOpt = "auto",
+    regressors: Annotated[str | None, typer.Option(
+        "--regressors", help="Tier of a fitted regressor library: the one in --params "
+        "(default), paper (leave it out), rotor-aero or FILE.toml (must be the library the "
+        "params were fitted with).")] = None,
     report: ReportOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Held-out a_B and omega_dot RMSE (per axis and pooled vector) for the tiers rigid body,
-    + translational drag, + drag + rotational residual (paper Table III).
+    + translational drag, + drag + rotational residual (paper Table III), and the regressor
+    library tier when the params carry one (`fit logs --regressors`).
 
-    --json: {translational|angular: {rigid_body|drag|drag_residual: {x, y, z, vector}},
-    input, omega_dot_label, n_samples, logs, notes, units}.
+    --json: {translational|angular: {rigid_body|drag|drag_residual[|regressors]: {x, y, z,
+    vector}}, input, omega_dot_label, n_samples, logs, notes, regressors, units}.
     """
     from spinid.identify import read_allocation
     from spinid.model.airframe import load_airframe
@@ -285,8 +321,9 @@ def held_out_cmd(
     offset = _parse_time_offset(time_offset)
     _guard_output(output, logs)
     af = load_airframe(airframe, params)
+    aero = _params_regressors(params, regressors, af.n_rotors)
     res = held_out(_read(logs, profile, topics, msg_dir, rate), af, read_allocation(params),
-                   time_offset=offset)
+                   time_offset=offset, aero_model=aero)
     if output is not None:
         res.write_csv(output)
     if report is not None:
@@ -297,3 +334,27 @@ def held_out_cmd(
         typer.echo(json.dumps(json_safe(res.to_json())))
         return
     typer.echo(res.to_text() + (f"\nwrote {output}" if output is not None else ""))
+
+
+def _params_regressors(params: Path, spec: str | None, n_rotors: int):
+    """The fitted library of ``params`` for the ``regressors`` tier, checked against
+    ``--regressors``."""
+    from spinid.identify import read_aero_model
+    from spinid.identify.features import resolve_library
+
+    if spec == "paper":
+        return None
+    aero = read_aero_model(params)
+    if spec is None:
+        return aero
+    if aero is None:
+        raise IdentificationError(f"{params}: has no [aero_model] table; fit with "
+                                  f"`spinid fit logs --regressors {spec}` first")
+    wanted = resolve_library(spec, n_rotors=n_rotors).describe()
+    have = aero.library.describe()
+    same = ({k: v for k, v in wanted.items() if k not in ("source", "drag_structure")}
+            == {k: v for k, v in have.items() if k not in ("source", "drag_structure")})
+    if not same:
+        raise IdentificationError(f"--regressors {spec}: differs from the library {params} was "
+                                  f"fitted with ({have.get('source', have['library'])})")
+    return aero

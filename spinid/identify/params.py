@@ -16,6 +16,9 @@ ignored by it and read by :func:`read_allocation` / humans)::
     [allocation]                 # only when identified: k_t, M (4 x N), spin directions, I_r
     [diagnostics]                # uncertainty method, selection, notes, not_identified
                                  # (group -> reason), identifiability (group -> numbers)
+    [aero_model]                 # only with --regressors rotor-aero|FILE.toml:
+                                 # library (to rebuild it), terms.<name> (value, stderr, ci95,
+                                 # unit, selected, separability, reason), cross_validation
 """
 
 from __future__ import annotations
@@ -27,8 +30,11 @@ import numpy as np
 import tomli_w
 
 from spinid.atomic import atomic_write_text
+from spinid.errors import IdentificationError
+from spinid.identify.aero_model import FittedAeroModel
 from spinid.identify.allocation import AllocationModel
-from spinid.identify.pipeline import FitReport
+from spinid.identify.features import library_from_dict
+from spinid.identify.pipeline import FitReport, aero_model_dict
 from spinid.model.airframe import read_toml
 
 #: group name -> [aero] key
@@ -87,8 +93,19 @@ def params_document(report: FitReport) -> dict:
     diag["identifiability"] = {d.name: d.as_dict() for g in report.groups.values()
                                for d in g.diagnostics}
     doc["diagnostics"] = diag
+    if report.aero_model is not None:
+        doc["aero_model"] = _drop_none(aero_model_dict(report.aero_model))
     # keep [aero] even when empty so the file stays mergeable with --params
     return {k: v for k, v in doc.items() if v != {} or k == "aero"}
+
+
+def _drop_none(obj):
+    """TOML has no null: drop ``None`` values (recursively)."""
+    if isinstance(obj, dict):
+        return {k: _drop_none(v) for k, v in obj.items() if v is not None}
+    if isinstance(obj, list):
+        return [_drop_none(v) for v in obj]
+    return obj
 
 
 def write_params(report: FitReport, path: str | Path) -> None:
@@ -104,3 +121,23 @@ def read_allocation(path: str | Path) -> AllocationModel | None:
     if "allocation" not in doc:
         return None
     return AllocationModel.from_dict(doc["allocation"], where=f"{path}: [allocation]")
+
+
+def read_aero_model(path: str | Path) -> FittedAeroModel | None:
+    """The fitted regressor library of a params file (``[aero_model]``), or ``None``."""
+    doc = read_toml(path)
+    if "aero_model" not in doc:
+        return None
+    where = f"{path}: [aero_model]"
+    tbl = doc["aero_model"]
+    try:
+        library = library_from_dict(tbl["library"], where)
+        coefs = {name: float(t["value"]) for name, t in tbl["terms"].items()
+                 if t.get("selected")}
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise IdentificationError(f"{where}: malformed table ({exc})") from None
+    unknown = set(coefs) - set(library.names)
+    if unknown:
+        raise IdentificationError(f"{where}: terms {', '.join(sorted(unknown))} are not in "
+                                  "its library")
+    return FittedAeroModel(library, coefs)

@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from spinid.errors import IdentificationError
+from spinid.identify.aero_model import AeroModelEstimator
 from spinid.identify.allocation import (
     AllocationEstimator,
     AllocationFit,
@@ -32,6 +33,7 @@ from spinid.identify.commands import CommandThrustEstimator
 from spinid.identify.data import FlightData, table_source
 from spinid.identify.drag import DragEstimator
 from spinid.identify.excitation import Selection, select_excited, usable_mask
+from spinid.identify.features import resolve_library
 from spinid.identify.regression import fit_linear
 from spinid.identify.residual import RotationalResidualEstimator
 from spinid.identify.spin import SpinRateResult, estimate_spin_rate
@@ -61,6 +63,10 @@ class FitOptions:
     #: lag of the attitude/velocity stream behind the gyro: "auto" (estimate and compensate,
     #: :mod:`.timing`), "off", or a number of seconds to compensate
     time_offset: str | float = "auto"
+    #: regressor library of the force/torque residuals: "paper" (the D/m, c, A_v, B_omega
+    #: fits only), "rotor-aero" or a user FILE.toml (:mod:`.features`; fitted and selected
+    #: in addition by :mod:`.aero_model`)
+    regressors: str = "paper"
 
 
 @dataclass
@@ -90,6 +96,7 @@ class FitReport:
     #: R^2 per row: {"drag": {x, y, z}, "residual": {roll, pitch, yaw}}
     scores_rows: dict[str, dict[str, float]] = field(default_factory=dict)
     input: str = "rotor_speed"             #: "rotor_speed" or "motor commands"
+    aero_model: AeroModelEstimator | None = None
 
     @property
     def groups(self) -> dict[str, GroupEstimate]:
@@ -164,6 +171,9 @@ class FitReport:
         out["warnings"] = self.warnings
         out["time_alignment"] = (None if self.time_alignment is None
                                  else self.time_alignment.as_dict())
+        out["regressors"] = self.options.regressors
+        if self.aero_model is not None:
+            out["aero_model"] = aero_model_dict(self.aero_model)
         out["notes"] = self.notes
         out["logs"] = self.logs
         out["airframe"] = self.airframe.source
@@ -353,11 +363,18 @@ def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
         Too little airborne data, or an explicit spin window that is not in the log.
     """
     tables = [tables] if isinstance(tables, pd.DataFrame) else list(tables)
+    library = (None if options.regressors == "paper"
+               else resolve_library(options.regressors, options.drag_structure,
+                                   airframe.n_rotors))
     FlightData.from_tables(tables, airframe.n_rotors, need_rotors=True)  # input errors first
     aligned, offset = align_tables(tables, options.time_offset)
     data = FlightData.from_tables(aligned, airframe.n_rotors, need_rotors=True)
     data.require("omega_dot", "eta_omega of eq. (10)")
     commands = data.rotor_speed is None        # thrust from motor commands
+    if commands and library is not None:
+        raise IdentificationError(f"{data.source}: --regressors {options.regressors} needs "
+                                  "logged rotor speeds (the residuals and rotor-level terms "
+                                  "use them); this log has motor commands only")
     activity = None
     if commands:
         u = CommandThrustEstimator(airframe.mass_kg, log_parameters(tables)).commands(
@@ -407,6 +424,12 @@ def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
               "residual": resid.score(sel)}
     rows = {"drag": drag.score_rows(sel, "xyz") if drag.drag_.identified else {},
             "residual": resid.score_rows(sel, ("roll", "pitch", "yaw"))}
+    aero_model = None
+    if library is not None:
+        aero_model = AeroModelEstimator(airframe, library, alloc, uncertainty=options.uncertainty,
+                                        seed=options.seed, smoothing=smoothing
+                                        ).fit(data, selection.mask)
+        scores["aero_model"] = aero_model.score(sel)
 
     spin, spin_idx, spin_reason = _spin(tables, options)
     spin_se = spin_log = None
@@ -420,4 +443,15 @@ def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
         spin_stderr=spin_se, spin_reason=spin_reason, spin_log=spin_log, notes=notes,
         scores=scores, drag_estimator=drag, residual_estimator=resid, time_alignment=offset,
         warnings=warnings, scores_rows=rows, input="motor commands" if commands
-        else "rotor_speed")
+        else "rotor_speed",
+        aero_model=aero_model)
+
+
+def aero_model_dict(est: AeroModelEstimator) -> dict:
+    """The ``[aero_model]`` table of the params TOML / the ``--json`` ``aero_model`` key:
+    the library description, every term (value, uncertainty, identifiability, selection)
+    and the cross-validation."""
+    return {"library": est.library.describe(), "arm_length_m": est.arm_length(),
+            "terms": {t.name: t.as_dict() for t in est.terms_},
+            "cross_validation": None if est.cv_ is None else est.cv_.as_dict(),
+            "uncertainty": None if est.fit_ is None else est.fit_.uncertainty}

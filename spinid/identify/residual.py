@@ -36,6 +36,21 @@ from spinid.model.airframe import Airframe
 GROUPS = {"c": (0,), "A_v": (1, 2, 3), "B_omega": (4, 5, 6)}
 
 
+def smooth_segments(x: np.ndarray, segment: np.ndarray, smoothing: tuple[int, int]
+                    ) -> np.ndarray:
+    """Savitzky-Golay smoothing ``(window samples, polyorder)`` along the first axis, per run
+    of finite rows within a segment (the ``omega_dot`` differentiator's window; shorter runs
+    stay raw, the usable mask trims edges anyway)."""
+    window, order = smoothing
+    out = np.array(x, dtype=float, copy=True)
+    finite = np.all(np.isfinite(out.reshape(out.shape[0], -1)), axis=1)
+    runs = np.where(finite, segment, -1)
+    for sl in segment_slices(runs, out.shape[0]):
+        if finite[sl.start] and sl.stop - sl.start > window:
+            out[sl] = savgol_filter(out[sl], window, order, axis=0, mode="interp")
+    return out
+
+
 class RotationalResidualEstimator(Estimator):
     """``c`` [N m], ``A_v`` [N s], ``B_omega`` [N m s] of eq. (8) from eq. (10).
 
@@ -100,18 +115,6 @@ class RotationalResidualEstimator(Estimator):
         v = data.v_body if data.has_velocity else np.zeros_like(data.omega)
         return dyn.aero_residual_moment(v, data.omega, c, A, B)
 
-    def _smooth(self, x: np.ndarray, segment: np.ndarray) -> np.ndarray:
-        """Savitzky-Golay smoothing per run of finite rows within a segment (the ``omega_dot``
-        differentiator's window; shorter runs stay raw, the usable mask trims edges anyway)."""
-        window, order = self.smoothing
-        out = np.array(x, dtype=float, copy=True)
-        finite = np.all(np.isfinite(out.reshape(out.shape[0], -1)), axis=1)
-        runs = np.where(finite, segment, -1)
-        for sl in segment_slices(runs, out.shape[0]):
-            if finite[sl.start] and sl.stop - sl.start > window:
-                out[sl] = savgol_filter(out[sl], window, order, axis=0, mode="interp")
-        return out
-
     def fit(self, data, mask: np.ndarray | None = None) -> RotationalResidualEstimator:
         """Fit on the rows of ``data`` selected by ``mask``."""
         data = self._data(data)
@@ -122,8 +125,8 @@ class RotationalResidualEstimator(Estimator):
             X[:, list(GROUPS["A_v"])] = 0.0
         if self.smoothing is not None:
             J_wd = data.omega_dot @ self.airframe.inertia_kg_m2.T
-            eta = self._smooth(eta + J_wd, data.segment) - J_wd
-            X = self._smooth(X, data.segment)
+            eta = smooth_segments(eta + J_wd, data.segment, self.smoothing) - J_wd
+            X = smooth_segments(X, data.segment, self.smoothing)
         ok = np.ones(data.n, bool) if mask is None else mask.copy()
         ok &= np.all(np.isfinite(eta), 1) & np.all(np.isfinite(X), 1)
         X, Y, seg = X[ok], eta[ok], data.segment[ok]

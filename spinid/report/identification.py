@@ -55,6 +55,28 @@ def _coefficient_rows(rep):
     return pd.DataFrame(rows)
 
 
+def _aero_model_section(doc: Report, est) -> None:
+    """Selected regressor-library terms with values, the rest with the reason, and the
+    cross-validation that chose the sparsity threshold."""
+    cv = est.cv_
+    doc.section(f"Regressor library: {est.library.name}",
+                "Terms of the force/torque residual model (eqs. 9-10) selected by held-out "
+                "error" + (f" ({cv.method}; STLSQ threshold {cv.threshold:.3g} on unit-RMS "
+                           "columns)" if cv else "") + "; separability = 1/sqrt(VIF). "
+                + (est.fit_.uncertainty if est.fit_ is not None else ""))
+    doc.table(pd.DataFrame([{"term": t.name, "selected": t.selected,
+                             "value": np.nan if t.value is None else t.value,
+                             "stderr": np.nan if t.stderr is None else t.stderr,
+                             "unit": t.unit, "separability": t.separability,
+                             "reason": t.reason or "", "models": t.description}
+                            for t in est.terms_]), caption="Library terms")
+    if cv is not None:
+        doc.table(pd.DataFrame({"threshold": cv.thresholds, "held-out RMSE": cv.rmse}),
+                  caption="Cross-validated error per threshold (rows scaled by their RMS)")
+        doc.table(pd.DataFrame([{"held out": k, "selected": ", ".join(v)} for k, v in cv.folds]),
+                  caption="Terms selected per fold at the chosen threshold")
+
+
 def fit_report(rep, tables, paths: list[Path], path: Path) -> None:
 
     doc = Report(f"spinid fit logs: {rep.airframe.name}", seeds={"bootstrap": rep.options.seed})
@@ -89,6 +111,8 @@ def fit_report(rep, tables, paths: list[Path], path: Path) -> None:
     doc.section("Identifiability", "Excitation = sqrt of the smallest eigenvalue of each "
                 "group's conditional information matrix per sample.")
     doc.table(pd.DataFrame(diag), caption="Per-group information")
+    if rep.aero_model is not None:
+        _aero_model_section(doc, rep.aero_model)
     data = rep.data.subset(rep.selection.mask)
     drag, resid = rep.drag_estimator, rep.residual_estimator
     r_d = (drag.target(data) - drag.predict(data) if rep.drag.identified
@@ -105,7 +129,8 @@ def fit_report(rep, tables, paths: list[Path], path: Path) -> None:
     applied = rep.time_alignment.offset_s if rep.time_alignment.applied else "off"
     try:
         fitted = held_out(tables, rep.airframe.with_aero(rep.aero()), rep.allocation,
-                          time_offset=applied)
+                          time_offset=applied,
+                          aero_model=None if rep.aero_model is None else rep.aero_model.model())
     except LogError as exc:
         doc.section("Predicted vs measured (in-sample)", f"Not available: {exc}")
     else:

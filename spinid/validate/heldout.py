@@ -5,7 +5,11 @@ acceleration ``a_B`` and the angular acceleration ``omega_dot``:
 
 * ``rigid_body``: eqs. (5), (7) with ``D = 0`` and ``tau_aero = 0``;
 * ``drag``: + the translational drag ``D/m`` (changes ``a_B`` only);
-* ``drag_residual``: + the rotational residual ``c + A_v v_B + B_omega omega`` (eq. 8).
+* ``drag_residual``: + the rotational residual ``c + A_v v_B + B_omega omega`` (eq. 8);
+* ``regressors`` (only when the params carry a fitted regressor library, ``[aero_model]``):
+  the library's aerodynamic wrench (:mod:`spinid.identify.features`) in place of ``D/m``
+  and ``tau_aero``: ``a_B = (F e3 + f_aero)/m - g_B``, ``J omega_dot = tau + tau_ip -
+  omega x J omega + tau_lib``.
 
 Labels, as in the paper: ``a_B = R^T p_ddot`` from the logged state derivative (``acc_w_*``),
 and ``omega_dot`` the controller-filtered angular acceleration recorded by the source
@@ -28,6 +32,7 @@ import pandas as pd
 
 from spinid.atomic import atomic_write_text
 from spinid.errors import LogError
+from spinid.identify.aero_model import FittedAeroModel
 from spinid.identify.allocation import AllocationModel
 from spinid.identify.data import FlightData, table_source
 from spinid.identify.excitation import usable_mask
@@ -37,9 +42,10 @@ from spinid.model.airframe import Airframe
 from spinid.model.allocation import GRAVITY_MPS2
 from spinid.model.rotations import E3, rotate_world_to_body
 
-TIERS = ("rigid_body", "drag", "drag_residual")
+TIERS = ("rigid_body", "drag", "drag_residual", "regressors")
 TIER_LABELS = {"rigid_body": "Rigid body", "drag": "+ translational drag",
-               "drag_residual": "+ drag + rotational residual"}
+               "drag_residual": "+ drag + rotational residual",
+               "regressors": "regressor library"}
 QUANTITIES = ("translational", "angular")
 
 
@@ -64,18 +70,26 @@ class HeldOutResult:
     t: np.ndarray | None = None
     measured: dict[str, np.ndarray] = field(default_factory=dict)
     predicted: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    #: the library of the ``regressors`` tier (``None``: the tier is absent)
+    regressors: str | None = None
+
+    @property
+    def tiers(self) -> tuple[str, ...]:
+        """The tiers of this table, in order."""
+        return tuple(t for t in TIERS if t in self.translational)
 
     def to_json(self) -> dict:
         """``{translational|angular: {tier: {x, y, z, vector}}, input, ...}``."""
         return {"translational": self.translational, "angular": self.angular,
                 "input": self.input_source, "omega_dot_label": self.label_source,
                 "n_samples": self.n_samples, "logs": self.logs, "notes": self.notes,
+                "regressors": self.regressors,
                 "units": {"translational": "m/s^2", "angular": "rad/s^2"}}
 
     def to_frame(self) -> pd.DataFrame:
         """One row per (quantity, model): columns quantity, model, x, y, z, vector."""
         rows = [{"quantity": q, "model": tier, **getattr(self, q)[tier]}
-                for q in QUANTITIES for tier in TIERS]
+                for q in QUANTITIES for tier in self.tiers]
         return pd.DataFrame(rows, columns=["quantity", "model", "x", "y", "z", "vector"])
 
     def to_text(self) -> str:
@@ -85,9 +99,11 @@ class HeldOutResult:
                                ("angular", "Angular-acceleration RMSE omega_dot", "rad/s^2")):
             lines.append(f"{title} [{unit}]")
             lines.append(f"  {'Model':<30}{'x':>8}{'y':>8}{'z':>8}{'Vec.':>8}")
-            for tier in TIERS:
+            for tier in self.tiers:
                 r = getattr(self, q)[tier]
-                lines.append(f"  {TIER_LABELS[tier]:<30}" + "".join(
+                label = (f"{self.regressors} regressors" if tier == "regressors"
+                         else TIER_LABELS[tier])
+                lines.append(f"  {label[:29]:<30}" + "".join(
                     f"{r[k]:>8.3f}" for k in ("x", "y", "z", "vector")))
         lines.append(f"model input: {self.input_source}; omega_dot label: {self.label_source};"
                      f" {self.n_samples} samples from {len(self.logs)} log(s)")
@@ -100,13 +116,16 @@ class HeldOutResult:
 
 def held_out(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
              allocation: AllocationModel | None = None,
-             time_offset: str | float = "auto") -> HeldOutResult:
+             time_offset: str | float = "auto",
+             aero_model: FittedAeroModel | None = None) -> HeldOutResult:
     """The held-out table for ``airframe`` (its ``aero`` coefficients) on ``tables``.
 
     ``allocation`` overrides the airframe's (e.g. the identified one of a params file).
     ``time_offset`` aligns the attitude/velocity stream to the gyro exactly as ``spinid fit
     logs`` does (:func:`spinid.identify.timing.align_tables`: ``"auto"``, ``"off"`` or
     seconds), so that a model fitted on aligned data is validated on aligned data.
+    ``aero_model`` (a fitted regressor library, e.g. :func:`spinid.identify.read_aero_model`)
+    adds the ``regressors`` tier.
     """
     tables = [tables] if isinstance(tables, pd.DataFrame) else list(tables)
     tables, offset = align_tables(tables, time_offset)
@@ -162,19 +181,26 @@ def held_out(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
     wd_pred = {"rigid_body": wd_rigid, "drag": wd_rigid,
                "drag_residual": dyn.angular_acceleration(data.omega, tau, tau_ip, tau_aero, J)}
 
+    if aero_model is not None:
+        f_lib, tau_lib = aero_model.wrench(data, airframe)
+        a_pred["regressors"] = (F[:, None] * E3 + f_lib) / m - g_body
+        wd_pred["regressors"] = dyn.angular_acceleration(data.omega, tau, tau_ip, -tau_lib, J)
+
     ok = usable_mask(data)
     for arr in (a_meas, wd_meas, F[:, None], tau, tau_ip, a_pred["drag"],
-                wd_pred["drag_residual"]):
+                wd_pred["drag_residual"], *a_pred.values(), *wd_pred.values()):
         ok &= np.all(np.isfinite(arr), axis=1)
     if ok.sum() < 10:
         raise LogError(f"{data.source}: only {int(ok.sum())} usable airborne samples to "
                        "validate on")
-    trans = {tier: rmse_table((a_pred[tier] - a_meas)[ok]) for tier in TIERS}
-    ang = {tier: rmse_table((wd_pred[tier] - wd_meas)[ok]) for tier in TIERS}
+    tiers = [t for t in TIERS if t in a_pred]
+    trans = {tier: rmse_table((a_pred[tier] - a_meas)[ok]) for tier in tiers}
+    ang = {tier: rmse_table((wd_pred[tier] - wd_meas)[ok]) for tier in tiers}
     return HeldOutResult(
         translational=trans, angular=ang, input_source=source, label_source=label,
         n_samples=int(ok.sum()), logs=[table_source(t, k) for k, t in enumerate(tables)],
         notes=notes, t=data.t[ok],
         measured={"a_B": a_meas[ok], "omega_dot": wd_meas[ok]},
         predicted={"a_B": {k: v[ok] for k, v in a_pred.items()},
-                   "omega_dot": {k: v[ok] for k, v in wd_pred.items()}})
+                   "omega_dot": {k: v[ok] for k, v in wd_pred.items()}},
+        regressors=None if aero_model is None else aero_model.library.name)

@@ -1,0 +1,311 @@
+"""Regressor (feature) libraries for the force and torque residuals of eqs. (9)-(10).
+
+In the spirit of pysindy's feature libraries, a :class:`FeatureLibrary` is a list of terms,
+each one scalar coefficient times a *wrench feature*: the body force [N] (rows 0-2) and body
+moment [N m] (rows 3-5) the term exerts for a coefficient of one. The measured aerodynamic
+wrench the model of eqs. (5), (7) lacks is
+
+    w_aero = [-m eta_D, -eta_omega]        (eta_D of eq. 9, eta_omega of eq. 10)
+
+so that a library with features ``Phi (n, 6, p)`` models ``w_aero ~ Phi theta``, linear in the
+coefficients (:mod:`spinid.identify.aero_model` fits and selects them). Libraries:
+
+* :class:`PaperLibrary` (``paper``): the paper's terms, ``D/m`` of eq. (5) (diagonal or full)
+  and ``c, A_v, B_omega`` of eq. (8), with the paper's signs (``D/m`` and ``tau_aero`` are
+  subtracted by the model);
+* :class:`RotorAeroLibrary` (``rotor-aero``): the paper's terms plus the rotor-level terms of
+  :mod:`spinid.model.rotor_aero` at the airframe's rotor positions: rotor drag ``k_d``, axial
+  inflow ``k_z`` and translational lift ``k_h``, the moments of these per-rotor forces at
+  the rotor positions (``k_d_m``, ``k_z_m``, ``k_h_m``), hub moment ``k_f``, quadratic body
+  drag ``c_b`` and per-rotor thrust-coefficient corrections ``dk_t_i``;
+* :class:`UserLibrary` (``FILE.toml``): a base library plus terms written as expressions
+  (:mod:`spinid.identify.expressions`; no Python is evaluated).
+
+:func:`resolve_library` turns ``paper|rotor-aero|FILE.toml`` into a library;
+``library.describe()`` is what the params TOML stores to rebuild it (:func:`library_from_dict`).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from spinid.errors import IdentificationError
+from spinid.identify.data import FlightData
+from spinid.model import rotor_aero as ra
+from spinid.model.airframe import Airframe
+
+AXES = "xyz"
+
+
+@dataclass(frozen=True)
+class Term:
+    """One coefficient of a library: its name, unit and what it models."""
+
+    name: str
+    unit: str
+    description: str
+
+
+class FeatureLibrary(ABC):
+    """Base class: :meth:`terms` and :meth:`features` (one column of features per term)."""
+
+    #: the ``--regressors`` name (or the user file) the library was built from
+    name: str = ""
+
+    @abstractmethod
+    def terms(self) -> tuple[Term, ...]:
+        """The coefficients, in the order of the feature columns."""
+
+    @abstractmethod
+    def features(self, data: FlightData, airframe: Airframe) -> np.ndarray:
+        """Wrench features ``(n, 6, p)``: body force [N] and moment [N m] per unit coefficient."""
+
+    @abstractmethod
+    def describe(self) -> dict:
+        """TOML-friendly description from which :func:`library_from_dict` rebuilds it."""
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Term names in column order."""
+        return tuple(t.name for t in self.terms())
+
+
+def _force(f: np.ndarray) -> np.ndarray:
+    """A force-only wrench feature ``(n, 6)`` from ``(n, 3)``."""
+    return np.concatenate([f, np.zeros_like(f)], axis=-1)
+
+
+def _moment(t: np.ndarray) -> np.ndarray:
+    """A moment-only wrench feature ``(n, 6)`` from ``(n, 3)``."""
+    return np.concatenate([np.zeros_like(t), t], axis=-1)
+
+
+def _unit(n: int, k: int) -> np.ndarray:
+    e = np.zeros((n, 3))
+    e[:, k] = 1.0
+    return e
+
+
+class PaperLibrary(FeatureLibrary):
+    """``D/m`` (eq. 5) and ``c, A_v, B_omega`` (eq. 8) as wrench features.
+
+    ``D/m[i, j]``: force ``-m v_Bj e_i`` [1/s]; ``c[i]``: moment ``-e_i`` [N m];
+    ``A_v[i, j]``: ``-v_Bj e_i`` [N s]; ``B_omega[i, j]``: ``-omega_j e_i`` [N m s].
+    """
+
+    name = "paper"
+
+    def __init__(self, drag_structure: str = "diagonal"):
+        if drag_structure not in ("diagonal", "full"):
+            raise IdentificationError(f"drag structure must be diagonal or full "
+                                      f"(got {drag_structure!r})")
+        self.drag_structure = drag_structure
+
+    def _drag_pairs(self) -> list[tuple[int, int]]:
+        if self.drag_structure == "diagonal":
+            return [(i, i) for i in range(3)]
+        return [(i, j) for i in range(3) for j in range(3)]
+
+    def terms(self) -> tuple[Term, ...]:
+        out = [Term(f"D_over_m_{AXES[i]}{AXES[j]}", "1/s", "translational drag D/m, eq. (5)")
+               for i, j in self._drag_pairs()]
+        out += [Term(f"c_{a}", "N m", "residual bias c, eq. (8)") for a in AXES]
+        out += [Term(f"A_v_{AXES[i]}{AXES[j]}", "N s", "residual velocity coefficient A_v, "
+                     "eq. (8)") for i in range(3) for j in range(3)]
+        out += [Term(f"B_omega_{AXES[i]}{AXES[j]}", "N m s", "residual rate coefficient "
+                     "B_omega, eq. (8)") for i in range(3) for j in range(3)]
+        return tuple(out)
+
+    def features(self, data: FlightData, airframe: Airframe) -> np.ndarray:
+        n, v, w = data.n, data.v_body, data.omega
+        cols = [_force(-airframe.mass_kg * v[:, [j]] * _unit(n, i))
+                for i, j in self._drag_pairs()]
+        cols += [_moment(-_unit(n, i)) for i in range(3)]
+        cols += [_moment(-v[:, [j]] * _unit(n, i)) for i in range(3) for j in range(3)]
+        cols += [_moment(-w[:, [j]] * _unit(n, i)) for i in range(3) for j in range(3)]
+        return np.stack(cols, axis=-1)
+
+    def describe(self) -> dict:
+        return {"library": self.name, "drag_structure": self.drag_structure}
+
+
+#: the rotor-level terms of :class:`RotorAeroLibrary`. The force of each per-rotor term and
+#: its moment at the rotor positions (``_m``) carry separate coefficients (equal when the
+#: rotor positions and the allocation are exact; a closed-loop-identified moment map is
+#: not, see :mod:`spinid.identify.allocation`), so force and moment rows decouple.
+ROTOR_FORCE_TERMS = (
+    Term("k_d", "N s/m", "rotor drag force -k_d sum_i varpi_i v_i,perp"),
+    Term("k_z", "N s/m", "axial-inflow thrust change -k_z sum_i varpi_i v_i,z e3"),
+    Term("k_h", "N s^2/m^2", "translational-lift thrust change k_h sum_i |v_i,perp|^2 e3"),
+    Term("c_b", "kg/m", "quadratic body drag -c_b |v_B| v_B"),
+)
+ROTOR_MOMENT_TERMS = (
+    Term("k_d_m", "N s/m", "moment sum_i r_i x (-k_d varpi_i v_i,perp) of the rotor drag"),
+    Term("k_z_m", "N s/m", "moment sum_i r_i x (-k_z varpi_i v_i,z e3) of the inflow thrust"),
+    Term("k_h_m", "N s^2/m^2", "moment sum_i r_i x (k_h |v_i,perp|^2 e3) of the translational "
+         "lift"),
+    Term("k_f", "N s", "hub (flapping) moment -k_f sum_i varpi_i e3 x v_i"),
+)
+
+
+def thrust_terms(n_rotors: int) -> tuple[Term, ...]:
+    """Per-rotor thrust-coefficient corrections ``dk_t_i varpi_i^2 e3`` (force only: their
+    moments belong to the allocation's moment map)."""
+    return tuple(Term(f"dk_t_{i + 1}", "N s^2", f"thrust-coefficient correction of rotor "
+                      f"{i + 1}: dk_t varpi_{i + 1}^2 e3") for i in range(n_rotors))
+
+
+def rotor_features(data: FlightData, airframe: Airframe) -> np.ndarray:
+    """Features ``(n, 6, 8 + N)`` of :data:`ROTOR_FORCE_TERMS`, :data:`ROTOR_MOMENT_TERMS` and
+    :func:`thrust_terms` (equations of :mod:`spinid.model.rotor_aero`)."""
+    rs = data.require("rotor_speed", "the rotor-level regressors")
+    pos = airframe.rotor_positions_m
+    v_i = ra.rotor_air_velocity(data.v_body, data.omega, pos)
+    per_rotor = [ra.rotor_drag_force(rs, v_i), ra.inflow_thrust_force(rs, v_i),
+                 ra.edgewise_thrust_force(v_i)]
+    cols = [_force(f.sum(axis=1)) for f in per_rotor]
+    cols.append(_force(ra.body_quadratic_drag(data.v_body)))
+    cols += [_moment(ra.moment_of_forces(pos, f)) for f in per_rotor]
+    cols.append(_moment(ra.hub_moment(rs, v_i).sum(axis=1)))
+    cols += [_force(ra.rotor_thrust_force(rs[:, i])) for i in range(rs.shape[1])]
+    return np.stack(cols, axis=-1)
+
+
+class RotorAeroLibrary(PaperLibrary):
+    """The paper's terms plus the rotor-level terms (:func:`rotor_features`)."""
+
+    name = "rotor-aero"
+
+    def __init__(self, drag_structure: str = "diagonal", n_rotors: int = 4):
+        super().__init__(drag_structure)
+        self.n_rotors = n_rotors
+
+    def terms(self) -> tuple[Term, ...]:
+        return (super().terms() + ROTOR_FORCE_TERMS + ROTOR_MOMENT_TERMS
+                + thrust_terms(self.n_rotors))
+
+    def features(self, data: FlightData, airframe: Airframe) -> np.ndarray:
+        if airframe.n_rotors != self.n_rotors:
+            raise IdentificationError(f"{airframe.source}: has {airframe.n_rotors} rotors but "
+                                      f"the rotor-aero library was built for {self.n_rotors}")
+        return np.concatenate([super().features(data, airframe),
+                               rotor_features(data, airframe)], axis=-1)
+
+    def describe(self) -> dict:
+        return {**super().describe(), "n_rotors": self.n_rotors}
+
+
+class UserLibrary(FeatureLibrary):
+    """A base library extended by expression terms (:mod:`spinid.identify.expressions`).
+
+    The TOML file::
+
+        base = "paper"                 # paper | rotor-aero | none
+        drag_structure = "diagonal"    # of the base's D/m
+
+        [[terms]]
+        name = "k_dz"                  # letters, digits, underscores
+        unit = "N s/m"
+        description = "vertical rotor drag"
+        per_rotor = true               # evaluate per rotor i and sum; moments r_i x f_i added
+        force = "-varpi * vr[2] * e3"  # body force [N] per unit coefficient (3-vector)
+        torque = "0 * e3"              # optional extra moment [N m] (3-vector)
+
+    The variables and functions an expression may use are listed in
+    :data:`spinid.identify.expressions.DOC`.
+    """
+
+    def __init__(self, base: PaperLibrary | None, terms: list[dict], source: str):
+        from spinid.identify.expressions import compile_term
+
+        self.base, self.source, self.name = base, source, source
+        self.raw_terms = [dict(t) for t in terms]
+        self.compiled = [compile_term(t, f"{source}: terms[{k}]")
+                         for k, t in enumerate(self.raw_terms)]
+        taken = set(base.names) if base is not None else set()
+        for c in self.compiled:
+            if c.term.name in taken:
+                raise IdentificationError(f"{source}: term name {c.term.name!r} is used twice")
+            taken.add(c.term.name)
+
+    @classmethod
+    def from_toml(cls, path: str | Path, n_rotors: int = 4) -> UserLibrary:
+        """Read a user library file (errors name the file and the key)."""
+        from spinid.model.airframe import read_toml
+
+        doc = read_toml(path)
+        return cls.from_dict(doc, str(path), n_rotors)
+
+    @classmethod
+    def from_dict(cls, doc: dict, source: str, n_rotors: int = 4) -> UserLibrary:
+        """Build from a parsed TOML document."""
+        unknown = set(doc) - {"base", "drag_structure", "terms", "source", "n_rotors"}
+        if unknown:
+            raise IdentificationError(f"{source}: unknown key(s) {', '.join(sorted(unknown))} "
+                                      "(allowed: base, drag_structure, terms)")
+        base_name = doc.get("base", "paper")
+        structure = doc.get("drag_structure", "diagonal")
+        if base_name == "none":
+            base = None
+        elif base_name == "paper":
+            base = PaperLibrary(structure)
+        elif base_name == "rotor-aero":
+            base = RotorAeroLibrary(structure, int(doc.get("n_rotors", n_rotors)))
+        else:
+            raise IdentificationError(f"{source}: base must be paper, rotor-aero or none "
+                                      f"(got {base_name!r})")
+        terms = doc.get("terms", [])
+        if not isinstance(terms, list) or not all(isinstance(t, dict) for t in terms):
+            raise IdentificationError(f"{source}: terms must be an array of tables [[terms]]")
+        if base is None and not terms:
+            raise IdentificationError(f"{source}: base = 'none' and no [[terms]]: no regressors")
+        return cls(base, terms, str(doc.get("source", source)))
+
+    def terms(self) -> tuple[Term, ...]:
+        own = tuple(c.term for c in self.compiled)
+        return (self.base.terms() if self.base is not None else ()) + own
+
+    def features(self, data: FlightData, airframe: Airframe) -> np.ndarray:
+        own = [c.evaluate(data, airframe) for c in self.compiled]
+        cols = [np.stack(own, axis=-1)] if own else []
+        if self.base is not None:
+            cols.insert(0, self.base.features(data, airframe))
+        return np.concatenate(cols, axis=-1)
+
+    def describe(self) -> dict:
+        out = {"library": "user", "source": self.source,
+               "base": "none" if self.base is None else self.base.name, "terms": self.raw_terms}
+        if self.base is not None:
+            out.update({k: v for k, v in self.base.describe().items() if k != "library"})
+        return out
+
+
+def resolve_library(spec: str, drag_structure: str = "diagonal", n_rotors: int = 4
+                    ) -> FeatureLibrary:
+    """``paper``, ``rotor-aero`` or a user ``FILE.toml`` -> a library."""
+    if spec == "paper":
+        return PaperLibrary(drag_structure)
+    if spec == "rotor-aero":
+        return RotorAeroLibrary(drag_structure, n_rotors)
+    if spec.endswith(".toml"):
+        return UserLibrary.from_toml(spec, n_rotors)
+    raise IdentificationError(f"--regressors must be paper, rotor-aero or a FILE.toml "
+                              f"(got {spec!r})")
+
+
+def library_from_dict(doc: dict, where: str) -> FeatureLibrary:
+    """Inverse of ``describe()`` (the params TOML ``[aero_model.library]`` table)."""
+    kind = doc.get("library")
+    structure = doc.get("drag_structure", "diagonal")
+    if kind == "paper":
+        return PaperLibrary(structure)
+    if kind == "rotor-aero":
+        return RotorAeroLibrary(structure, int(doc.get("n_rotors", 4)))
+    if kind == "user":
+        return UserLibrary.from_dict({k: v for k, v in doc.items() if k != "library"}, where)
+    raise IdentificationError(f"{where}: library must be paper, rotor-aero or user "
+                              f"(got {kind!r})")
