@@ -42,7 +42,9 @@ from spinid.model.airframe import Airframe
 from spinid.model.allocation import GRAVITY_MPS2
 from spinid.model.rotations import E3, rotate_world_to_body
 
-TIERS = ("rigid_body", "drag", "drag_residual", "regressors")
+TIERS = ("rigid_body", "drag", "drag_residual")
+#: the extra tier of a fitted regressor library (present only when one is given)
+LIBRARY_TIER = "regressors"
 TIER_LABELS = {"rigid_body": "Rigid body", "drag": "+ translational drag",
                "drag_residual": "+ drag + rotational residual",
                "regressors": "regressor library"}
@@ -76,7 +78,7 @@ class HeldOutResult:
     @property
     def tiers(self) -> tuple[str, ...]:
         """The tiers of this table, in order."""
-        return tuple(t for t in TIERS if t in self.translational)
+        return tuple(t for t in (*TIERS, LIBRARY_TIER) if t in self.translational)
 
     def to_json(self) -> dict:
         """``{translational|angular: {tier: {x, y, z, vector}}, input, ...}``."""
@@ -101,7 +103,7 @@ class HeldOutResult:
             lines.append(f"  {'Model':<30}{'x':>8}{'y':>8}{'z':>8}{'Vec.':>8}")
             for tier in self.tiers:
                 r = getattr(self, q)[tier]
-                label = (f"{self.regressors} regressors" if tier == "regressors"
+                label = (f"{self.regressors} regressors" if tier == LIBRARY_TIER
                          else TIER_LABELS[tier])
                 lines.append(f"  {label[:29]:<30}" + "".join(
                     f"{r[k]:>8.3f}" for k in ("x", "y", "z", "vector")))
@@ -183,8 +185,8 @@ def held_out(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
 
     if aero_model is not None:
         f_lib, tau_lib = aero_model.wrench(data, airframe)
-        a_pred["regressors"] = (F[:, None] * E3 + f_lib) / m - g_body
-        wd_pred["regressors"] = dyn.angular_acceleration(data.omega, tau, tau_ip, -tau_lib, J)
+        a_pred[LIBRARY_TIER] = (F[:, None] * E3 + f_lib) / m - g_body
+        wd_pred[LIBRARY_TIER] = dyn.angular_acceleration(data.omega, tau, tau_ip, -tau_lib, J)
 
     ok = usable_mask(data)
     for arr in (a_meas, wd_meas, F[:, None], tau, tau_ip, a_pred["drag"],
@@ -193,7 +195,7 @@ def held_out(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
     if ok.sum() < 10:
         raise LogError(f"{data.source}: only {int(ok.sum())} usable airborne samples to "
                        "validate on")
-    tiers = [t for t in TIERS if t in a_pred]
+    tiers = [t for t in (*TIERS, LIBRARY_TIER) if t in a_pred]
     trans = {tier: rmse_table((a_pred[tier] - a_meas)[ok]) for tier in tiers}
     ang = {tier: rmse_table((wd_pred[tier] - wd_meas)[ok]) for tier in tiers}
     return HeldOutResult(
