@@ -4,7 +4,8 @@ regressor library (issue 15). Not a speed benchmark (``make bench`` does not run
     .venv/bin/python benchmarks/neurobem_loso.py [--regressors rotor-aero|FILE.toml]
 
 For every segment: ``spinid fit logs`` on the other two (airframe
-``spinid/data/airframes/neurobem_quadrotor.toml``: k_t and the moment map identified), then
+``spinid/data/airframes/neurobem_quadrotor.toml``, ``--allocation full``: k_t and the moment
+map identified), then
 ``spinid validate held-out`` on it. Prints, per fold and pooled over the three held-out
 segments, the force vector RMSE ``m |a_B error|`` [N] and torque vector RMSE
 ``|J omega_dot error|`` [N m] of every tier, the library/paper ratios, and the terms the
@@ -58,7 +59,7 @@ def main() -> int:
     print(f"{'held out':<32}{'tier':<16}{'force N':>9}{'torque Nm':>11}")
     for k, name in enumerate(SEGMENTS):
         train = [t for j, t in enumerate(tables) if j != k]
-        rep = fit_logs(train, af, FitOptions(regressors=args.regressors))
+        rep = fit_logs(train, af, FitOptions(regressors=args.regressors, allocation="full"))
         res = held_out([tables[k]], af.with_aero(rep.aero()), rep.allocation,
                        aero_model=rep.aero_model.model())
         row = {}

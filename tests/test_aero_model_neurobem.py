@@ -1,11 +1,11 @@
 """Real data (issue 15): the rotor-aero library on the NeuroBEM segments (skips without them).
 
 Fit on the two fast segments, validate on the slow one, with the airframe file the package
-ships for this vehicle (geometry sources in its comments). Measured when written (see
-``benchmarks/neurobem_loso.py`` for all three folds): force vector RMSE 0.250 N against the
-paper model's 0.384 N, torque 0.0062 against 0.0053 N m. The test asserts what the library
-must do on any machine - its tier exists, beats the rigid body on both quantities, and its
-force error on this fold stays below the paper model's - not the figures themselves.
+ships for this vehicle (geometry sources in its comments) and ``--allocation full``. Measured
+when written (``benchmarks/neurobem_loso.py`` has all three folds): force vector RMSE 0.250 N
+against the paper model's 0.384 N, torque 0.0062 against 0.0053 N m. The test asserts what
+the library must do on any machine - its tier exists, beats the rigid body on both
+quantities, and its force error on this fold stays below the paper model's - not the figures.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ def test_rotor_aero_tier_on_the_slow_neurobem_segment(shared_data):
         pytest.skip(f"{folder} lacks the NeuroBEM segments")
     af = load_airframe(AIRFRAME)
     rep = fit_logs([read_log(folder / n) for n in TRAIN], af,
-                   FitOptions(regressors="rotor-aero"))
+                   FitOptions(regressors="rotor-aero", allocation="full"))
     est = rep.aero_model
     assert est.cv_.method == "leave-one-log-out over 2 logs"
     names = {t.name for t in est.selected()}
