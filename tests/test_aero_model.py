@@ -230,3 +230,14 @@ def test_resolve_library_names():
     assert resolve_library("rotor-aero").names[-1] == "dk_t_4"
     with pytest.raises(IdentificationError, match="paper, rotor-aero or a FILE.toml"):
         resolve_library("bem")
+
+
+def test_fit_text_lists_the_selected_terms(fitted):
+    from spinid.cli.fit import _aero_model_text
+
+    est, _ = fitted
+    text = _aero_model_text(est)
+    assert text.startswith(f"regressors rotor-aero: {len(est.selected())} of")
+    assert "leave-one-log-out over 2 logs" in text
+    for name in TRUTH:
+        assert f"  {name} " in text
