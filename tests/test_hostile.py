@@ -91,8 +91,8 @@ CASES = [
       r"--report out\.toml: is also the -o output"),
     C("bench-o-over-airframe", 1, "simulate-bench --airframe af.toml -o af.toml",
       r"would overwrite the input --airframe"),
-    C("calibrate-grid-over-airframe", 1, "calibrate-uncertainty --airframe af.toml -o c.toml "
-      "--grid-csv af.toml", r"--grid-csv af\.toml: would overwrite the input --airframe"),
+    C("calibrate-history-over-airframe", 1, "calibrate-uncertainty --airframe af.toml -o c.toml "
+      "--history-csv af.toml", r"--history-csv af\.toml: would overwrite the input --airframe"),
     C("coverage-report-over-run", 1, "coverage run.ply --report run.ply",
       r"would overwrite the input run run\.ply"),
     C("metrics-o-over-log", 1, "metrics a.mcap --airframe II -o a.mcap",

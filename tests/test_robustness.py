@@ -52,9 +52,9 @@ def _commands(group, prefix=()):
 
 
 def test_every_command_that_writes_is_guarded_on_all_its_file_options():
-    outputs = {"output", "report", "grid_csv"}
+    outputs = {"output", "report", "grid_csv", "history_csv"}
     files = {"logs", "log", "runs", "csv", "airframe", "params", "trajectory", "topics",
-             "profile", "msg_dir", "reference"}
+             "profile", "msg_dir", "reference", "measured"}
     writers = 0
     for name, cmd in _commands(typer.main.get_command(app)):
         params = {p.name for p in cmd.params}
