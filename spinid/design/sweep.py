@@ -12,10 +12,11 @@
    default (:data:`DEFAULT_CALIBRATION`), so the other prototypes' spin rates are
    out-of-sample (:meth:`SweepResult.calibration_statement`). An uncertainty profile
    (:mod:`spinid.sim.uncertainty`; ``default`` = the simulator's own settings, ``calibrated``
-   = :func:`calibrated_profile_path`, fitted by :mod:`spinid.design.calibration` to every
-   flown prototype's measured row at once) applies to every run; its rows are labelled
-   in-sample and its leave-one-out predictions, when it carries them, are shown beside. A
-   profile with a re-fitted yaw-damping law replaces the truth law of step 5.
+   = :func:`calibrated_profile_path`, the shipped profile fitted to prototype II's row; or a
+   TOML written by :mod:`spinid.design.calibration`, fitted to several rows at once) applies
+   to every run; its calibration rows are labelled in-sample and its leave-one-out
+   predictions, when it carries them, are shown beside. A profile with a re-fitted
+   yaw-damping law replaces the truth law of step 5.
 """
 
 from __future__ import annotations
