@@ -20,11 +20,11 @@ import typer
 
 from spinid.cli import app, main
 from spinid.cli.guard import OverwriteError, check_files, guarded
-from spinid.cli.signals import Stopped
 from spinid.design.executor import ExecutorConfig, execute
 from spinid.errors import AirframeError, LogError, OutputError, ResourceError
 from spinid.limits import ENV, check_memory, memory_limit_bytes
 from spinid.model.airframe import PROTOTYPE_DIR, load_airframe
+from spinid.shutdown import Stopped
 from spinid.sim.budget import BYTES_PER_SIMULATED_S, check_flight
 from spinid.sim.metrics import spin_model_disagreement
 
@@ -160,7 +160,7 @@ def test_sigterm_mid_atomic_write_removes_the_temporary_file(tmp_path):
     script = textwrap.dedent(f"""
         import os, signal, sys, time
         from spinid.atomic import atomic_output
-        from spinid.cli.signals import Stopped, handled_signals
+        from spinid.shutdown import Stopped, handled_signals
         try:
             with handled_signals(), atomic_output({str(tmp_path / "out.csv")!r}) as tmp:
                 tmp.write_text("half")

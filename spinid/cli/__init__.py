@@ -18,14 +18,14 @@ import typer.main
 from typer.core import TyperGroup
 
 from spinid import __version__
-from spinid.cli.signals import (
+from spinid.errors import SpinidError
+from spinid.shutdown import (
     Stopped,
     describe_os_error,
     handled_signals,
     silence_stdout,
     stdout_broken,
 )
-from spinid.errors import SpinidError
 
 #: command -> (module of :mod:`spinid.cli` registering it, the start of its help for the
 #: ``--help`` listing, which shows about this much); a test checks each is the start of the
@@ -37,7 +37,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "simulate-bench": ("sim", "Simulate a static thrust-stand sweep of one rotor"),
     "metrics": ("metrics", "Position RMSE, INDI correction, thrust utilisation"),
     "sweep-alpha": ("sweep", "Sweep the rear-arm parameter alpha and select it"),
-    "calibrate-uncertainty": ("sweep", "Fit the simulator's uncertainty profile"),
+    "calibrate-uncertainty": ("sweep", "Fit ONE uncertainty profile to several prototypes'"),
     "fov": ("perception", "Swept-FoV envelope, S_FoV, refresh and obstacle capture"),
     "coverage": ("perception", "Relative coverage C_3D, C_3m and time-normalised rates"),
     "airframe": ("airframe", "Inspect and check airframe description files."),
@@ -115,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
 
     Usage errors (missing argument, malformed number) are click's own: one line, exit 2.
     Input errors and OS errors (naming the path) are one line, exit 2; SIGINT/SIGTERM end
-    the run cleanly with 130/143 (:mod:`spinid.cli.signals`).
+    the run cleanly with 130/143 (:mod:`spinid.shutdown`).
     """
     args = sys.argv[1:] if argv is None else argv
     debug = "--debug" in args

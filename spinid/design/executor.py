@@ -6,7 +6,7 @@ worker count or the order in which tasks finished.
 
 Workers never outlive the run: local workers ignore SIGINT (the parent decides), and when
 the parent leaves a :class:`TaskRunner` through an exception (an error, or
-:class:`spinid.cli.signals.Stopped` on SIGINT/SIGTERM) it terminates them, and the local Dask
+:class:`spinid.shutdown.Stopped` on SIGINT/SIGTERM) it terminates them, and the local Dask
 cluster is closed. A worker whose parent died without cleaning up (SIGKILL) notices within
 a second and exits. The worker count is clamped to the CPUs and to the tasks of the run.
 """
