@@ -113,7 +113,7 @@ class HeldOutResult:
 
     def non_finite(self) -> list[str]:
         """``quantity/model`` of every RMSE that is NaN or infinite (the model overflowed)."""
-        return [f"{q}/{tier}" for q in QUANTITIES for tier in TIERS
+        return [f"{q}/{tier}" for q in QUANTITIES for tier in self.tiers
                 if not all(np.isfinite(v) for v in getattr(self, q)[tier].values())]
 
     def write_csv(self, path: str | Path) -> None:
