@@ -34,12 +34,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from spinid.errors import IdentificationError
 from spinid.identify.base import r_squared
 from spinid.identify.data import FlightData
-from spinid.identify.motor import first_order_lag
+from spinid.identify.motor import first_order_lag, minimise_time_constant
 from spinid.identify.regression import fit_linear, lowpass, segment_slices
 from spinid.model.allocation import GRAVITY_MPS2
 from spinid.model.rotations import E3, rotate_world_to_body
@@ -269,12 +268,7 @@ class CommandThrustEstimator:
             coef = np.linalg.lstsq(X, y, rcond=None)[0]
             return float(np.sum((y - X @ coef) ** 2))
 
-        lo_t, hi_t = np.log(self.bounds_s)
-        grid = np.linspace(lo_t, hi_t, 25)
-        k = int(np.argmin([cost(g) for g in grid]))
-        res = minimize_scalar(cost, bounds=(grid[max(k - 1, 0)], grid[min(k + 1, 24)]),
-                              method="bounded", options={"xatol": 1e-4})
-        tau = float(np.exp(res.x))
+        tau = minimise_time_constant(cost, self.bounds_s, 1e-4)
         X = design(tau)
         fit = fit_linear(X, y, segments=seg, uncertainty=self.uncertainty,
                          seed=self.seed)

@@ -50,6 +50,17 @@ def first_order_lag(u: np.ndarray, f0: np.ndarray, tau_s: float, dt_s: float) ->
     return lfilter([0.0, 1.0 - a], [1.0, -a], u, axis=0, zi=zi)[0]
 
 
+def minimise_time_constant(cost, bounds_s: tuple[float, float], xatol: float) -> float:
+    """The time constant [s] minimising ``cost(log tau)``: a 25-point grid in ``log tau``
+    over ``bounds_s``, refined by a bounded scalar search around the best grid point."""
+    lo, hi = np.log(bounds_s)
+    grid = np.linspace(lo, hi, 25)
+    k = int(np.argmin([cost(g) for g in grid]))
+    res = minimize_scalar(cost, bounds=(grid[max(k - 1, 0)], grid[min(k + 1, 24)]),
+                          method="bounded", options={"xatol": xatol})
+    return float(np.exp(res.x))
+
+
 class MotorLagEstimator(Estimator):
     """Fit ``tau_m`` of eq. (11); ``k_t`` from the airframe unless given.
 
@@ -109,12 +120,7 @@ class MotorLagEstimator(Estimator):
             s = float(np.sum(y * f[ok]) / np.sum(y * y))
             return float(np.sum((f[ok] - s * y) ** 2))
 
-        lo, hi = np.log(self.bounds_s)
-        grid = np.linspace(lo, hi, 25)
-        k = int(np.argmin([cost(g) for g in grid]))
-        res = minimize_scalar(cost, bounds=(grid[max(k - 1, 0)], grid[min(k + 1, 24)]),
-                              method="bounded", options={"xatol": 1e-5})
-        tau = float(np.exp(res.x))
+        tau = minimise_time_constant(cost, self.bounds_s, 1e-5)
         y = self._simulate(data, tau)
         s = float(np.sum(y[ok] * f[ok]) / np.sum(y[ok] ** 2))
         h = 1e-4 * tau
