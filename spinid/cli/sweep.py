@@ -80,8 +80,6 @@ def sweep_alpha(
     if output is None:
         raise DesignError("-o: missing; give the path of the sweep table CSV to write")
     output = Path(output)
-    if output.is_dir():
-        raise DesignError(f"-o: {output} is a directory, expected a CSV file path")
     plan = SweepPlan(load_airframe(airframe), alphas, parse_speeds(speeds), n_seeds=seeds,
                      base_seed=base_seed, hover_duration_s=hover_duration,
                      flight_duration_s=duration)
@@ -200,9 +198,6 @@ def calibrate_uncertainty(
     space = cal.SearchSpace(tuple(by_name[c] for c in chosen if c not in fixed), fixed)
     rows = cal.measured_rows(names, table, _assignments(airframe_file, "--airframe-file"),
                              base=airframe)
-    for path in (output, history_csv, report):
-        if path is not None and Path(path).is_dir():
-            raise DesignError(f"{path}: is a directory; give the file to write")
     settings = cal.RunSettings(seeds, base_seed, hover_duration, duration)
     executor = ExecutorConfig(jobs=jobs, progress=progress)
     search_kw = {"max_evaluations": max_evaluations, "max_passes": passes}
