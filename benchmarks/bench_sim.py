@@ -13,7 +13,9 @@ Printed, all measured in this run (compiled libraries are built by a warm-up fli
   in casadi's virtual machine (not compiled);
 * baseline 3, a plain Python RK4 loop of the same plant at 1 kHz calling the model's
   right-hand side from numpy once per stage (extrapolated from ``--numpy-seconds``);
-* writing the flight as a ROS 2 mcap (messages per second).
+* writing the flight as a ROS 2 mcap (messages per second; target >= 200 k msg/s), against
+  baseline 4: the same serialised messages written one at a time by a bare rosbags
+  ``rosbag2.Writer`` loop (storage plugin mcap), measured here.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from spinid.logs.typestore import make_typestore
 from spinid.model.airframe import load_airframe
 from spinid.model.allocation import hover_thrusts
 from spinid.model.rotations import quat_normalize
@@ -33,7 +36,8 @@ from spinid.model.state import Q
 from spinid.model.yaw_damping import calibrated_yaw_law
 from spinid.sim.indi import IndiConfig, control_parameters
 from spinid.sim.inner import InnerLoop, LoopRates, tick_input_layout, tick_output_layout
-from spinid.sim.logwriter import write_log
+from spinid.sim.logwriter import bulk_streams, write_log
+from spinid.sim.mcapbulk import time_order
 from spinid.sim.models import truth_airframe
 from spinid.sim.plant import hover_state, model_parameters, rhs_function, truth_parameters
 from spinid.sim.runner import ScenarioSpec, run_scenario, simulate
@@ -146,9 +150,31 @@ def main() -> None:
         start = time.perf_counter()
         write_log(result, path)
         t_w = time.perf_counter() - start
-        print(f"\n== log: {n_msgs} messages to ROS 2 mcap in {t_w:.2f} s "
-              f"({n_msgs / t_w:.0f} msg/s, {path.stat().st_size / 1e6:.1f} MB)")
+        start = time.perf_counter()
+        write_log(result, Path(tmp) / "bench_zstd.mcap", compress=True)
+        t_z = time.perf_counter() - start
+        t_r = rosbags_loop(result, Path(tmp) / "rosbags")
+        print(f"\n== log: {n_msgs} messages to ROS 2 mcap in {t_w:.3f} s "
+              f"({n_msgs / t_w / 1e3:.0f} k msg/s, target >= 200 k; "
+              f"{path.stat().st_size / 1e6:.1f} MB); zstd chunks {t_z:.3f} s "
+              f"({n_msgs / t_z / 1e3:.0f} k msg/s)")
+        print(f"4. bare rosbags rosbag2.Writer loop (mcap), same bytes: {t_r:.3f} s "
+              f"({n_msgs / t_r / 1e3:.0f} k msg/s) -> ours {t_r / t_w:.1f}x faster")
 
+
+def rosbags_loop(result, path: Path) -> float:
+    """Wall time of writing ``result``'s serialised messages one by one with rosbags."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    store = make_typestore()
+    streams = bulk_streams(result, store)
+    order = [a.tolist() for a in time_order(streams)]
+    start = time.perf_counter()
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conns = [writer.add_connection(s.topic, s.msgtype, typestore=store) for s in streams]
+        for stream, row, ns in zip(*order, strict=True):
+            writer.write(conns[stream], ns, streams[stream].data[row].tobytes())
+    return time.perf_counter() - start
 
 if __name__ == "__main__":
     main()

@@ -1,11 +1,12 @@
 """Write a simulated flight as a real ROS log in spinid's simulator topic profile.
 
-Formats (all through rosbags' own writers, message classes and serialisers, with the
-definitions of :func:`spinid.logs.typestore.make_typestore`):
+Formats (messages serialised in bulk by :func:`spinid.sim.bulkcdr.encode`, byte-identical to
+rosbags' serialisers, with the definitions of :func:`spinid.logs.typestore.make_typestore`):
 
-* ``mcap``: a ROS 2 bag in MCAP storage (``rosbags.rosbag2.Writer``, storage plugin mcap);
-  the single ``.mcap`` file carries its schemas and opens with ``AnyReader`` directly;
-* ``db3``: the same bag in SQLite3 storage (the single ``.db3`` file);
+* ``mcap``: a ROS 2 MCAP file written a chunk at a time by :func:`spinid.sim.mcapbulk.
+  write_mcap` (the ``mcap`` library's records); the single ``.mcap`` file carries its
+  schemas and opens with rosbags' ``AnyReader`` directly;
+* ``db3``: a ROS 2 bag in SQLite3 storage (``rosbags.rosbag2.Writer``, the single ``.db3``);
 * ``ros1``: a ROS 1 bag (``rosbags.rosbag1.Writer``), ROS 1 type names.
 
 Topics (stamps = log times = simulation time from 0 s; frames ``world`` z up and
@@ -38,13 +39,11 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from rosbags.rosbag1 import Writer as Writer1
-from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin
-from rosbags.rosbag2 import Writer as Writer2
 
 from spinid.errors import SpinidError
 from spinid.logs.typestore import make_typestore
 from spinid.sim.bulkcdr import encode
+from spinid.sim.mcapbulk import BulkStream, time_order, write_mcap
 from spinid.sim.runner import SimResult
 
 FORMATS = ("mcap", "db3", "ros1")
@@ -129,18 +128,12 @@ def _n_rotors(result: SimResult) -> int:
     return sum(1 for c in result.streams["rotor_speeds"].columns if c.startswith("rotor_"))
 
 
-def _time_order(result: SimResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(stream index into TOPICS, row, stamp [ns])`` of every message in log-time order
-    (ties: topic order)."""
-    rows, times, ranks = [], [], []
-    for rank, key in enumerate(TOPICS):
-        t = _stamps_ns(result.streams[key])
-        rows.append(np.arange(t.size))
-        times.append(t)
-        ranks.append(np.full(t.size, rank))
-    rank, time = np.concatenate(ranks), np.concatenate(times)
-    order = np.lexsort((rank, time))
-    return rank[order], np.concatenate(rows)[order], time[order]
+def bulk_streams(result: SimResult, store, *, ros1: bool = False) -> list[BulkStream]:
+    """Every topic of ``result`` serialised (ROS 2 CDR, or ROS 1 with ``ros1``), in
+    :data:`TOPICS` order."""
+    return [BulkStream(topic, msgtype, store.generate_msgdef(msgtype, ros_version=2)[0],
+                       _stamps_ns(result.streams[key]), _serialized(store, ros1, key, result))
+            for key, (topic, msgtype) in TOPICS.items()]
 
 
 def write_log(result: SimResult, path: str | Path, *, fmt: str = "mcap",
@@ -158,24 +151,36 @@ def write_log(result: SimResult, path: str | Path, *, fmt: str = "mcap",
         raise SpinidError(f"{target.parent}: output directory does not exist")
     ros1 = fmt == "ros1"
     store = make_typestore(ros1=ros1)
+    streams = bulk_streams(result, store, ros1=ros1)
     with tempfile.TemporaryDirectory(dir=target.parent, prefix=".spinid-log-") as tmp:
-        if ros1:
-            out = Path(tmp) / "log.bag"
-            writer = Writer1(out)
-            if compress:
-                writer.set_compression(Writer1.CompressionFormat.BZ2)
+        if fmt == "mcap":
+            out = Path(tmp) / "log.mcap"
+            with out.open("xb") as fh:
+                write_mcap(fh, streams, compress=compress)
         else:
-            plugin = StoragePlugin.MCAP if fmt == "mcap" else StoragePlugin.SQLITE3
-            writer = Writer2(Path(tmp) / "log", version=9, storage_plugin=plugin)
-            out = Path(tmp) / "log" / f"log.{'mcap' if fmt == 'mcap' else 'db3'}"
-            if compress:
-                writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
-        with writer:
-            conns = [writer.add_connection(topic, msgtype, typestore=store)
-                     for topic, msgtype in TOPICS.values()]
-            data = [_serialized(store, ros1, key, result) for key in TOPICS]
-            write = writer.write
-            for stream, row, ns in zip(*(a.tolist() for a in _time_order(result)),
-                                       strict=True):
-                write(conns[stream], ns, data[stream][row].tobytes())
+            out = _write_with_rosbags(Path(tmp), streams, store, ros1=ros1, compress=compress)
         os.replace(out, target)
+
+
+def _write_with_rosbags(tmp: Path, streams: list[BulkStream], store, *, ros1: bool,
+                        compress: bool) -> Path:
+    """Write a ROS 1 bag or a ROS 2 SQLite3 bag in ``tmp`` with rosbags' writers, one message
+    at a time in log-time order; the path of the single file written."""
+    from rosbags.rosbag1 import Writer as Writer1
+    from rosbags.rosbag2 import StoragePlugin
+    from rosbags.rosbag2 import Writer as Writer2
+
+    if ros1:
+        out = tmp / "log.bag"
+        writer = Writer1(out)
+        if compress:
+            writer.set_compression(Writer1.CompressionFormat.BZ2)
+    else:
+        writer = Writer2(tmp / "log", version=9, storage_plugin=StoragePlugin.SQLITE3)
+        out = tmp / "log" / "log.db3"
+    with writer:
+        conns = [writer.add_connection(s.topic, s.msgtype, typestore=store) for s in streams]
+        write = writer.write
+        for stream, row, ns in zip(*(a.tolist() for a in time_order(streams)), strict=True):
+            write(conns[stream], ns, streams[stream].data[row].tobytes())
+    return out
