@@ -19,9 +19,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter
 
 from spinid.errors import SpinidError
+from spinid.sim.noise import gauss_markov
 
 
 @dataclass(frozen=True)
@@ -110,9 +110,8 @@ def disturbance_inputs(disturbances: tuple, t_s: np.ndarray, spin_directions: np
             shape = 0.5 * (1.0 - np.cos(2 * math.pi * (t_s[m] - d.start_s) / d.duration_s))
             out["wind_w"][m] += shape[:, None] * np.asarray(d.peak_mps, float)
             if d.turbulence_mps > 0:
-                phi = math.exp(-dt / d.turbulence_time_s)
-                drive = rng.normal(0.0, d.turbulence_mps * math.sqrt(1 - phi**2), (n, 3))
-                out["wind_w"] += lfilter([1.0], [1.0, -phi], drive, axis=0)
+                out["wind_w"] += gauss_markov(rng, n, 3, d.turbulence_mps,
+                                              d.turbulence_time_s, dt, stationary=False)
         elif isinstance(d, Push):
             tau = t_s[m] - d.start_s
             r = max(min(d.ramp_s, 0.5 * d.duration_s), 1e-9)

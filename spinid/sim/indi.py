@@ -21,11 +21,11 @@ At every inner-loop tick (rate ``> NMPC rate``)::
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-from scipy.signal import butter
 
 from spinid.errors import SpinidError
 from spinid.model import state as S
@@ -42,12 +42,22 @@ class IndiConfig:
 
 
 def filter_coefficients(cutoff_hz: float, rate_hz: float) -> np.ndarray:
-    """``[b0, b1, b2, a1, a2]`` of the discrete 2nd-order Butterworth (bilinear transform)."""
+    """``[b0, b1, b2, a1, a2]`` of the discrete 2nd-order Butterworth low-pass.
+
+    The analogue prototype :math:`1/(s^2 + \\sqrt2 s + 1)` at the pre-warped cutoff through the
+    bilinear transform (what ``scipy.signal.butter(2, cutoff_hz, fs=rate_hz)`` computes, without
+    importing scipy.signal at simulator start-up): with :math:`K = \\tan(\\pi f_c / f_s)` and
+    :math:`d = 1 + \\sqrt2 K + K^2`, :math:`b = K^2 (1, 2, 1) / d`,
+    :math:`a_1 = 2 (K^2 - 1) / d`, :math:`a_2 = (1 - \\sqrt2 K + K^2) / d`.
+    """
     if not 0.0 < cutoff_hz < 0.5 * rate_hz:
         raise SpinidError(f"INDI filter cutoff {cutoff_hz} Hz must lie in (0, {rate_hz / 2} Hz)"
                           " (the inner-loop Nyquist rate)")
-    b, a = butter(2, cutoff_hz, fs=rate_hz)
-    return np.array([b[0], b[1], b[2], a[1], a[2]])
+    k = math.tan(math.pi * cutoff_hz / rate_hz)
+    d = 1.0 + math.sqrt(2.0) * k + k * k
+    b0 = k * k / d
+    return np.array([b0, 2.0 * b0, b0, 2.0 * (k * k - 1.0) / d,
+                     (1.0 - math.sqrt(2.0) * k + k * k) / d])
 
 
 def n_filter_states(n_rotors: int) -> int:

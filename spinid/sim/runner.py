@@ -24,7 +24,6 @@ from typing import Protocol
 
 import numpy as np
 import pandas as pd
-from scipy.signal import lfilter
 
 from spinid.errors import SimulationError, SpinidError
 from spinid.logs import schema
@@ -52,6 +51,7 @@ from spinid.sim.indi import (
 from spinid.sim.inner import InnerLoop, LoopRates, tick_input_layout, tick_output_layout
 from spinid.sim.models import nominal_airframe, passive_rate
 from spinid.sim.nmpc import NMPC, NMPCConfig
+from spinid.sim.noise import gauss_markov
 from spinid.sim.plant import model_parameters, truth_parameters
 from spinid.sim.sensors import (
     SensorConfig,
@@ -238,7 +238,7 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
         tin[:, li[key]] = val
     if spec.rotor_thrust_noise > 0:
         rng_thrust = np.random.default_rng(np.random.SeedSequence(spec.seed).spawn(6)[5])
-        tin[:, li["efficiency"]] *= 1.0 + _gauss_markov(
+        tin[:, li["efficiency"]] *= 1.0 + gauss_markov(
             rng_thrust, n_ticks, n, spec.rotor_thrust_noise,
             spec.rotor_thrust_noise_time_s, 1.0 / rates.indi_hz)
     odo_err = odometry_errors(spec.sensors, n_k, 1.0 / rates.nmpc_hz, rng_odom)
@@ -328,16 +328,6 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
               "omega_z_passive_radps": passive_rate(truth_af, law),
               "indi_hz": rates.indi_hz, "plant_hz": rates.plant_hz, "nmpc_hz": rates.nmpc_hz})
     return SimResult(table, truth, m, streams, spec)
-
-
-def _gauss_markov(rng: np.random.Generator, n: int, dims: int, sigma: float, tau_s: float,
-                  dt: float) -> np.ndarray:
-    """Stationary first-order Gauss-Markov samples ``(n, dims)`` of standard deviation
-    ``sigma`` and correlation time ``tau_s``."""
-    phi = math.exp(-dt / tau_s)
-    drive = rng.normal(0.0, sigma * math.sqrt(1 - phi**2), (n, dims))
-    start = rng.normal(0.0, sigma, (1, dims))
-    return lfilter([1.0], [1.0, -phi], drive, axis=0, zi=phi * start)[0]
 
 
 def _delayed(j: int, now: int, x0: np.ndarray, x_now: np.ndarray, tout: np.ndarray,

@@ -23,10 +23,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter
 
 from spinid.errors import SpinidError
 from spinid.model.rotations import quat_normalize
+from spinid.sim.noise import gauss_markov
 
 
 @dataclass(frozen=True)
@@ -101,10 +101,8 @@ def odometry_errors(cfg: SensorConfig, n: int, dt: float,
     """Odometry errors at the NMPC rate: white + Gauss-Markov position, white velocity, attitude
     (as error quaternions) and body rate."""
     p_rng, v_rng, q_rng, w_rng = rng.spawn(4)
-    phi = math.exp(-dt / cfg.odom_position_drift_time_s)
-    drive = p_rng.normal(0.0, cfg.odom_position_drift_m * math.sqrt(1 - phi**2), (n, 3))
-    start = p_rng.normal(0.0, cfg.odom_position_drift_m, (1, 3))
-    drift = lfilter([1.0], [1.0, -phi], drive, axis=0, zi=phi * start)[0]
+    drift = gauss_markov(p_rng, n, 3, cfg.odom_position_drift_m,
+                         cfg.odom_position_drift_time_s, dt)
     position = drift + p_rng.normal(0.0, cfg.odom_position_noise_m, (n, 3))
     rot = q_rng.normal(0.0, cfg.odom_attitude_noise_rad, (n, 3))
     dq = quat_normalize(np.column_stack([np.ones(n), 0.5 * rot]))

@@ -1,0 +1,44 @@
+"""Gauss-Markov noise: the banded AR(1) solve equals the recursion; the process has its law."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.signal import butter, lfilter
+
+from spinid.sim.indi import filter_coefficients
+from spinid.sim.noise import ar1, gauss_markov
+
+
+def test_ar1_equals_scipy_lfilter_recursion_with_and_without_start():
+    rng = np.random.default_rng(3)
+    drive, start, phi = rng.normal(size=(5000, 3)), rng.normal(size=(1, 3)), 0.995
+    np.testing.assert_allclose(ar1(drive, phi, start),
+                               lfilter([1.0], [1.0, -phi], drive, axis=0, zi=phi * start)[0],
+                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(ar1(drive, phi), lfilter([1.0], [1.0, -phi], drive, axis=0),
+                               rtol=1e-12, atol=1e-12)
+    assert ar1(np.zeros((0, 3)), phi).shape == (0, 3)
+
+
+def test_stationary_gauss_markov_has_its_variance_and_correlation_time():
+    """Pooled over 400 independent columns of 2000 samples: std sigma and lag-k correlation
+    exp(-k dt / tau). Standard errors ~1/sqrt(8e5) ~ 1e-3 for the variance ratio (inflated by
+    the correlation, tau/dt = 20 -> ~0.01), tolerances 5 %."""
+    sigma, tau, dt = 0.3, 0.02, 1e-3
+    y = gauss_markov(np.random.default_rng(7), 2000, 400, sigma, tau, dt)
+    assert y.std() == pytest.approx(sigma, rel=0.05)
+    assert y[0].std() == pytest.approx(sigma, rel=0.1)              # stationary from the start
+    k = 20
+    corr = np.mean(y[k:] * y[:-k]) / np.mean(y * y)
+    assert corr == pytest.approx(math.exp(-k * dt / tau), abs=0.05)
+    cold = gauss_markov(np.random.default_rng(7), 2000, 400, sigma, tau, dt, stationary=False)
+    assert cold[0].std() == pytest.approx(sigma * math.sqrt(1 - math.exp(-2 * dt / tau)),
+                                          rel=0.1)                  # starts at zero
+
+
+@pytest.mark.parametrize("cutoff_hz", [1.0, 12.0, 40.0, 120.0, 240.0])
+def test_indi_butterworth_coefficients_equal_scipy_design(cutoff_hz):
+    b, a = butter(2, cutoff_hz, fs=500.0)
+    np.testing.assert_allclose(filter_coefficients(cutoff_hz, 500.0), [*b, *a[1:]],
+                               rtol=1e-12, atol=1e-14)
