@@ -59,9 +59,18 @@ de-duplicated stamps, clock-jump fallbacks, dropped NaN runs) are warnings in th
 printed by the CLI.
 """
 
-from spinid.logs.ingest import read_log, read_logs
-from spinid.logs.inspection import LogInspection, inspect_log
-from spinid.logs.table import concat_tables, read_table, write_table
+from importlib import import_module
 
-__all__ = ["LogInspection", "concat_tables", "inspect_log", "read_log", "read_logs",
-           "read_table", "write_table"]
+#: public name -> the submodule defining it; imported on first use, so that importing one
+#: submodule (e.g. ``spinid.logs.typestore`` in the simulator's log writer) does not load the
+#: readers and scipy.signal
+_PUBLIC = {"read_log": "ingest", "read_logs": "ingest", "LogInspection": "inspection",
+           "inspect_log": "inspection", "concat_tables": "table", "read_table": "table",
+           "write_table": "table"}
+__all__ = sorted(_PUBLIC)
+
+
+def __getattr__(name: str):
+    if name not in _PUBLIC:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(import_module(f"{__name__}.{_PUBLIC[name]}"), name)

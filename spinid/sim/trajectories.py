@@ -26,11 +26,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from spinid.errors import SpinidError
+
+if TYPE_CHECKING:
+    from scipy.interpolate import CubicSpline
 
 TRAJECTORIES = ("hover", "lemniscate", "gates", "passage")
 HOVER_POSITION_M = (0.0, 0.0, 1.0)
@@ -121,6 +124,8 @@ class _SplineLoop(_ClosedPath):
     spline: CubicSpline = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        from scipy.interpolate import CubicSpline  # only the gate loop needs it
+
         pts = np.asarray(self.points, float)
         closed = np.vstack([pts, pts[:1]])
         knots = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(closed, axis=0),
