@@ -31,7 +31,7 @@ from spinid.identify.features import (
 from spinid.model import dynamics as dyn
 from spinid.model import rotor_aero as ra
 from spinid.model.airframe import airframe_from_dict
-from spinid.model.rotations import E3, rotate_body_to_world
+from spinid.model.rotations import rotate_body_to_world
 
 ARM = 0.0919
 QUAD = {
@@ -90,15 +90,12 @@ def flights(af, truth, seeds=(1, 2), duration_s=30.0, rate_hz=200.0):
         f_aero = f_aero + truth["c_b"] * ra.body_quadratic_drag(v_b)
         t_aero = sum(truth[c + "_m"] * ra.moment_of_forces(pos, f) for c, f in per.items())
         t_aero = t_aero + truth["k_f"] * ra.hub_moment(rs, v_i).sum(1)
-        kt = af.thrust_coefficient_n_s2
-        F = kt * np.sum(rs**2, 1)
-        thrusts = kt * rs**2
         M = np.vstack([np.ones(4), pos[:, 1], -pos[:, 0],
                        -af.rotor_spin_directions * af.torque_coefficient_m])
-        tau = thrusts @ M[1:].T
-        acc_w = rotate_body_to_world(q, (F[:, None] * E3 + f_aero) / af.mass_kg) - 9.81 * E3
-        wd = dyn.angular_acceleration(omega, tau, np.zeros_like(omega), -t_aero,
-                                      af.inertia_kg_m2)
+        terms = dyn.numeric_terms(mass_kg=af.mass_kg, inertia=af.inertia_kg_m2, allocation=M)
+        acc_w, wd, _ = dyn.rates(terms, q, rotate_body_to_world(q, v_b), omega,
+                                 af.thrust_coefficient_n_s2 * rs**2,
+                                 resisting=(-f_aero / af.mass_kg, -t_aero))
         acc_w += np.column_stack([rng.normal(0, 0.3, n) + ar1(rng, n, 0.1, 0.95)
                                   for _ in range(3)])
         wd += np.column_stack([rng.normal(0, 2.0, n) + ar1(rng, n, 0.5, 0.95)

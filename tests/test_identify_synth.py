@@ -26,7 +26,7 @@ from spinid.model import dynamics as dyn
 from spinid.model import state as X
 from spinid.model.airframe import AeroCoefficients, Airframe, load_airframe
 from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix
-from spinid.model.dynamics import rotor_speed_from_thrust
+from spinid.model.rhs import motor_lag_response, rotor_speed_from_thrust
 from spinid.model.rotations import E3, quat_multiply, quat_normalize, quat_to_rotmat
 from spinid.sim.plant import model_parameters, rhs_function
 
@@ -142,8 +142,6 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
     kp, kd = 4.0, 3.0
     wn, zeta = 22.0, 0.8
 
-    lag_half = np.exp(-0.5 * dt_s / af.motor_time_constant_s)
-    lag_full = lag_half * lag_half
     rhs = rhs_function(N).map(B)
     params = np.column_stack([model_parameters(af.with_aero(a)).vector() for a in aeros])
     no_wind, full_efficiency = np.zeros((3, B)), np.ones((N, B))
@@ -194,7 +192,7 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
             rec["u"].append(u.copy())
             rec["sf"].append(sf)
         h = 0.5 * dt_s
-        f_mid = u + (f - u) * lag_half
+        f_mid, _ = motor_lag_response(f, u, h, af.motor_time_constant_s, np)
         v_mid, w_mid = v + h * v_dot, w + h * w_dot
         v_dot2, w_dot2, _, _ = plant(p, _qstep(q, w, h), v_mid, w_mid, f_mid, u, gust_f,
                                      gust_m)
@@ -202,7 +200,7 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
         v = v + dt_s * v_dot2
         q = _qstep(q, w_mid, dt_s)
         w = w + dt_s * w_dot2
-        f = u + (f - u) * lag_full
+        f, _ = motor_lag_response(f, u, dt_s, af.motor_time_constant_s, np)
         gust_f = a_ou * gust_f + b_ou * noise.gust_force_n * shocks[k, :, :3]
         gust_m = a_ou * gust_m + b_ou * noise.gust_moment_n_m * shocks[k, :, 3:]
 
@@ -260,31 +258,22 @@ AERO = random_aero(np.random.default_rng(0), PAPER_II)
 M3 = allocation_matrix(PAPER_II)
 
 
-def dyn_body_velocity(df: pd.DataFrame) -> np.ndarray:
-    from spinid.model.rotations import rotate_world_to_body
-
-    return rotate_world_to_body(df[S.QUATERNION].to_numpy(), df[S.VELOCITY].to_numpy())
-
-
 def test_generator_is_consistent_with_the_model():
     """The noise-free part of the logged derivatives obeys eqs. (5) and (7) to filter accuracy."""
     quiet = Noise(0, 0, 0, 0, 0, 0, 0.0, 0.0)
     (df,) = simulate(PAPER_II.with_aero(AERO), seeds=[1], duration_s=6.0, noise=quiet)
-    qc = df[S.QUATERNION].to_numpy()
-    v_w = df[S.VELOCITY].to_numpy()
-    F = PAPER_II.thrust_coefficient_n_s2 * (df[S.rotor_speed(3)].to_numpy() ** 2).sum(1)
-    pred = dyn.translational_acceleration(qc, v_w, F, PAPER_II.mass_kg, AERO.drag_over_mass)
-    err = pred - df[S.ACCELERATION].to_numpy()
-    assert np.sqrt(np.mean(err[20:-20] ** 2)) < 0.03
     w = df[S.ANGULAR_RATE].to_numpy()
     rs = df[S.rotor_speed(3)].to_numpy()
-    _, tau = dyn.body_wrench(M3, PAPER_II.thrust_coefficient_n_s2 * rs**2)
-    tau_ip = dyn.rotor_inertia_moment(w, rs, df[S.rotor_accel(3)].to_numpy(),
-                                      PAPER_II.rotor_spin_directions,
-                                      PAPER_II.rotor_inertia_kg_m2)
-    aero = AERO.residual_or_zero()
-    tau_aero = dyn.aero_residual_moment(dyn_body_velocity(df), w, *aero)
-    w_dot = dyn.angular_acceleration(w, tau, tau_ip, tau_aero, PAPER_II.inertia_kg_m2)
+    terms = dyn.numeric_terms(
+        mass_kg=PAPER_II.mass_kg, inertia=PAPER_II.inertia_kg_m2, allocation=M3,
+        spin_directions=PAPER_II.rotor_spin_directions,
+        rotor_inertia=PAPER_II.rotor_inertia_kg_m2, drag_over_mass=AERO.drag_over_mass,
+        residual=AERO.residual_or_zero())
+    pred, w_dot, _ = dyn.rates(terms, df[S.QUATERNION].to_numpy(), df[S.VELOCITY].to_numpy(), w,
+                               PAPER_II.thrust_coefficient_n_s2 * rs**2, rs,
+                               df[S.rotor_accel(3)].to_numpy())
+    err = pred - df[S.ACCELERATION].to_numpy()
+    assert np.sqrt(np.mean(err[20:-20] ** 2)) < 0.03
     err = w_dot - df[S.ANGULAR_ACCELERATION].to_numpy()
     scale = np.sqrt(np.mean(df[S.ANGULAR_ACCELERATION].to_numpy() ** 2))
     assert np.sqrt(np.mean(err[20:-20] ** 2)) < 0.05 * scale

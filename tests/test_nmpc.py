@@ -16,7 +16,7 @@ from spinid.errors import SpinidError
 from spinid.model import state as S
 from spinid.model.airframe import AeroCoefficients, airframe_from_dict, load_airframe
 from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix, hover_thrusts
-from spinid.model.rhs import rigid_body_rates
+from spinid.model.rhs import rigid_body_rates, rotor_speeds
 from spinid.model.rotations import quat_from_axis_angle
 from spinid.model.state import hover_state as model_hover_state
 from spinid.model.yaw_damping import YawDampingLaw
@@ -129,7 +129,8 @@ def test_prediction_model_rates_match_dynamics_module():
     xs, fs, fds = ca.SX.sym("x", 13), ca.SX.sym("f", 3), ca.SX.sym("fd", 3)
     ps = ca.SX.sym("p", par.size)
     terms = model_terms(cg.unpack_parameters(ps, 3))
-    rates = ca.Function("r", [xs, fs, fds, ps], [rigid_body_rates(xs, fs, fds, terms)[0]])
+    rates = ca.Function("r", [xs, fs, fds, ps],
+                        [rigid_body_rates(xs, fs, *rotor_speeds(fs, fds, terms), terms)[0]])
     plant = Plant(af, hover_state(af))
     plant.yaw_damping = 0.0
     rng = np.random.default_rng(3)

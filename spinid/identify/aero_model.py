@@ -193,12 +193,12 @@ class AeroModelEstimator(Estimator):
         acc = data.require("acc_world", "eta_D of eq. (9)")
         wd = data.require("omega_dot", "eta_omega of eq. (10)")
         alloc = self._alloc()
-        F, tau = alloc.wrench(alloc.thrusts(data.rotor_speed))
-        tau_ip = alloc.tau_ip(data.omega, data.rotor_speed, data.rotor_accel)
-        m, J = self.airframe.mass_kg, self.airframe.inertia_kg_m2
-        eta_d = dyn.drag_residual(data.q, acc, F, m)
-        eta_w = dyn.rotational_residual(data.omega, wd, tau, tau_ip, J)
-        return np.column_stack([-m * eta_d, -eta_w])
+        f = alloc.thrusts(data.rotor_speed)
+        terms = alloc.terms(self.airframe)
+        eta_d = dyn.drag_residual(terms, data.q, acc, alloc.wrench(f)[0])
+        eta_w = dyn.rotational_residual(terms, data.omega, wd, f, data.rotor_speed,
+                                        data.rotor_accel)
+        return np.column_stack([-self.airframe.mass_kg * eta_d, -eta_w])
 
     def predict(self, data) -> np.ndarray:
         """Modelled aerodynamic wrench ``Phi theta`` ``(n, 6)`` [N, N m]."""

@@ -44,8 +44,8 @@ from spinid.identify.data import FlightData
 from spinid.identify.regression import fit_linear, lowpass
 from spinid.model import dynamics as dyn
 from spinid.model.airframe import Airframe
-from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix
-from spinid.model.rotations import E3, rotate_world_to_body
+from spinid.model.allocation import allocation_matrix
+from spinid.model.rhs import rotor_thrusts_from_speeds
 
 
 @dataclass(frozen=True)
@@ -100,7 +100,7 @@ class AllocationModel:
         if self.thrust_coefficient is None:
             raise IdentificationError("the allocation has no k_t (it was identified from "
                                       "motor commands): rotor speeds cannot be converted")
-        return dyn.rotor_thrusts_from_speeds(rotor_speed, self.thrust_coefficient)
+        return rotor_thrusts_from_speeds(rotor_speed, self.thrust_coefficient)
 
     def rotor_thrusts(self, data: FlightData) -> np.ndarray:
         """Rotor thrusts [N] of ``data``: ``k_t varpi^2`` of the logged rotor speeds, or the
@@ -114,13 +114,19 @@ class AllocationModel:
         """``F`` (n,) and ``tau`` (n, 3) from thrusts through ``M`` (eq. 1)."""
         return dyn.body_wrench(self.matrix, thrusts)
 
+    def terms(self, airframe: Airframe | None = None, drag_over_mass=None, residual=None):
+        """The model coefficients (:func:`spinid.model.dynamics.numeric_terms`) of this
+        allocation with the mass and inertia of ``airframe`` and the given aerodynamics."""
+        return dyn.numeric_terms(
+            mass_kg=None if airframe is None else airframe.mass_kg,
+            inertia=None if airframe is None else airframe.inertia_kg_m2,
+            allocation=self.matrix, spin_directions=self.spin_directions,
+            rotor_inertia=self.rotor_inertia, drag_over_mass=drag_over_mass, residual=residual)
+
     def tau_ip(self, omega, rotor_speed, rotor_accel) -> np.ndarray:
         """Rotor-inertia moment of eq. (7); zeros when ``I_r`` or rotor accelerations are
         unknown."""
-        if self.rotor_inertia is None or rotor_accel is None or rotor_speed is None:
-            return np.zeros_like(omega)
-        return dyn.rotor_inertia_moment(omega, rotor_speed, rotor_accel, self.spin_directions,
-                                        self.rotor_inertia)
+        return dyn.rotor_inertia_moment(self.terms(), omega, rotor_speed, rotor_accel)
 
     def as_dict(self) -> dict:
         """For the params TOML ``[allocation]`` table (read back by :meth:`from_dict`)."""
@@ -218,7 +224,7 @@ class AllocationEstimator(Estimator):
         """Body z specific force ``e3 . R^T (p_ddot + g e3)`` [m/s^2] (n,)."""
         data = self._data(data)
         acc = data.require("acc_world", "the thrust coefficient from the z force")
-        return rotate_world_to_body(data.q, acc + GRAVITY_MPS2 * E3)[:, 2]
+        return dyn.measured_specific_force(data.q, acc)[:, 2]
 
     def predict(self, data) -> np.ndarray:
         """``k_t sum varpi^2 / m - d_z v_B,z`` [m/s^2] with the fitted coefficients (n,)."""
@@ -257,7 +263,10 @@ class AllocationEstimator(Estimator):
         wd = data.require("omega_dot", "the rotor moment map")
         rs, ra = data.rotor_speed, data.rotor_accel
         N = rs.shape[1]
-        tau_meas = wd @ J.T + dyn.gyroscopic_moment(data.omega, J)
+        # eq. (10) without rotors: J omega_dot + omega x J omega (tau_ip is fitted below)
+        tau_meas = -dyn.rotational_residual(dyn.numeric_terms(inertia=J,
+                                                              allocation=np.zeros((4, N))),
+                                            data.omega, wd, np.zeros_like(rs))
         X = np.column_stack([rs**2, np.ones(data.n), data.v_body, data.omega])
         ok = ok & np.all(np.isfinite(X), 1) & np.all(np.isfinite(tau_meas), 1)
         if ra is not None:
@@ -366,9 +375,9 @@ class TorqueCoefficientEstimator:
         kept = f"kappa_tau = {af.torque_coefficient_m:g} m kept from the airframe"
         f = alloc.rotor_thrusts(data)
         wd = data.require("omega_dot", "kappa_tau from the yaw row")
-        tau_ip = alloc.tau_ip(data.omega, data.rotor_speed, data.rotor_accel)
-        y = (wd @ af.inertia_kg_m2.T + dyn.gyroscopic_moment(data.omega, af.inertia_kg_m2)
-             - tau_ip)[:, 2]
+        # the yaw row of eq. (10) without the rotor moment: J omega_dot + omega x J omega - tau_ip
+        y = -dyn.rotational_residual(alloc.terms(af), data.omega, wd, np.zeros_like(f),
+                                     data.rotor_speed, data.rotor_accel)[:, 2]
         yaw = -(f * af.rotor_spin_directions).sum(1)
         cols = [yaw, np.ones(data.n), data.omega]
         if data.has_velocity:

@@ -5,7 +5,7 @@ The command of rotor ``i`` is the normalised ``actuator_motors`` control or the
 (:func:`spinid.model.thrust_curve.normalise_pwm`). Its static thrust follows PX4's thrust
 curve ``f_max ((1 - a) u + a u^2)`` (:func:`spinid.model.thrust_curve.command_thrusts`) and
 the rotor follows it with the first-order lag of eq. (11), ``tau_m``
-(:func:`spinid.identify.motor.first_order_lag`):
+(:func:`spinid.model.rhs.motor_lag_filter`):
 
 * the curve factor ``a`` is PX4's ``THR_MDL_FAC`` when the log has it. PX4 applies it
   *after* ``actuator_motors`` (the control allocator publishes thrust set-points that the
@@ -38,10 +38,10 @@ import numpy as np
 from spinid.errors import IdentificationError
 from spinid.identify.base import r_squared
 from spinid.identify.data import FlightData
-from spinid.identify.motor import first_order_lag, minimise_time_constant
+from spinid.identify.motor import minimise_time_constant
 from spinid.identify.regression import fit_linear, lowpass, segment_slices
-from spinid.model.allocation import GRAVITY_MPS2
-from spinid.model.rotations import E3, rotate_world_to_body
+from spinid.model.dynamics import measured_specific_force
+from spinid.model.rhs import motor_lag_filter
 from spinid.model.thrust_curve import command_thrusts, normalise_pwm, thrust_curve
 
 #: pre-filter cut-off of the force balance: this fraction of the command's logging rate ...
@@ -144,7 +144,7 @@ def lag_per_segment(f: np.ndarray, data: FlightData, tau_s: float) -> np.ndarray
             continue
         dt = float(np.median(np.diff(data.t[sl])))
         x = np.nan_to_num(out[sl])
-        out[sl] = first_order_lag(x, x[0], tau_s, dt)
+        out[sl] = motor_lag_filter(x, x[0], tau_s, dt)
     return out
 
 
@@ -192,7 +192,7 @@ def vertical_specific_force(data: FlightData) -> tuple[np.ndarray, str]:
     if data.specific_force is not None:
         return data.specific_force[:, 2], "IMU specific force"
     acc = data.require("acc_world", "the vertical force balance (or an IMU specific force)")
-    return rotate_world_to_body(data.q, acc + GRAVITY_MPS2 * E3)[:, 2], \
+    return measured_specific_force(data.q, acc)[:, 2], \
         "specific force from the differentiated velocity"
 
 

@@ -66,8 +66,9 @@ class DragEstimator(Estimator):
         """``eta_D`` of eq. (9) [m/s^2], body frame."""
         data = self._data(data)
         acc = data.require("acc_world", "eta_D of eq. (9)")
-        F, _ = self._alloc().wrench(self._alloc().rotor_thrusts(data))
-        return dyn.drag_residual(data.q, acc, F, self.airframe.mass_kg)
+        alloc = self._alloc()
+        F, _ = alloc.wrench(alloc.rotor_thrusts(data))
+        return dyn.drag_residual(alloc.terms(self.airframe), data.q, acc, F)
 
     def predict(self, data) -> np.ndarray:
         """``(D/m) v_B`` [m/s^2] (zeros for an unidentified ``D/m``)."""

@@ -3,13 +3,14 @@
 Eq. (11), ``f_dot = (u - f) / tau_m``, maps the thrust command after INDI ``u`` (logged
 ``thrust_cmd_<i>_n``) to the rotor thrust ``f = k_t varpi^2`` (logged rotor speeds). The fit
 is *output error*: for a candidate ``tau_m`` the command is filtered through the exact
-discretisation of eq. (11) for a command held between samples (zero-order hold, as an ESC
-holds its setpoint), started at the measured thrust of each segment, and a thrust scale
-``s`` (absorbing an error in ``k_t``) is solved in closed form; ``tau_m`` minimises the
-squared error between ``s * lag(u)`` and the measured ``f``, pooled over rotors. Unlike
-regressing a differentiated ``f_dot`` on ``u - f``, output error is not biased by
-rotor-speed noise. The standard error is HAC on the linearised model. Log the command at
-the rate it is sent: a command logged more sparsely than it changes shows up as extra lag.
+discretisation of eq. (11) for a command held between samples
+(:func:`spinid.model.rhs.motor_lag_filter`), started at the measured thrust of each segment,
+and a thrust scale ``s`` (absorbing an error in ``k_t``) is solved in closed form; ``tau_m``
+minimises the squared error between ``s * lag(u)`` and the measured ``f``, pooled over
+rotors. Unlike regressing a differentiated ``f_dot`` on ``u - f``, output error is not
+biased by rotor-speed noise. The standard error is HAC on the linearised model. Log the
+command at the rate it is sent: a command logged more sparsely than it changes shows up as
+extra lag.
 """
 
 from __future__ import annotations
@@ -18,12 +19,12 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import minimize_scalar
-from scipy.signal import lfilter
 
 from spinid.errors import IdentificationError
 from spinid.identify.base import Estimator
 from spinid.identify.regression import fit_linear, segment_slices
 from spinid.model.airframe import Airframe
+from spinid.model.rhs import motor_lag_filter, rotor_thrusts_from_speeds
 
 
 @dataclass(frozen=True)
@@ -39,15 +40,6 @@ class MotorLagResult:
     def as_dict(self) -> dict:
         """For JSON/TOML output."""
         return dict(self.__dict__)
-
-
-def first_order_lag(u: np.ndarray, f0: np.ndarray, tau_s: float, dt_s: float) -> np.ndarray:
-    """Exact response of ``f_dot = (u - f)/tau`` to a zero-order-held ``u`` (n, N):
-    ``f[k+1] = a f[k] + (1 - a) u[k]``, ``a = exp(-dt/tau)``, ``f[0] = f0``."""
-    a = np.exp(-dt_s / tau_s)
-    # y[k] = a y[k-1] + (1 - a) u[k-1]; lfilter state chosen so that y[0] = f0
-    zi = np.asarray(f0, dtype=float)[None, :]
-    return lfilter([0.0, 1.0 - a], [1.0, -a], u, axis=0, zi=zi)[0]
 
 
 def minimise_time_constant(cost, bounds_s: tuple[float, float], xatol: float) -> float:
@@ -80,7 +72,7 @@ class MotorLagEstimator(Estimator):
         if self.k_t is None:
             raise IdentificationError(f"{self.airframe.source}: rotors.thrust_coefficient_n_s2 "
                                       "is unknown; tau_m needs f = k_t varpi^2")
-        return self.k_t * data.require("rotor_speed", "tau_m")**2
+        return rotor_thrusts_from_speeds(data.require("rotor_speed", "tau_m"), self.k_t)
 
     def _simulate(self, data, tau: float) -> np.ndarray:
         u = data.require("thrust_cmd", "tau_m from commanded vs measured rotor response")
@@ -91,7 +83,7 @@ class MotorLagEstimator(Estimator):
                 out[sl] = f[sl]
                 continue
             dt = float(np.median(np.diff(data.t[sl])))
-            out[sl] = first_order_lag(u[sl], f[sl][0], tau, dt)
+            out[sl] = motor_lag_filter(u[sl], f[sl][0], tau, dt)
         return out
 
     def predict(self, data) -> np.ndarray:

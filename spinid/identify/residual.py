@@ -96,9 +96,9 @@ class RotationalResidualEstimator(Estimator):
         data = self._data(data)
         wd = data.require("omega_dot", "eta_omega of eq. (10)")
         alloc = self._alloc()
-        _, tau = alloc.wrench(alloc.rotor_thrusts(data))
-        tau_ip = alloc.tau_ip(data.omega, data.rotor_speed, data.rotor_accel)
-        return dyn.rotational_residual(data.omega, wd, tau, tau_ip, self.airframe.inertia_kg_m2)
+        return dyn.rotational_residual(alloc.terms(self.airframe), data.omega, wd,
+                                       alloc.rotor_thrusts(data), data.rotor_speed,
+                                       data.rotor_accel)
 
     def coefficients(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(c, A_v, B_omega)`` with unidentified groups as zeros (for prediction)."""
@@ -111,9 +111,9 @@ class RotationalResidualEstimator(Estimator):
     def predict(self, data) -> np.ndarray:
         """``tau_aero = c + A_v v_B + B_omega omega`` [N m] (eq. 8)."""
         data = self._data(data)
-        c, A, B = self.coefficients()
         v = data.v_body if data.has_velocity else np.zeros_like(data.omega)
-        return dyn.aero_residual_moment(v, data.omega, c, A, B)
+        terms = self._alloc().terms(self.airframe, residual=self.coefficients())
+        return dyn.aero_residual_moment(terms, v, data.omega)
 
     def fit(self, data, mask: np.ndarray | None = None) -> RotationalResidualEstimator:
         """Fit on the rows of ``data`` selected by ``mask``."""

@@ -1,10 +1,16 @@
-"""The right-hand side of eqs. (5)-(8) with the motor lag of eq. (11), written once in casadi.
+"""The right-hand side of eqs. (5)-(8) with the motor lag of eq. (11), written once.
 
 :func:`rigid_body_rates` is the one function every backend calls: the truth plant
 (:mod:`spinid.sim.plant`, compiled into the simulator's inner loop), the NMPC's prediction model
 (:mod:`spinid.sim.nmpc_codegen`), the INDI's desired angular acceleration
-(:mod:`spinid.sim.indi`) and, through :func:`numeric_rhs`, every numpy caller (tests,
-benchmarks). State layout :mod:`spinid.model.state`; the equations:
+(:mod:`spinid.sim.indi`), through :func:`numeric_rhs` the numpy callers of the plant (tests,
+benchmarks), and with the numpy backend (:mod:`spinid.model.backend`, one sample per column)
+identification and validation (:mod:`spinid.model.dynamics`). Each equation is one function
+here, in terms of a backend ``xp``: :func:`body_wrench` (eq. 1), :func:`specific_force`
+(eq. 5), :func:`quat_rate` (eq. 6), :func:`net_moment` and :func:`rotor_inertia_moment`
+(eq. 7), :func:`aero_residual` (eq. 8), :func:`rotational_residual` (eq. 10),
+:func:`motor_lag` / :func:`motor_lag_response` (eq. 11). State layout
+:mod:`spinid.model.state`; the equations:
 
 * ``p_dot = v``; ``q_dot = 1/2 q ⊗ [0, omega]`` (eq. 6);
 * ``v_dot = R (F/m e3 - (D/m) v_B - d_B + R^T F_ext / m) - g e3`` (eq. 5) with
@@ -13,8 +19,7 @@ benchmarks). State layout :mod:`spinid.model.state`; the equations:
 * ``omega_dot = J^-1 (tau + tau_ip - omega x J omega - tau_aero + tau_ext)`` (eq. 7 as printed,
   full 3x3 ``J`` so products of inertia are in), ``tau_aero = c + A_v v_B + B_omega omega``
   (eq. 8) plus the moments of the extra terms; ``tau_ip = -omega x h_r - h_r_dot`` with
-  ``h_r = I_r sum_i d_i varpi_i e3`` and ``varpi_i`` of
-  :func:`spinid.model.dynamics.rotor_speed_from_thrust`;
+  ``h_r = I_r sum_i d_i varpi_i e3`` and ``varpi_i`` of :func:`rotor_speed_from_thrust`;
 * ``f_dot = (u - f) / tau_m`` (eq. 11); a rotor efficiency ``eta_i`` scales the thrust and
   drag torque a rotor delivers (``M (eta f)``), not its speed.
 
@@ -28,10 +33,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import casadi as ca
+import numpy as np
+from scipy.signal import lfilter
 
 from spinid.model import state as S
-from spinid.model.dynamics import rotor_speed_from_thrust, rotor_speed_rate
-from spinid.model.rotations import hamilton, rotmat_entries
+from spinid.model.backend import CASADI, rotmat  # noqa: F401 - rotmat re-exported
+from spinid.model.rotations import hamilton
 
 E3 = ca.DM([0.0, 0.0, 1.0])
 
@@ -41,15 +48,35 @@ E3 = ca.DM([0.0, 0.0, 1.0])
 AeroTerm = Callable[..., tuple]
 
 
-def rotmat(q) -> ca.SX:
-    """``R(q)`` (body -> world) of a unit quaternion ``[w, x, y, z]`` (casadi)."""
-    return ca.vertcat(*[ca.horzcat(*row) for row in rotmat_entries(q[0], q[1], q[2], q[3])])
-
-
-def quat_rate(q, omega) -> ca.SX:
-    """Quaternion kinematics of eq. (6), ``1/2 q ⊗ [0, omega]`` (casadi)."""
-    return 0.5 * ca.vertcat(*hamilton((q[0], q[1], q[2], q[3]),
+def quat_rate(q, omega, xp=CASADI):
+    """Quaternion kinematics of eq. (6), ``1/2 q ⊗ [0, omega]``."""
+    return 0.5 * xp.vertcat(*hamilton((q[0], q[1], q[2], q[3]),
                                       (0.0, omega[0], omega[1], omega[2])))
+
+
+#: lower limit [N] of the thrust a rotor speed is computed from (:func:`rotor_speed_from_thrust`):
+#: keeps ``sqrt(f / k_t)`` and the ``1 / varpi`` of its rate finite when a thrust reaches zero.
+#: 1 mN is the airframe's default ``thrust_min_n``, so inside the thrust bounds it never acts.
+THRUST_FLOOR_N = 1e-3
+
+
+def rotor_thrusts_from_speeds(rotor_speeds_radps: np.ndarray, k_t: float) -> np.ndarray:
+    """``f_i = k_t varpi_i^2`` [N] (Sec. III-B)."""
+    return k_t * np.square(rotor_speeds_radps)
+
+
+def rotor_speed_from_thrust(thrust_n, k_t, xp=np):
+    """``varpi_i = sqrt(max(f_i, THRUST_FLOOR_N) / k_t)`` [rad/s], the inverse of
+    :func:`rotor_thrusts_from_speeds` (Sec. III-B). ``xp``: a backend of
+    :mod:`spinid.model.backend` or the ``numpy`` / ``casadi`` module (all spell ``sqrt`` and
+    ``fmax``), so the truth plant, the NMPC, the sensors and identification share it."""
+    return xp.sqrt(xp.fmax(thrust_n, THRUST_FLOOR_N) / k_t)
+
+
+def rotor_speed_rate(thrust_rate_n_s, speed_radps, k_t):
+    """``varpi_dot = f_dot / (2 k_t varpi)`` [rad/s^2], the rate of
+    :func:`rotor_speed_from_thrust` (numpy or casadi)."""
+    return thrust_rate_n_s / (2.0 * k_t * speed_radps)
 
 
 @dataclass(frozen=True)
@@ -101,23 +128,70 @@ def aero_residual(v_body, omega_body, terms: ModelTerms):
     return terms.c + terms.A_v @ v_body + terms.B_omega @ omega_body
 
 
-def rotor_momentum(speeds_radps, terms: ModelTerms):
+def rotor_momentum(speeds_radps, terms: ModelTerms, xp=CASADI):
     """Rotor angular momentum ``h_r = I_r sum_i d_i varpi_i e3`` [N m s] in B (``tau_ip`` of
     eq. 7); with rotor accelerations instead of speeds, its rate ``h_r_dot``."""
-    return terms.rotor_inertia * ca.dot(terms.spin_directions, speeds_radps) * E3
+    return terms.rotor_inertia * xp.dot(terms.spin_directions, speeds_radps) * xp.e3
 
 
-def rigid_body_rates(x, thrusts_n, thrust_rates_n_s, terms: ModelTerms,
-                     env: Environment = NO_ENVIRONMENT):
+def rotor_inertia_moment(omega_body, speeds_radps, accels_radps2, terms: ModelTerms,
+                         xp=CASADI):
+    """``tau_ip = -omega x h_r - h_r_dot`` [N m] of eq. (7): from the angular momentum of body
+    plus rotors, ``d/dt(J omega + h_r) + omega x (J omega + h_r) = tau`` (gyroscopic term plus
+    the reaction of rotor spin-up)."""
+    h_r = rotor_momentum(speeds_radps, terms, xp)
+    return -xp.cross(omega_body, h_r) - rotor_momentum(accels_radps2, terms, xp)
+
+
+def rotor_speeds(thrusts_n, thrust_rates_n_s, terms: ModelTerms, xp=CASADI):
+    """Rotor speeds ``varpi`` [rad/s] and accelerations [rad/s^2] of thrusts and their rates
+    (:func:`rotor_speed_from_thrust`, :func:`rotor_speed_rate`), for :func:`rigid_body_rates`."""
+    speed = rotor_speed_from_thrust(thrusts_n, terms.k_t, xp)
+    return speed, rotor_speed_rate(thrust_rates_n_s, speed, terms.k_t)
+
+
+def body_wrench(allocation, thrusts_n):
+    """Collective thrust ``F`` [N] and rotor moment ``tau`` [N m] of eq. (1), ``M f``."""
+    wrench = allocation @ thrusts_n
+    return wrench[0], wrench[1:4]
+
+
+def specific_force(thrust_n, v_body, terms: ModelTerms, xp=CASADI):
+    """Body specific force of eq. (5), ``F/m e3 - (D/m) v_B`` [m/s^2] (``R^T (p_ddot + g
+    e3)``, what an ideal accelerometer at the centre of mass reads)."""
+    return thrust_n / terms.mass_kg * xp.e3 - terms.drag_over_mass @ v_body
+
+
+def net_moment(omega_body, tau, tau_ip, tau_aero, terms: ModelTerms, xp=CASADI):
+    """``tau + tau_ip - omega x J omega - tau_aero`` [N m], the moment ``J omega_dot`` of
+    eq. (7) as printed."""
+    return tau + tau_ip - xp.cross(omega_body, terms.inertia @ omega_body) - tau_aero
+
+
+def rotational_residual(omega_body, omega_dot_body, tau, tau_ip, terms: ModelTerms,
+                        xp=CASADI):
+    """Identification residual of eq. (10), ``eta_omega = tau + tau_ip - J omega_dot - omega x
+    J omega``: :func:`net_moment` without ``tau_aero`` minus ``J omega_dot``; equals
+    ``tau_aero`` under eq. (7)."""
+    return net_moment(omega_body, tau, tau_ip, 0.0, terms, xp) - terms.inertia @ omega_dot_body
+
+
+def rigid_body_rates(x, thrusts_n, speeds_radps, accels_radps2, terms: ModelTerms,
+                     env: Environment = NO_ENVIRONMENT, xp=CASADI):
     """``d/dt [p, q, v, omega]`` of eqs. (5)-(8) and the body specific force.
 
     Parameters
     ----------
-    x : casadi vector
+    x : casadi vector, or numpy ``(>= 13, n)``
         State; only its rigid-body part (:data:`spinid.model.state.RIGID`) is read.
-    thrusts_n, thrust_rates_n_s : casadi vectors (N,)
-        Rotor thrusts ``f`` [N] and their rates [N/s] (eq. 11 or its exact solution).
+    thrusts_n : (N,)
+        Rotor thrusts ``f`` [N].
+    speeds_radps, accels_radps2 : (N,)
+        Rotor speeds and accelerations for ``tau_ip`` (the simulators derive them from ``f``
+        and its rate by :func:`rotor_speeds`; identification passes the measured ones).
     terms, env : :class:`ModelTerms`, :class:`Environment`
+    xp : :data:`~spinid.model.backend.CASADI` or :data:`~spinid.model.backend.NUMPY`
+        The array backend (numpy: one sample per column).
 
     Returns
     -------
@@ -125,31 +199,27 @@ def rigid_body_rates(x, thrusts_n, thrust_rates_n_s, terms: ModelTerms,
     is what an ideal accelerometer at the centre of mass reads.
     """
     q, v, w = x[S.Q], x[S.V], x[S.W]
-    R = rotmat(q)
-    v_b = R.T @ (v if env.wind_w is None else v - env.wind_w)
-    f_eff = thrusts_n if env.efficiency is None else env.efficiency * thrusts_n
-    wrench = terms.allocation @ f_eff
-    thrust, tau = wrench[0], wrench[1:4]
-    speed = rotor_speed_from_thrust(thrusts_n, terms.k_t, ca)
-    h_r = rotor_momentum(speed, terms)
-    h_r_dot = rotor_momentum(rotor_speed_rate(thrust_rates_n_s, speed, terms.k_t), terms)
-    tau_ip = -ca.cross(w, h_r) - h_r_dot
+    R = xp.rotmat(q)
+    v_b = xp.rotate_t(R, v if env.wind_w is None else v - env.wind_w)
+    thrust, tau = body_wrench(terms.allocation, thrusts_n if env.efficiency is None
+                              else env.efficiency * thrusts_n)
+    tau_ip = rotor_inertia_moment(w, speeds_radps, accels_radps2, terms, xp)
     tau_aero = aero_residual(v_b, w, terms)
-    sf_b = thrust / terms.mass_kg * E3 - terms.drag_over_mass @ v_b
+    sf_b = specific_force(thrust, v_b, terms, xp)
     for term in terms.extra:
         d_b, m_b = term(x[S.RIGID], thrusts_n, v_b, terms)
         if d_b is not None:
             sf_b = sf_b - d_b
         if m_b is not None:
             tau_aero = tau_aero + m_b
-    net = tau + tau_ip - ca.cross(w, terms.inertia @ w) - tau_aero
+    net = net_moment(w, tau, tau_ip, tau_aero, terms, xp)
     if env.moment_b is not None:
         net = net + env.moment_b
     if env.force_w is not None:
-        sf_b = sf_b + R.T @ env.force_w / terms.mass_kg
+        sf_b = sf_b + xp.rotate_t(R, env.force_w) / terms.mass_kg
     w_dot = terms.inertia_inv @ net
-    v_dot = R @ sf_b - terms.gravity * E3
-    return ca.vertcat(v, quat_rate(q, w), v_dot, w_dot), sf_b
+    v_dot = xp.rotate(R, sf_b) - terms.gravity * xp.e3
+    return xp.vertcat(v, quat_rate(q, w, xp), v_dot, w_dot), sf_b
 
 
 def motor_lag(thrusts_n, commands_n, tau_m_s):
@@ -157,12 +227,25 @@ def motor_lag(thrusts_n, commands_n, tau_m_s):
     return (commands_n - thrusts_n) / tau_m_s
 
 
-def motor_lag_response(thrusts0_n, commands_n, t_s, tau_m_s):
+def motor_lag_response(thrusts0_n, commands_n, t_s, tau_m_s, xp=CASADI):
     """Eq. (11) solved for a held command: ``f(t) = u + (f_0 - u) exp(-t / tau_m)`` and its
     rate ``f_dot(t)``."""
-    decay = ca.exp(-t_s / tau_m_s)
+    decay = xp.exp(-t_s / tau_m_s)
     return commands_n + (thrusts0_n - commands_n) * decay, \
         (commands_n - thrusts0_n) * (decay / tau_m_s)
+
+
+def motor_lag_filter(commands_n: np.ndarray, thrusts0_n: np.ndarray, tau_m_s: float,
+                     dt_s: float) -> np.ndarray:
+    """Eq. (11) on a sampled command (n, N) held between samples (zero-order hold, as an ESC
+    holds its setpoint): ``f[k+1] = f(dt)`` of :func:`motor_lag_response` from ``f[k]``,
+    ``u[k]``, i.e. ``f[k+1] = a f[k] + (1 - a) u[k]``, run as one linear recursion; ``f[0] =
+    thrusts0_n``."""
+    a = motor_lag_response(1.0, 0.0, dt_s, tau_m_s, np)[0]          # d f[k+1] / d f[k]
+    b = motor_lag_response(0.0, 1.0, dt_s, tau_m_s, np)[0]          # d f[k+1] / d u[k]
+    # y[k] = a y[k-1] + b u[k-1]; lfilter state chosen so that y[0] = f0
+    zi = np.asarray(thrusts0_n, dtype=float)[None, :]
+    return lfilter([0.0, b], [1.0, -a], commands_n, axis=0, zi=zi)[0]
 
 
 def rhs(x, u, terms: ModelTerms, n_rotors: int, env: Environment = NO_ENVIRONMENT):
@@ -170,7 +253,7 @@ def rhs(x, u, terms: ModelTerms, n_rotors: int, env: Environment = NO_ENVIRONMEN
     specific force: ``(x_dot (13 + N,), specific_force_b (3,))``."""
     f = x[S.F(n_rotors)]
     f_dot = motor_lag(f, u, terms.tau_m_s)
-    rigid, sf_b = rigid_body_rates(x, f, f_dot, terms, env)
+    rigid, sf_b = rigid_body_rates(x, f, *rotor_speeds(f, f_dot, terms), terms, env)
     return ca.vertcat(rigid, f_dot), sf_b
 
 

@@ -31,8 +31,13 @@ from __future__ import annotations
 import casadi as ca
 
 from spinid.model import state as S
-from spinid.model.dynamics import rotor_speed_from_thrust
-from spinid.model.rhs import ModelTerms, aero_residual, rotmat, rotor_momentum
+from spinid.model.rhs import (
+    ModelTerms,
+    aero_residual,
+    rotmat,
+    rotor_momentum,
+    rotor_speed_from_thrust,
+)
 
 
 def model_terms(prm: dict) -> ModelTerms:

@@ -27,7 +27,7 @@ import numpy as np
 
 from spinid.errors import SpinidError
 from spinid.model import state
-from spinid.model.dynamics import rotor_speed_from_thrust
+from spinid.model.rhs import rotor_speed_from_thrust
 from spinid.sim.compile_cache import compiled_library, compiler
 from spinid.sim.indi import desired_rate_expr, indi_tick_expr, n_control_params, n_filter_states
 from spinid.sim.plant import n_params, param_slice, rhs_expr, rk4_expr

@@ -49,7 +49,7 @@ import numpy as np
 from spinid.model import state as S
 from spinid.model.airframe import Airframe
 from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix, thrust_roll_pitch_inverse
-from spinid.model.rhs import motor_lag_response, rigid_body_rates, rotmat
+from spinid.model.rhs import motor_lag_response, rigid_body_rates, rotmat, rotor_speeds
 from spinid.model.state import state_size
 from spinid.sim.compile_cache import NATIVE_FLAG, compiled_library, compiler
 from spinid.sim.flatness import model_terms, node_reference, node_references, thrust_axis
@@ -151,7 +151,7 @@ def interval_map(x, u, prm, substeps: int):
     xr = x[S.RIGID]
 
     def rates(xx, f, f_dot):
-        return rigid_body_rates(xx, f, f_dot, terms)[0]
+        return rigid_body_rates(xx, f, *rotor_speeds(f, f_dot, terms), terms)[0]
 
     for i in range(substeps):
         (fa, da), (fb, db), (fc, dc) = lags[2 * i], lags[2 * i + 1], lags[2 * i + 2]

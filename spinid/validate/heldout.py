@@ -162,8 +162,6 @@ def held_out(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
     else:
         raise LogError(f"{data.source}: has no model input: no thrust_cmd_<i>_n, "
                        "rotor_speed_<i>_radps or motor_cmd_<i>_norm/motor_pwm_<i>_us columns")
-    F, tau = alloc.wrench(thrusts)
-    tau_ip = alloc.tau_ip(data.omega, data.rotor_speed, data.rotor_accel)
     if alloc.rotor_inertia is None or data.rotor_accel is None:
         notes.append("tau_ip omitted (rotor inertia or rotor accelerations unknown)")
 
@@ -173,8 +171,6 @@ def held_out(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
     if aero.residual_bias is None and aero.residual_velocity is None \
             and aero.residual_rate is None:
         notes.append("params have no rotational residual: that tier equals the drag tier")
-    c, A_v, B_w = aero.residual_or_zero()
-    m, J = airframe.mass_kg, airframe.inertia_kg_m2
     g_body = rotate_world_to_body(data.q, np.broadcast_to(GRAVITY_MPS2 * E3, data.omega.shape))
     if data.acc_world is not None:
         a_meas = rotate_world_to_body(data.q, data.acc_world)
@@ -182,29 +178,27 @@ def held_out(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
         a_meas = data.specific_force - g_body
         notes.append("a_B labels from the IMU specific force (the log has no velocity or "
                      "position to differentiate)")
-    v_body = data.v_body if data.has_velocity else np.zeros_like(data.omega)
+    v_world = data.v_world if data.has_velocity else np.zeros_like(data.omega)
     if not data.has_velocity:
         notes.append("no velocity: the drag and A_v terms are left out of the predictions")
 
-    def a_body(D):
-        return dyn.specific_force_body(v_body, F, m, D) - g_body
+    def predict(resisting=None, **aero_terms):
+        """``(a_B, omega_dot)`` of the model (eqs. 5-8) with the given aerodynamic terms."""
+        _, wd, sf = dyn.rates(alloc.terms(airframe, **aero_terms), data.q, v_world, data.omega,
+                           thrusts, data.rotor_speed, data.rotor_accel, resisting)
+        return sf - g_body, wd
 
-    a_pred = {"rigid_body": a_body(np.zeros((3, 3))), "drag": a_body(aero.drag_or_zero())}
-    a_pred["drag_residual"] = a_pred["drag"]
-    no_aero = np.zeros_like(data.omega)
-    wd_rigid = dyn.angular_acceleration(data.omega, tau, tau_ip, no_aero, J)
-    tau_aero = dyn.aero_residual_moment(v_body, data.omega, c, A_v, B_w)
-    wd_pred = {"rigid_body": wd_rigid, "drag": wd_rigid,
-               "drag_residual": dyn.angular_acceleration(data.omega, tau, tau_ip, tau_aero, J)}
-
-    if aero_model is not None:
+    (a_rigid, wd_rigid), (a_drag, _) = predict(), predict(drag_over_mass=aero.drag_or_zero())
+    _, wd_resid = predict(drag_over_mass=aero.drag_or_zero(), residual=aero.residual_or_zero())
+    a_pred = {"rigid_body": a_rigid, "drag": a_drag, "drag_residual": a_drag}
+    wd_pred = {"rigid_body": wd_rigid, "drag": wd_rigid, "drag_residual": wd_resid}
+    if aero_model is not None:      # the library's wrench resists with -f_lib, -tau_lib
         f_lib, tau_lib = aero_model.wrench(data, airframe)
-        a_pred[LIBRARY_TIER] = (F[:, None] * E3 + f_lib) / m - g_body
-        wd_pred[LIBRARY_TIER] = dyn.angular_acceleration(data.omega, tau, tau_ip, -tau_lib, J)
+        a_pred[LIBRARY_TIER], wd_pred[LIBRARY_TIER] = predict((-f_lib / airframe.mass_kg,
+                                                               -tau_lib))
 
     ok = usable_mask(data)
-    for arr in (a_meas, wd_meas, F[:, None], tau, tau_ip, a_pred["drag"],
-                wd_pred["drag_residual"], *a_pred.values(), *wd_pred.values()):
+    for arr in (a_meas, wd_meas, *a_pred.values(), *wd_pred.values()):
         ok &= np.all(np.isfinite(arr), axis=1)
     if ok.sum() < 10:
         raise LogError(f"{data.source}: only {int(ok.sum())} usable airborne samples to "
