@@ -20,8 +20,7 @@ import numpy as np
 import pandas as pd
 
 from spinid.logs import schema as S
-from spinid.logs.derivatives import make_differentiator
-from spinid.logs.profiles import DEFAULT_OPTIONS as INGEST_DEFAULTS
+from spinid.logs.derivatives import SavitzkyGolay
 from spinid.model import dynamics as dyn
 from spinid.model import state as X
 from spinid.model.airframe import AeroCoefficients, Airframe, load_airframe
@@ -50,9 +49,7 @@ class Noise:
 
 def savgol_derivative(x: np.ndarray, dt: float) -> np.ndarray:
     """The ingester's zero-lag Savitzky-Golay differentiator with its default settings."""
-    rate = 1.0 / dt
-    return make_differentiator(INGEST_DEFAULTS["derivative_window_s"],
-                               int(INGEST_DEFAULTS["derivative_polyorder"]), rate, rate).apply(x)
+    return SavitzkyGolay().apply(x, 1.0 / dt)
 
 
 def quad_airframe(arm_m: float = 0.15) -> Airframe:

@@ -8,7 +8,7 @@ from test_logs_synth import Flight, make_typestore, sim_bag, sim_messages, write
 
 from spinid.errors import LogError
 from spinid.logs import concat_tables, read_log, read_table, schema, write_table
-from spinid.logs.derivatives import Differentiator, make_differentiator
+from spinid.logs.derivatives import FiniteDifference, SavitzkyGolay, make_differentiator
 
 
 @pytest.fixture(scope="module")
@@ -73,24 +73,41 @@ def test_derivatives_match_truth(table, flight):
 
 @pytest.mark.parametrize("freq_hz", [2.0, 8.0])
 def test_savgol_has_zero_lag_and_stated_bandwidth(freq_hz):
-    diff = make_differentiator(0.05, 3, 500.0, 500.0)
-    assert diff.window == 25
+    diff = make_differentiator(0.05, 3, 500.0)
+    assert diff.window(500.0) == 25
     t = np.arange(5000) / 500.0
     w = 2 * np.pi * freq_hz
-    d = diff.apply(np.sin(w * t)[:, None])[:, 0][200:-200]
+    d = diff.apply(np.sin(w * t)[:, None], 500.0)[:, 0][200:-200]
     tt = t[200:-200]
     # fit d = a cos(wt) + b sin(wt): a lag tau shows up as b = -a tan(w tau)
     a, b = np.linalg.lstsq(np.column_stack([np.cos(w * tt), np.sin(w * tt)]), d, rcond=None)[0]
     assert abs(np.arctan2(-b, a) / w) < 1e-9
-    bw = diff.bandwidth_hz(1)
+    bw = diff.bandwidth_hz(500.0, 1)
     wb = 2 * np.pi * bw
-    gain = np.abs(diff.apply(np.sin(wb * t)[:, None])[200:-200, 0]).max() / wb
+    gain = np.abs(diff.apply(np.sin(wb * t)[:, None], 500.0)[200:-200, 0]).max() / wb
     assert gain == pytest.approx(1 / np.sqrt(2), abs=0.01)
 
 
 def test_differentiator_window_covers_four_native_periods():
-    assert make_differentiator(0.05, 3, 500.0, 20.0).window == 101   # 0.2 s at 500 Hz
-    assert Differentiator(7, 3, 100.0).describe()["window_s"] == pytest.approx(0.07)
+    assert make_differentiator(0.05, 3, 20.0).window(500.0) == 101   # 0.2 s at 500 Hz
+    assert SavitzkyGolay(0.07, 3).describe(100.0)["window_s"] == pytest.approx(0.07)
+
+
+@pytest.mark.parametrize("diff", [SavitzkyGolay(), FiniteDifference()])
+def test_differentiator_strategies_per_segment(diff):
+    """Each strategy differentiates within gap-free runs (a gap is not differentiated across)
+    and its matched smoother passes a slow signal unchanged."""
+    t = np.r_[np.arange(1000), np.arange(1200, 2000)] / 500.0
+    seg = np.r_[np.zeros(1000, int), np.ones(800, int)]
+    x = np.column_stack([np.sin(2.0 * t), t**2])
+    d = diff.per_segment(x, t, seg)
+    inner = np.r_[20:980, 1020:1780]
+    np.testing.assert_allclose(d[inner], np.column_stack([2 * np.cos(2 * t), 2 * t])[inner],
+                               atol=1e-4)
+    np.testing.assert_allclose(diff.per_segment(x, t, seg, deriv=0)[inner], x[inner],
+                               atol=1e-6)
+    short = diff.per_segment(x[:2], t[:2], seg[:2])        # shorter than the filter: NaN
+    assert np.isnan(short).all()
 
 
 def test_gap_splits_segments_instead_of_interpolating(tmp_path, flight):

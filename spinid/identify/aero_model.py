@@ -6,9 +6,8 @@
 1. **Rows.** Every sample gives six equations, force [N] and moment [N m]; the moment rows are
    divided by the airframe's RMS arm length ``L`` (a moment of ``L`` N m weighs like 1 N), and
    the six rows are stacked output by output, each a separate segment for the HAC covariance
-   (as in :mod:`spinid.identify.allocation`). With ``smoothing`` (the ``omega_dot``
-   differentiator's Savitzky-Golay window) the moment rows and their features are filtered
-   alike, as in :mod:`spinid.identify.residual`.
+   (as in :mod:`spinid.identify.allocation`). With a ``differentiator`` the moment rows and
+   their features are filtered by its matched smoother, as in :mod:`spinid.identify.residual`.
 2. **Identifiability per term.** Columns are scaled to unit RMS; a term's *separability* is
    ``1 / sqrt(VIF)``, the RMS fraction of its feature the other terms cannot explain. Terms
    whose feature vanishes on the samples, or whose separability is below
@@ -35,7 +34,8 @@ from spinid.identify.base import Estimator
 from spinid.identify.data import SEGMENT_STRIDE, FlightData
 from spinid.identify.features import FeatureLibrary
 from spinid.identify.regression import fit_linear
-from spinid.identify.residual import smooth_segments
+from spinid.identify.residual import matched_smoothing, omega_dot
+from spinid.logs.derivatives import Differentiator
 from spinid.model import dynamics as dyn
 from spinid.model.airframe import Airframe
 
@@ -157,8 +157,10 @@ class AeroModelEstimator(Estimator):
         Thrusts and ``M`` for the residuals (default: the airframe's).
     uncertainty, seed
         As :func:`~spinid.identify.regression.fit_linear`.
-    smoothing : (int, int), optional
-        ``omega_dot``'s Savitzky-Golay ``(window, polyorder)``: filter the moment rows alike.
+    differentiator : Differentiator, optional
+        Differentiates ``omega``; its matched smoother filters the moment rows alike
+        (:func:`~spinid.identify.residual.matched_smoothing`). ``None``: the table's
+        ``omega_dot``, unfiltered.
     min_separability : float
         Identifiability threshold on ``1/sqrt(VIF)``.
 
@@ -172,11 +174,12 @@ class AeroModelEstimator(Estimator):
 
     def __init__(self, airframe: Airframe, library: FeatureLibrary,
                  allocation: AllocationModel | None = None, *, uncertainty: str = "hac",
-                 seed: int = 0, smoothing: tuple[int, int] | None = None,
+                 seed: int = 0, differentiator: Differentiator | None = None,
                  min_separability: float = 0.05):
         super().__init__(airframe)
         self.library, self.allocation = library, allocation
-        self.uncertainty, self.seed, self.smoothing = uncertainty, seed, smoothing
+        self.uncertainty, self.seed = uncertainty, seed
+        self.differentiator = differentiator
         self.min_separability = min_separability
 
     def _alloc(self) -> AllocationModel:
@@ -191,7 +194,7 @@ class AeroModelEstimator(Estimator):
         """Measured aerodynamic wrench ``[-m eta_D, -eta_omega]`` ``(n, 6)`` [N, N m]."""
         data = self._data(data)
         acc = data.require("acc_world", "eta_D of eq. (9)")
-        wd = data.require("omega_dot", "eta_omega of eq. (10)")
+        wd = omega_dot(data, self.differentiator, "eta_omega of eq. (10)")
         alloc = self._alloc()
         f = alloc.thrusts(data.rotor_speed)
         terms = alloc.terms(self.airframe)
@@ -211,10 +214,11 @@ class AeroModelEstimator(Estimator):
         """Weighted target and features of the usable samples, and their segments."""
         Y = self.target(data)
         Phi = self.library.features(data, self.airframe)
-        if self.smoothing is not None:
-            J_wd = data.omega_dot @ self.airframe.inertia_kg_m2.T
-            Y[:, 3:] = -(smooth_segments(-Y[:, 3:] + J_wd, data.segment, self.smoothing) - J_wd)
-            Phi[:, 3:] = smooth_segments(Phi[:, 3:], data.segment, self.smoothing)
+        if self.differentiator is not None:
+            eta_w, Phi[:, 3:] = matched_smoothing(-Y[:, 3:], Phi[:, 3:], data,
+                                                  self.differentiator,
+                                                  self.airframe.inertia_kg_m2)
+            Y[:, 3:] = -eta_w
         ok = np.ones(data.n, bool) if mask is None else mask.copy()
         ok &= np.all(np.isfinite(Y), 1) & np.all(np.isfinite(Phi.reshape(data.n, -1)), 1)
         Y, Phi = Y[ok], Phi[ok]

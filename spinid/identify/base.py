@@ -78,22 +78,25 @@ class Estimator(ABC):
     def target(self, data) -> np.ndarray:
         """Measured quantity per sample (what :meth:`predict` models)."""
 
-    def _pairs(self, data) -> tuple[np.ndarray, np.ndarray]:
-        """Finite rows of (target, prediction), both (n, k)."""
+    def _pairs(self, data, mask) -> tuple[np.ndarray, np.ndarray]:
+        """Finite rows of (target, prediction) selected by ``mask``, both (n, k)."""
         data = self._data(data)
         y = np.asarray(self.target(data), float).reshape(data.n, -1)
         yhat = np.asarray(self.predict(data), float).reshape(data.n, -1)
         ok = np.all(np.isfinite(y), 1) & np.all(np.isfinite(yhat), 1)
+        if mask is not None:
+            ok &= mask
         return y[ok], yhat[ok]
 
-    def score(self, data) -> float:
-        """R^2 of :meth:`predict` against :meth:`target`, pooled over axes (finite rows)."""
-        return r_squared(*self._pairs(data))
+    def score(self, data, mask: np.ndarray | None = None) -> float:
+        """R^2 of :meth:`predict` against :meth:`target`, pooled over axes (finite rows,
+        selected by ``mask``: the whole ``data`` is evaluated, e.g. differentiated, first)."""
+        return r_squared(*self._pairs(data, mask))
 
-    def score_rows(self, data, labels) -> dict[str, float]:
+    def score_rows(self, data, labels, mask: np.ndarray | None = None) -> dict[str, float]:
         """R^2 of :meth:`predict` against :meth:`target` per output row (``labels`` name the
-        columns, e.g. ``"xyz"``)."""
-        y, yhat = self._pairs(data)
+        columns, e.g. ``"xyz"``), on the rows ``mask`` selects."""
+        y, yhat = self._pairs(data, mask)
         return {name: r_squared(y[:, j], yhat[:, j]) for j, name in enumerate(labels)}
 
     def _check_fitted(self) -> None:

@@ -39,6 +39,7 @@ from spinid.identify.residual import RotationalResidualEstimator
 from spinid.identify.spin import SpinRateResult, estimate_spin_rate
 from spinid.identify.timing import TimeOffset, align_tables
 from spinid.logs import schema as S
+from spinid.logs.derivatives import Differentiator, SavitzkyGolay
 from spinid.model.airframe import AeroCoefficients, Airframe
 
 #: shortest airborne record a fit accepts [s]
@@ -70,6 +71,8 @@ class FitOptions:
     #: fits only), "rotor-aero" or a user FILE.toml (:mod:`.features`; fitted and selected
     #: in addition by :mod:`.aero_model`)
     regressors: str = "paper"
+    #: differentiates omega for eq. (10) and smooths its other terms alike (:mod:`.residual`)
+    differentiator: Differentiator = field(default_factory=SavitzkyGolay)
 
 
 @dataclass
@@ -211,25 +214,6 @@ def _spin_stderr(table: pd.DataFrame, res: SpinRateResult, uncertainty: str) -> 
     se = float(f.stderr[0, 0])
     om = abs(res.omega_z_mean_radps)
     return {"omega_z_mean": se, "T_s": 2.0 * math.pi * se / om**2 if om > 0 else None}
-
-
-def _omega_dot_smoother(tables: Sequence[pd.DataFrame]) -> tuple[tuple[int, int] | None, str]:
-    """The Savitzky-Golay ``(window, polyorder)`` that differentiated ``omega_dot`` in every
-    table (from the ingest metadata), for consistent filtering of eq. (10), and a note."""
-    found = set()
-    for tab in tables:
-        d = (tab.attrs.get("spinid", {}).get("derivatives") or {}).get("omega_dot_b") or {}
-        if "window_samples" not in d or "polyorder" not in d:
-            return None, ("terms of eq. (10) unfiltered: the table does not say how omega_dot "
-                          "was differentiated")
-        found.add((int(d["window_samples"]), int(d["polyorder"])))
-    if len(found) != 1:
-        return None, ("terms of eq. (10) unfiltered: the logs' omega_dot differentiators "
-                      "differ")
-    window, order = found.pop()
-    return (window, order), (f"tau, tau_ip, omega x J omega and the regressors smoothed by "
-                             f"omega_dot's Savitzky-Golay filter ({window} samples, "
-                             f"order {order})")
 
 
 #: airborne when the summed squared motor commands exceed this fraction of their typical
@@ -418,21 +402,22 @@ def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
               min_velocity_mps=options.min_velocity_mps)
     drag = DragEstimator(airframe, alloc, structure=options.drag_structure,
                          nonnegative=options.nonnegative_drag, **kw).fit(data, selection.mask)
-    smoothing, why = _omega_dot_smoother(aligned)
-    notes.append(f"rotational residual: {why}")
+    diff, rate = options.differentiator, 1.0 / float(np.median(np.diff(data.t)))
+    notes.append("rotational residual: tau, tau_ip, omega x J omega and the regressors "
+                 f"smoothed by omega_dot's {diff.summary(rate)}")
     resid = RotationalResidualEstimator(airframe, alloc, min_rate_radps=options.min_rate_radps,
-                                        smoothing=smoothing, **kw).fit(data, selection.mask)
-    sel = data.subset(selection.mask)
-    scores = {"drag": drag.score(sel) if drag.drag_.identified else float("nan"),
-              "residual": resid.score(sel)}
-    rows = {"drag": drag.score_rows(sel, "xyz") if drag.drag_.identified else {},
-            "residual": resid.score_rows(sel, ("roll", "pitch", "yaw"))}
+                                        differentiator=diff, **kw).fit(data, selection.mask)
+    sel = selection.mask
+    scores = {"drag": drag.score(data, sel) if drag.drag_.identified else float("nan"),
+              "residual": resid.score(data, sel)}
+    rows = {"drag": drag.score_rows(data, "xyz", sel) if drag.drag_.identified else {},
+            "residual": resid.score_rows(data, ("roll", "pitch", "yaw"), sel)}
     aero_model = None
     if library is not None:
         aero_model = AeroModelEstimator(airframe, library, alloc, uncertainty=options.uncertainty,
-                                        seed=options.seed, smoothing=smoothing
+                                        seed=options.seed, differentiator=diff
                                         ).fit(data, selection.mask)
-        scores["aero_model"] = aero_model.score(sel)
+        scores["aero_model"] = aero_model.score(data, sel)
 
     spin, spin_idx, spin_reason = _spin(tables, options)
     spin_se = spin_log = None

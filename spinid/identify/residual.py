@@ -11,44 +11,51 @@ the data cannot determine is left out of the fit and reported with its reason: w
 steady spin rate, ``B_omega``'s ``omega_z`` column is indistinguishable from ``c``, and a
 hover log cannot determine ``A_v`` at all.
 
-``omega_dot`` is a smoothing (Savitzky-Golay) derivative while ``tau``, ``tau_ip``,
-``omega x J omega`` and the regressors are raw; with ``smoothing=(window, polyorder)`` - the
-differentiator's own window - every other term and the regressors are passed through the
-matching Savitzky-Golay smoother before the fit, so both sides of eq. (10) have the same
-bandwidth (consistent filtering of an equation-error regression; the linear model is
-unchanged because the filter is linear). Without it the content the differentiator
-attenuates biases the pitch row (simulated prototype II, 50 ms window: c_y, A_v[y, x],
-B_omega[y, z] about 3 standard errors off).
+``omega_dot`` is a smoothing derivative while ``tau``, ``tau_ip``, ``omega x J omega`` and
+the regressors are raw. Given a ``differentiator`` (:mod:`spinid.logs.derivatives`) the
+estimator differentiates ``omega`` itself and passes every other term and the regressors
+through that differentiator's matched smoother before the fit, so both sides of eq. (10)
+have the same bandwidth (consistent filtering of an equation-error regression; the linear
+model is unchanged because the filter is linear). Without one it takes the table's
+``omega_dot`` unfiltered, and the content the differentiator attenuated biases the pitch row
+(simulated prototype II, 50 ms Savitzky-Golay window: c_y, A_v[y, x], B_omega[y, z] about 3
+standard errors off).
 """
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
-from scipy.signal import savgol_filter
 
 from spinid.identify.allocation import AllocationModel
 from spinid.identify.base import Estimator, GroupEstimate
 from spinid.identify.identifiability import GroupSpec, assess_groups
-from spinid.identify.regression import fit_linear, segment_slices
+from spinid.identify.regression import fit_linear
+from spinid.logs.derivatives import Differentiator
 from spinid.model import dynamics as dyn
 from spinid.model.airframe import Airframe
 
 GROUPS = {"c": (0,), "A_v": (1, 2, 3), "B_omega": (4, 5, 6)}
 
 
-def smooth_segments(x: np.ndarray, segment: np.ndarray, smoothing: tuple[int, int]
-                    ) -> np.ndarray:
-    """Savitzky-Golay smoothing ``(window samples, polyorder)`` along the first axis, per run
-    of finite rows within a segment (the ``omega_dot`` differentiator's window; shorter runs
-    stay raw, the usable mask trims edges anyway)."""
-    window, order = smoothing
-    out = np.array(x, dtype=float, copy=True)
-    finite = np.all(np.isfinite(out.reshape(out.shape[0], -1)), axis=1)
-    runs = np.where(finite, segment, -1)
-    for sl in segment_slices(runs, out.shape[0]):
-        if finite[sl.start] and sl.stop - sl.start > window:
-            out[sl] = savgol_filter(out[sl], window, order, axis=0, mode="interp")
-    return out
+def omega_dot(data, differentiator: Differentiator | None, what: str) -> np.ndarray:
+    """``omega_dot`` [rad/s^2]: ``differentiator`` applied to ``omega`` per segment, or the
+    table's (``None``)."""
+    if differentiator is None:
+        return data.require("omega_dot", what)
+    return differentiator.per_segment(data.omega, data.t, data.segment)
+
+
+def matched_smoothing(eta_omega: np.ndarray, regressors: np.ndarray, data,
+                      differentiator: Differentiator, inertia: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """``eta_omega`` of eq. (10) with every term but ``J omega_dot`` (already filtered by the
+    differentiator), and the regressors, passed through ``differentiator``'s matched
+    smoother (module docstring)."""
+    smooth = partial(differentiator.per_segment, t=data.t, segment=data.segment, deriv=0)
+    J_wd = omega_dot(data, differentiator, "") @ np.asarray(inertia).T
+    return smooth(eta_omega + J_wd) - J_wd, smooth(regressors)
 
 
 class RotationalResidualEstimator(Estimator):
@@ -63,9 +70,9 @@ class RotationalResidualEstimator(Estimator):
         As :func:`~spinid.identify.regression.fit_linear`.
     min_velocity_mps, min_rate_radps : float
         Identifiability thresholds for ``A_v`` and ``B_omega``.
-    smoothing : (int, int), optional
-        ``(window samples, polyorder)`` of the Savitzky-Golay differentiator that produced
-        ``omega_dot``: filter the other terms and the regressors alike (module docstring).
+    differentiator : Differentiator, optional
+        Differentiates ``omega``; its matched smoother filters the other terms and the
+        regressors alike (module docstring). ``None``: the table's ``omega_dot``, unfiltered.
 
     Attributes (after fit)
     ----------------------
@@ -76,9 +83,9 @@ class RotationalResidualEstimator(Estimator):
     def __init__(self, airframe: Airframe, allocation: AllocationModel | None = None, *,
                  loss: str = "ols", uncertainty: str = "hac", min_velocity_mps: float = 0.2,
                  min_rate_radps: float = 0.1, seed: int = 0,
-                 smoothing: tuple[int, int] | None = None):
+                 differentiator: Differentiator | None = None):
         super().__init__(airframe)
-        self.smoothing = smoothing
+        self.differentiator = differentiator
         self.allocation = allocation
         self.loss, self.uncertainty, self.seed = loss, uncertainty, seed
         self.min_velocity_mps, self.min_rate_radps = min_velocity_mps, min_rate_radps
@@ -94,7 +101,7 @@ class RotationalResidualEstimator(Estimator):
     def target(self, data) -> np.ndarray:
         """``eta_omega`` of eq. (10) [N m], body frame."""
         data = self._data(data)
-        wd = data.require("omega_dot", "eta_omega of eq. (10)")
+        wd = omega_dot(data, self.differentiator, "eta_omega of eq. (10)")
         alloc = self._alloc()
         return dyn.rotational_residual(alloc.terms(self.airframe), data.omega, wd,
                                        alloc.rotor_thrusts(data), data.rotor_speed,
@@ -123,10 +130,9 @@ class RotationalResidualEstimator(Estimator):
         moving = data.has_velocity
         if not moving:      # no v_B: A_v cannot be fitted, its columns stay out
             X[:, list(GROUPS["A_v"])] = 0.0
-        if self.smoothing is not None:
-            J_wd = data.omega_dot @ self.airframe.inertia_kg_m2.T
-            eta = smooth_segments(eta + J_wd, data.segment, self.smoothing) - J_wd
-            X = smooth_segments(X, data.segment, self.smoothing)
+        if self.differentiator is not None:
+            eta, X = matched_smoothing(eta, X, data, self.differentiator,
+                                       self.airframe.inertia_kg_m2)
         ok = np.ones(data.n, bool) if mask is None else mask.copy()
         ok &= np.all(np.isfinite(eta), 1) & np.all(np.isfinite(X), 1)
         X, Y, seg = X[ok], eta[ok], data.segment[ok]

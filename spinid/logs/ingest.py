@@ -190,10 +190,10 @@ def build_table(src: Source, plan: Plan, *, rate_hz: float | None = None,
     t, seg = grid(span, rate)
     diffs = _derivative_specs(streams)
     filters = {name: make_differentiator(opts["derivative_window_s"],
-                                         int(opts["derivative_polyorder"]), rate,
+                                         int(opts["derivative_polyorder"]),
                                          streams[sig].native_rate_hz)
                for name, (sig, *_rest) in diffs.items()}
-    min_rows = max((f.window for f in filters.values()), default=1)
+    min_rows = max((f.window(rate) for f in filters.values()), default=1)
     keep_seg = np.bincount(seg, minlength=len(span)) >= min_rows
     if not keep_seg.all():
         warns.append(f"{src.path}: {int((~keep_seg).sum())} gap-free stretch(es) shorter than "
@@ -223,8 +223,9 @@ def build_table(src: Source, plan: Plan, *, rate_hz: float | None = None,
         out = mat[where[out_cols[0]]:where[out_cols[-1]] + 1]
         for a, b in zip(np.concatenate([[0], bounds]), np.concatenate([bounds, [t.size]]),
                         strict=True):
-            out[:, a:b] = filters[name].apply(x[:, a:b], order, axis=1)
-        derivs[name] = {"columns": out_cols, "from": in_cols, **filters[name].describe(order)}
+            out[:, a:b] = filters[name].apply(x[:, a:b], rate, order, axis=1)
+        derivs[name] = {"columns": out_cols, "from": in_cols,
+                        **filters[name].describe(rate, order)}
     df = pd.DataFrame(mat.T, columns=names, copy=False)
     df.insert(1, schema.SEGMENT, seg)
     segments = [{"id": int(i), "start_s": float(part[0]), "end_s": float(part[-1]),

@@ -48,6 +48,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from spinid.errors import LogError
+from spinid.logs import derivatives
 from spinid.logs.canonical import QUAT_FRAMES, SIGNALS, TIME_UNITS, UNITS
 from spinid.resources import data_path
 
@@ -59,8 +60,8 @@ DEFAULT_OPTIONS: dict[str, float] = {
     "max_gap_factor": 5.0,        # a gap is > factor x the signal's median sample period ...
     "min_gap_s": 0.05,            # ... and longer than this
     "clock_jump_s": 1.0,          # timestamps stepping back more than this are a clock jump
-    "derivative_window_s": 0.05,  # Savitzky-Golay window (at least 4 native periods)
-    "derivative_polyorder": 3,
+    "derivative_window_s": derivatives.WINDOW_S,  # Savitzky-Golay (>= 4 native periods)
+    "derivative_polyorder": derivatives.POLYORDER,
     "min_optional_coverage": 0.5,  # optional signals covering less of the table are dropped
 }
 

@@ -113,11 +113,12 @@ def fit_report(rep, tables, paths: list[Path], path: Path) -> None:
     doc.table(pd.DataFrame(diag), caption="Per-group information")
     if rep.aero_model is not None:
         _aero_model_section(doc, rep.aero_model)
-    data = rep.data.subset(rep.selection.mask)
+    data, sel = rep.data, rep.selection.mask      # evaluated (differentiated) whole, then cut
     drag, resid = rep.drag_estimator, rep.residual_estimator
     r_d = (drag.target(data) - drag.predict(data) if rep.drag.identified
            else np.full((data.n, 3), np.nan))
-    t, r_d, r_w = _plot_series(data.t, r_d, resid.target(data) - resid.predict(data))
+    t, r_d, r_w = _plot_series(data.t[sel], r_d[sel],
+                               (resid.target(data) - resid.predict(data))[sel])
     doc.section("Fit residuals")
     if rep.drag.identified:
         doc.figure(plots.residuals_over_time(t, {"eta_D - (D/m) v_B (eq. 9)": r_d},
