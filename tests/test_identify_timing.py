@@ -54,7 +54,7 @@ def _roll_pitch_z(rep) -> np.ndarray:
 def test_gyro_attitude_integrates_a_constant_rate():
     t = np.arange(0.0, 2.0, 0.002)
     w = np.tile([0.3, -0.2, 7.5], (t.size, 1))
-    got = gyro_attitude(t, w)
+    got = Rotation.from_quat(gyro_attitude(t, w), scalar_first=True)   # scipy as the reference
     want = Rotation.from_rotvec(np.outer(t, w[0]))
     assert np.max((got.inv() * want).magnitude()) < 1e-9
 

@@ -33,19 +33,29 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy.spatial.transform import Rotation
 
 from spinid.errors import IdentificationError
 from spinid.identify.regression import segment_slices
 from spinid.logs import schema as S
-from spinid.model.rotations import slerp
+from spinid.model.rotations import (
+    quat_conjugate,
+    quat_from_rotvec,
+    quat_multiply,
+    quat_normalize,
+    quat_to_rotvec,
+    slerp,
+)
 
 #: largest offset searched [s] (either sign)
 MAX_OFFSET_S = 0.05
 #: comparison window H [s]
 HORIZON_S = 0.3
-#: window starts are this far apart [s] (neighbouring windows overlap; see the stderr)
+#: window starts are this far apart [s] (neighbouring windows overlap; see the stderr) ...
 STRIDE_S = 0.005
+#: ... up to this many windows over all logs of a fit; a longer flight spreads them evenly
+#: (a wider stride), so the alignment of an hour costs what a few minutes cost; the standard
+#: error, from the windows used, stays far below MAX_STDERR_S
+MAX_WINDOWS = 40_000
 #: Gauss-Newton: numerical-derivative step [s], convergence step [s], iteration limit
 DERIV_STEP_S = 1e-4
 CONVERGED_S = 1e-7
@@ -101,21 +111,27 @@ class TimeOffset:
 
 
 def _prefix_product(steps: np.ndarray) -> np.ndarray:
-    """Quaternions (scalar last) ``steps[0] * ... * steps[i]`` for every ``i`` (scan)."""
+    """Quaternions ``[w, x, y, z]`` ``steps[0] ⊗ ... ⊗ steps[i]`` for every ``i`` (a
+    log-depth scan: doubling passes over the whole array, no Python loop per sample)."""
     out = steps.copy()
     k = 1
     while k < len(out):
-        out[k:] = (Rotation.from_quat(out[:-k]) * Rotation.from_quat(out[k:])).as_quat()
+        out[k:] = quat_normalize(quat_multiply(out[:-k], out[k:]))
         k *= 2
     return out
 
 
-def gyro_attitude(t: np.ndarray, omega: np.ndarray) -> Rotation:
-    """Attitude integrated from body rates ``omega`` [rad/s] (trapezoidal, identity at t[0])."""
+def gyro_attitude(t: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """Attitude ``[w, x, y, z]`` integrated from body rates ``omega`` [rad/s] (trapezoidal,
+    identity at t[0])."""
     dt = np.diff(t)[:, None]
-    steps = Rotation.from_rotvec(0.5 * (omega[1:] + omega[:-1]) * dt).as_quat()
-    first = np.array([[0.0, 0.0, 0.0, 1.0]])
-    return Rotation.from_quat(np.vstack([first, _prefix_product(steps)]))
+    steps = quat_from_rotvec(0.5 * (omega[1:] + omega[:-1]) * dt)
+    return np.vstack([[1.0, 0.0, 0.0, 0.0], _prefix_product(steps)])
+
+
+def _relative(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a^-1 ⊗ b`` of unit quaternions (the rotation from ``a`` to ``b``, in ``a``'s frame)."""
+    return quat_multiply(quat_conjugate(a), b)
 
 
 @dataclass(frozen=True)
@@ -123,26 +139,46 @@ class _Segment:
     """One gap-free stretch: the attitude's relative rotations per window, the gyro attitude
     (``[w, x, y, z]`` at ``t``, interpolated by :func:`spinid.model.rotations.slerp`)."""
 
-    d_att: Rotation
+    d_att: np.ndarray       # (n, 4) relative attitude over each window, [w, x, y, z]
     t: np.ndarray
     gyro_wxyz: np.ndarray
     starts: np.ndarray
+    stride_s: float
     dt_s: float
     rate_att: np.ndarray    # (m, 3) body rate from consecutive attitudes, mean removed
     rate_gyro: np.ndarray   # (m, 3) gyro at the same midpoints, mean removed
 
-    def gyro(self, at: np.ndarray) -> Rotation:
-        return Rotation.from_quat(slerp(self.t, self.gyro_wxyz, at), scalar_first=True)
+    def gyro(self, at: np.ndarray) -> np.ndarray:
+        return slerp(self.t, self.gyro_wxyz, at)
 
     def residual(self, delta: float) -> np.ndarray:
         """Rotation-vector mismatch per window (n, 3) [rad], segment mean removed."""
         s = self.starts
-        d_gyr = self.gyro(s - delta).inv() * self.gyro(s + HORIZON_S - delta)
-        e = (d_gyr.inv() * self.d_att).as_rotvec()
+        d_gyr = _relative(self.gyro(s - delta), self.gyro(s + HORIZON_S - delta))
+        e = quat_to_rotvec(_relative(d_gyr, self.d_att))
         return e - e.mean(0)
 
 
-def _segments(table: pd.DataFrame) -> list[_Segment]:
+#: margin [s] kept free at both ends of a segment for the lag search
+_MARGIN_S = MAX_OFFSET_S + DERIV_STEP_S
+
+
+def _window_span_s(table: pd.DataFrame) -> float:
+    """Summed span [s] of ``table``'s segments where comparison windows can start."""
+    if S.TIME not in table.columns:
+        return 0.0
+    t = table[S.TIME].to_numpy(float)
+    seg = table[S.SEGMENT].to_numpy() if S.SEGMENT in table.columns else None
+    return sum(max(t[sl][-1] - t[sl][0] - HORIZON_S - 2 * _MARGIN_S, 0.0)
+               for sl in segment_slices(seg, t.size) if t[sl].size)
+
+
+def _stride_s(tables: Sequence[pd.DataFrame]) -> float:
+    """Window stride [s]: ``STRIDE_S``, widened so that at most ``MAX_WINDOWS`` windows fit."""
+    return max(STRIDE_S, sum(_window_span_s(tab) for tab in tables) / MAX_WINDOWS)
+
+
+def _segments(table: pd.DataFrame, stride_s: float = STRIDE_S) -> list[_Segment]:
     need = [S.TIME, *S.QUATERNION, *S.ANGULAR_RATE]
     if any(c not in table.columns for c in need):
         return []
@@ -151,24 +187,21 @@ def _segments(table: pd.DataFrame) -> list[_Segment]:
     w = table[S.ANGULAR_RATE].to_numpy(float)
     seg = table[S.SEGMENT].to_numpy() if S.SEGMENT in table.columns else None
     out = []
-    margin = MAX_OFFSET_S + DERIV_STEP_S
     for sl in segment_slices(seg, t.size):
         ts, qs, ws = t[sl], q[sl], w[sl]
         if ts.size < 4 or not (np.all(np.isfinite(qs)) and np.all(np.isfinite(ws))):
             continue
-        starts = np.arange(ts[0] + margin, ts[-1] - HORIZON_S - margin, STRIDE_S)
+        starts = np.arange(ts[0] + _MARGIN_S, ts[-1] - HORIZON_S - _MARGIN_S, stride_s)
         if starts.size < 3:
             continue
-        def att(at, ts=ts, qs=qs):
-            return Rotation.from_quat(slerp(ts, qs, at), scalar_first=True)
-
-        rot = Rotation.from_quat(qs, scalar_first=True)
+        unit = quat_normalize(qs)
         dt = np.diff(ts)
-        r_att = (rot[:-1].inv() * rot[1:]).as_rotvec() / dt[:, None]
+        r_att = quat_to_rotvec(_relative(unit[:-1], unit[1:])) / dt[:, None]
         r_gyr = 0.5 * (ws[1:] + ws[:-1])
-        out.append(_Segment(att(starts).inv() * att(starts + HORIZON_S), ts,
-                            gyro_attitude(ts, ws).as_quat(scalar_first=True), starts,
-                            float(np.median(dt)), r_att - r_att.mean(0), r_gyr - r_gyr.mean(0)))
+        out.append(_Segment(_relative(slerp(ts, qs, starts), slerp(ts, qs, starts + HORIZON_S)),
+                            ts, gyro_attitude(ts, ws), starts,
+                            stride_s, float(np.median(dt)), r_att - r_att.mean(0),
+                            r_gyr - r_gyr.mean(0)))
     return out
 
 
@@ -228,9 +261,9 @@ def _stderr(segs: list[_Segment], delta: float) -> float:
     long-run variance of the per-window score, bandwidth twice the window overlap (windows
     sharing samples or an end point are correlated)."""
     h = 1e-4
-    lags = int(round(2 * HORIZON_S / STRIDE_S))
     info, lrv = 0.0, 0.0
     for sg in segs:
+        lags = int(round(2 * HORIZON_S / sg.stride_s))
         e = sg.residual(delta)
         jac = (sg.residual(delta + h) - sg.residual(delta - h)) / (2 * h)
         g = np.sum(jac * e, axis=1)
@@ -269,33 +302,38 @@ def advance_columns(table: pd.DataFrame, columns: Sequence[str], offset_s: float
         -> pd.DataFrame:
     """A copy of ``table`` with ``columns`` replaced by their values ``offset_s`` later
     (``x(t) <- x(t + offset_s)``, per segment; quaternions by slerp; NaN past a segment end).
+    Only the replaced columns are new arrays; the others are shared with ``table``
+    (pandas copy-on-write), so a long log is not copied whole.
     """
-    out = table.copy()
+    out = table.copy(deep=False)
     out.attrs = copy.deepcopy(table.attrs)
     t = table[S.TIME].to_numpy(float)
     seg = table[S.SEGMENT].to_numpy() if S.SEGMENT in table.columns else None
     quat = [c for c in S.QUATERNION if c in columns]
     plain = [c for c in columns if c not in quat]
+    new = {c: np.full(t.size, np.nan) for c in plain}
+    q_new = np.full((t.size, 4), np.nan)
+    q_all = table[S.QUATERNION].to_numpy(float) if quat else None
     for sl in segment_slices(seg, t.size):
         ts = t[sl]
         if ts.size < 2:
-            out.iloc[sl, [out.columns.get_loc(c) for c in columns]] = np.nan
             continue
         tq = ts + offset_s
         inside = (tq >= ts[0]) & (tq <= ts[-1])
         for c in plain:
-            x = table[c].to_numpy(float)[sl]
-            out.iloc[sl, out.columns.get_loc(c)] = np.where(
-                inside, np.interp(tq, ts, x), np.nan)
+            new[c][sl] = np.where(inside, np.interp(tq, ts, table[c].to_numpy(float)[sl]),
+                                  np.nan)
         if quat:
-            q = table[S.QUATERNION].to_numpy(float)[sl]
-            qn = np.full_like(q, np.nan)
+            q = q_all[sl]
             ok = np.all(np.isfinite(q), 1)
             if ok.sum() >= 2 and inside.any():
                 inner = inside & (tq >= ts[ok][0]) & (tq <= ts[ok][-1])
-                qn[inner] = slerp(ts[ok], q[ok], tq[inner])
-            for j, c in enumerate(S.QUATERNION):
-                out.iloc[sl, out.columns.get_loc(c)] = qn[:, j]
+                q_new[sl][inner] = slerp(ts[ok], q[ok], tq[inner])
+    for c in plain:
+        out[c] = new[c].astype(table[c].dtype, copy=False)
+    for j, c in enumerate(S.QUATERNION):
+        if c in quat:
+            out[c] = q_new[:, j].astype(table[c].dtype, copy=False)
     meta = out.attrs.setdefault("spinid", {})
     meta.setdefault("warnings", [])
     meta["warnings"] = [*meta["warnings"], f"spinid fit: {', '.join(columns)} advanced by "
@@ -314,7 +352,8 @@ def align_tables(tables: Sequence[pd.DataFrame], offset: str | float = "auto") \
         return tables, TimeOffset(None, None, (), False, (), topic, "disabled (offset off)")
     per_log: list[float | None] = []
     if offset == "auto":
-        segs = [_segments(tab) for tab in tables]
+        stride = _stride_s(tables)
+        segs = [_segments(tab, stride) for tab in tables]
         if len(tables) > 1:
             per_log = [_least_squares_lag(s)[0] for s in segs]
         pooled = [sg for s in segs for sg in s]

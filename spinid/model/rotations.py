@@ -107,6 +107,27 @@ def quat_from_axis_angle(axis: np.ndarray, angle_rad: np.ndarray) -> np.ndarray:
     return np.concatenate([np.cos(half), np.sin(half) * axis], axis=-1)
 
 
+def quat_from_rotvec(v: np.ndarray) -> np.ndarray:
+    """Quaternion(s) ``[w, x, y, z]`` of rotation vector(s) ``v`` (axis x angle [rad]):
+    ``(cos(|v|/2), sin(|v|/2) v / |v|)``, exact at ``v = 0``."""
+    v = np.asarray(v, dtype=float)
+    angle = np.linalg.norm(v, axis=-1, keepdims=True)
+    half_sinc = 0.5 * np.sinc(angle / (2.0 * np.pi))        # sin(|v|/2) / |v|
+    return np.concatenate([np.cos(0.5 * angle), half_sinc * v], axis=-1)
+
+
+def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
+    """Rotation vector(s) (axis x angle [rad], angle in [0, pi]) of unit quaternion(s)."""
+    q = np.asarray(q, dtype=float)
+    q = np.where(q[..., :1] < 0, -q, q)                    # the shorter way round
+    w, xyz = q[..., :1], q[..., 1:]
+    n = np.linalg.norm(xyz, axis=-1, keepdims=True)
+    small = n < 1e-8
+    scale = np.where(small, 2.0 / np.where(small, w, 1.0),
+                     2.0 * np.arctan2(n, w) / np.where(small, 1.0, n))
+    return scale * xyz
+
+
 def yaw_of(q: np.ndarray) -> np.ndarray:
     """Heading angle [rad] of the body x axis projected on the world xy plane."""
     R = quat_to_rotmat(q)
