@@ -102,7 +102,8 @@ def segment_lags(slices: list[slice], fraction: float) -> list[int]:
 def hac_meat(scores: np.ndarray, slices: list[slice], lags: list[int]) -> np.ndarray:
     """Bartlett-kernel long-run covariance ``G_0 + sum_l w_l (G_l + G_l')`` of the score rows,
     ``w_l = 1 - l / (L + 1)``, summed over segments (segment ``k`` truncated at ``lags[k]``).
-    The lagged cross-covariances come from one FFT per segment."""
+    The lagged cross-covariances come from FFTs per segment, one score column at a time, so
+    the temporary memory is ``O(m p)`` for a segment of ``m`` rows (not ``O(m p^2)``)."""
     p = scores.shape[1]
     meat = np.zeros((p, p))
     for sl, L in zip(slices, lags, strict=True):
@@ -113,11 +114,13 @@ def hac_meat(scores: np.ndarray, slices: list[slice], lags: list[int]) -> np.nda
             meat += u.T @ u
             continue
         U = np.fft.rfft(u, 2 * m, axis=0)
-        # G_l[a, b] = sum_t u[t + l, a] u[t, b]
-        cross = np.fft.irfft(U[:, :, None] * np.conj(U[:, None, :]), 2 * m, axis=0)[: L + 1]
         w = 1.0 - np.arange(1, L + 1) / (L + 1.0)
-        lagged = np.tensordot(w, cross[1:], axes=(0, 0))
-        meat += cross[0] + lagged + lagged.T
+        for a in range(p):
+            # row a of every G_l: G_l[a, b] = sum_t u[t + l, a] u[t, b], l = 0..L
+            row = np.fft.irfft(U[:, a, None] * np.conj(U), 2 * m, axis=0)[: L + 1]
+            lagged = w @ row[1:]
+            meat[a] += row[0] + lagged
+            meat[:, a] += lagged
     return meat
 
 
