@@ -19,6 +19,7 @@ from spinid.logs.resample import INTERPOLATORS, coverage, grid, intersect, total
 from spinid.logs.resolve import Plan, choose_plan
 from spinid.logs.signals import EmptySignal, Stream, build_stream, clean_stream, velocity_to_world
 from spinid.logs.sources import Source, TopicData, open_source
+from spinid.logs.table import TableMeta
 
 #: highest table rate accepted [Hz] (IMUs log at most a few kHz)
 MAX_RATE_HZ = 100_000.0
@@ -240,7 +241,7 @@ def build_table(src: Source, plan: Plan, *, rate_hz: float | None = None,
                      f"Savitzky-Golay differentiator ({d['window_samples']} samples = "
                      f"{d['window_s']:.3f} s, order {d['polyorder']}, bandwidth "
                      f"{d['bandwidth_hz']:g} Hz)")
-    df.attrs["spinid"] = {
+    df.attrs["spinid"] = TableMeta({
         "spinid_version": __version__,
         "sources": [{**f, "format": src.format} for f in sha256_of(src.path)],
         "log": str(src.path),
@@ -260,7 +261,7 @@ def build_table(src: Source, plan: Plan, *, rate_hz: float | None = None,
         "notes": notes,
         "parameters": log_parameters(src),
         "options": dict(opts),
-    }
+    })
     return df
 
 

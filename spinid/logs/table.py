@@ -16,6 +16,21 @@ from spinid.logs import schema
 META_KEY = b"spinid"   #: Parquet key-value metadata entry holding ``df.attrs["spinid"]``
 
 
+class TableMeta(dict):
+    """``df.attrs["spinid"]``: a canonical table's metadata (sources, signals, gaps, ...).
+
+    pandas deep-copies ``DataFrame.attrs`` into every frame and column derived from a table,
+    each ``df[col]`` included; a long log's gap and segment lists made that milliseconds per
+    column access (a third of a fit's time on a tiled 5-minute log). The metadata is written
+    once at ingest and afterwards only replaced key by key (``meta[key] = new``), never
+    mutated inside, so derived frames may share the values: a "deep" copy of a
+    :class:`TableMeta` copies its top level only.
+    """
+
+    def __deepcopy__(self, memo: dict) -> TableMeta:
+        return TableMeta(self)
+
+
 def write_table(df: pd.DataFrame, path: str | Path) -> Path:
     """Write ``df`` (a canonical table) to Parquet atomically, with ``df.attrs["spinid"]``."""
     path = Path(path)
@@ -47,7 +62,7 @@ def read_table(path: str | Path) -> pd.DataFrame:
         raise LogError(f"{path}: Parquet file is not a spinid flight table (no spinid "
                        "metadata); create it with `spinid ingest`")
     df = table.to_pandas()
-    df.attrs["spinid"] = json.loads(meta[META_KEY])
+    df.attrs["spinid"] = TableMeta(json.loads(meta[META_KEY]))
     return df
 
 
@@ -78,8 +93,8 @@ def concat_tables(tables: list[pd.DataFrame]) -> pd.DataFrame:
         offset = (segs[-1] + 1) if segs else offset
         parts.append(part)
     out = pd.concat(parts, ignore_index=True)
-    out.attrs = {"spinid": {"logs": logs,
-                            "sources": [s for m in logs for s in m.get("sources", [])],
-                            "rate_hz": sorted({m.get("rate_hz") for m in logs}),
-                            "warnings": [w for m in logs for w in m.get("warnings", [])]}}
+    out.attrs = {"spinid": TableMeta(
+        logs=logs, sources=[s for m in logs for s in m.get("sources", [])],
+        rate_hz=sorted({m.get("rate_hz") for m in logs}),
+        warnings=[w for m in logs for w in m.get("warnings", [])])}
     return out
