@@ -158,6 +158,25 @@ def test_parquet_round_trip_preserves_attrs(table, tmp_path):
     assert not list((tmp_path / "sub").glob("*.tmp"))
 
 
+@pytest.mark.parametrize("source", ["ingest", "parquet", "concat"])
+def test_derived_frames_share_the_metadata_values_instead_of_deep_copying(table, tmp_path,
+                                                                            source):
+    """pandas deep-copies attrs into every derived frame and column; the table's metadata
+    makes that a top-level copy (sharing gaps/segments lists), still independent per key."""
+    if source == "parquet":
+        table = read_table(write_table(table, tmp_path / "t.parquet"))
+    elif source == "concat":
+        table = concat_tables([table, table])
+    meta = table.attrs["spinid"]
+    derived = table[[schema.TIME]].iloc[:10]
+    column = table[schema.TIME]
+    for other in (derived.attrs["spinid"], column.attrs["spinid"]):
+        assert other == meta and other is not meta
+        assert other["warnings"] is meta["warnings"]            # shared, not copied
+    derived.attrs["spinid"]["warnings"] = ["only the derived frame"]
+    assert meta["warnings"] != ["only the derived frame"]
+
+
 def test_read_table_rejects_foreign_parquet(tmp_path):
     import pandas as pd
     pd.DataFrame({"a": [1.0]}).to_parquet(tmp_path / "x.parquet")
