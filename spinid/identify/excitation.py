@@ -88,6 +88,7 @@ def select_excited(data: FlightData, usable: np.ndarray, *, block_s: float = 2.0
     """Usable samples in blocks with RMS body speed >= ``min_speed_mps`` or RMS deviation of
     the body rate from its block mean >= ``min_rate_radps``; all usable samples if none."""
     keep = np.zeros(data.n, bool)
+    has_velocity = data.has_velocity          # a scan of the whole log: once, not per block
     for sl in segment_slices(data.segment, data.n):
         t = data.t[sl]
         if t.size == 0:
@@ -98,7 +99,7 @@ def select_excited(data: FlightData, usable: np.ndarray, *, block_s: float = 2.0
             rows = rows[usable[rows]]
             if rows.size < 10:
                 continue
-            speed = (np.sqrt(np.mean(np.sum(data.v_body[rows] ** 2, 1))) if data.has_velocity
+            speed = (np.sqrt(np.mean(np.sum(data.v_body[rows] ** 2, 1))) if has_velocity
                      else 0.0)
             w = data.omega[rows]
             rate = np.sqrt(np.mean(np.sum((w - w.mean(0)) ** 2, 1)))

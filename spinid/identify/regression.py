@@ -113,11 +113,12 @@ def hac_meat(scores: np.ndarray, slices: list[slice], lags: list[int]) -> np.nda
         if L < 1:
             meat += u.T @ u
             continue
-        U = np.fft.rfft(u, 2 * m, axis=0)
+        n_fft = 1 << (2 * m - 1).bit_length()    # >= 2 m (no circular wrap), a fast length
+        U = np.fft.rfft(u, n_fft, axis=0)
         w = 1.0 - np.arange(1, L + 1) / (L + 1.0)
         for a in range(p):
             # row a of every G_l: G_l[a, b] = sum_t u[t + l, a] u[t, b], l = 0..L
-            row = np.fft.irfft(U[:, a, None] * np.conj(U), 2 * m, axis=0)[: L + 1]
+            row = np.fft.irfft(U[:, a, None] * np.conj(U), n_fft, axis=0)[: L + 1]
             lagged = w @ row[1:]
             meat[a] += row[0] + lagged
             meat[:, a] += lagged
