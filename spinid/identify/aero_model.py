@@ -236,11 +236,12 @@ class AeroModelEstimator(Estimator):
         segs = np.concatenate([seg * ROWS + r for r in range(ROWS)])
         return A, b, segs
 
-    def _folds(self, seg: np.ndarray) -> tuple[list[np.ndarray], list[str], str]:
+    @staticmethod
+    def _folds(seg: np.ndarray, source: str) -> tuple[list[np.ndarray], list[str], str]:
         logs = seg // SEGMENT_STRIDE
         ids = np.unique(logs)
         if ids.size >= 2:
-            names = [s.strip() for s in self._source.split(",")]
+            names = [s.strip() for s in source.split(",")]
             labels = [names[int(i)] if int(i) < len(names) else f"log {int(i)}" for i in ids]
             return ([logs == i for i in ids], labels,
                     f"leave-one-log-out over {ids.size} logs")
@@ -255,7 +256,6 @@ class AeroModelEstimator(Estimator):
     def fit(self, data, mask: np.ndarray | None = None) -> AeroModelEstimator:
         """Select and fit the library's terms on the rows of ``data`` selected by ``mask``."""
         data = self._data(data)
-        self._source = data.source
         Y, Phi, seg = self._rows(data, mask)
         terms = self.library.terms()
         p = len(terms)
@@ -286,7 +286,7 @@ class AeroModelEstimator(Estimator):
             reasons[worst] = (f"not identifiable: cannot be separated from {other} "
                               f"(separability {s[worst]:.3f} < {self.min_separability:g})")
             active[worst] = False
-        self.cv_ = self._cross_validate(As, b, segs, seg, active, terms)
+        self.cv_ = self._cross_validate(As, b, segs, seg, active, terms, data.source)
         keep = stlsq(gram, As.T @ b / As.shape[0], active, self.cv_.threshold) != 0
         se = np.zeros(p)
         if keep.any():
@@ -309,9 +309,10 @@ class AeroModelEstimator(Estimator):
                                                 None, False, float(sep[k]), why))
         return self
 
-    def _cross_validate(self, As, b, segs, seg, active, terms) -> CrossValidation:
+    def _cross_validate(self, As, b, segs, seg, active, terms, source: str
+                        ) -> CrossValidation:
         """Held-out RMSE of every threshold over the folds (module docstring, step 3)."""
-        folds, labels, method = self._folds(seg)
+        folds, labels, method = self._folds(seg, source)
         row_fold = [np.tile(f, ROWS) for f in folds]
         target_rms = float(np.sqrt(np.mean(b * b)))
         grid = tuple(frac * target_rms for frac in THRESHOLD_FRACTIONS)

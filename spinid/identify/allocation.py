@@ -351,57 +351,87 @@ class TorqueCoefficientFit:
         return dict(self.__dict__)
 
 
-class TorqueCoefficientEstimator:
+class TorqueCoefficientEstimator(Estimator):
     """``kappa_tau`` (geometry and spin directions kept) from the yaw row of eq. (7):
 
     ``(J omega_dot + omega x J omega - tau_ip)_z = kappa_tau sum_i -d_i f_i + c_z + A_v,z v_B
     + B_omega,z omega``
 
-    with the rotor thrusts ``f_i`` of the allocation (rotor speeds or motor commands) and
+    with the rotor thrusts ``f_i`` of ``allocation`` (rotor speeds or motor commands) and
     the residual terms of eq. (8) as nuisance regressors, all pre-filtered like the moment
     map (:func:`lowpass`). Kept only when positive and at least :data:`KAPPA_MIN_T` standard
     errors from zero (in closed loop the yaw controller makes the yaw torque small).
+
+    Attributes (after fit): ``result_`` (:class:`TorqueCoefficientFit`), ``fit_`` (the
+    regression, ``None`` with too few samples).
     """
 
-    def __init__(self, airframe: Airframe, uncertainty: str = "hac", seed: int = 0,
-                 prefilter_hz: float = 2.0):
-        self.airframe, self.uncertainty, self.seed = airframe, uncertainty, seed
+    def __init__(self, airframe: Airframe, allocation: AllocationModel | None = None,
+                 uncertainty: str = "hac", seed: int = 0, prefilter_hz: float = 2.0):
+        super().__init__(airframe)
+        self.allocation = allocation
+        self.uncertainty, self.seed = uncertainty, seed
         self.prefilter_hz = prefilter_hz
 
-    def fit(self, data: FlightData, mask: np.ndarray, alloc: AllocationModel
-            ) -> TorqueCoefficientFit:
-        """Fit on the samples of ``data`` selected by ``mask``."""
-        af = self.airframe
-        kept = f"kappa_tau = {af.torque_coefficient_m:g} m kept from the airframe"
-        f = alloc.rotor_thrusts(data)
+    def _alloc(self) -> AllocationModel:
+        return self.allocation or AllocationModel.from_airframe(self.airframe)
+
+    def target(self, data) -> np.ndarray:
+        """The yaw row of eq. (10) without the rotor moment, ``(J omega_dot + omega x J omega
+        - tau_ip)_z`` [N m] (n,)."""
+        data = self._data(data)
         wd = data.require("omega_dot", "kappa_tau from the yaw row")
-        # the yaw row of eq. (10) without the rotor moment: J omega_dot + omega x J omega - tau_ip
-        y = -dyn.rotational_residual(alloc.terms(af), data.omega, wd, np.zeros_like(f),
-                                     data.rotor_speed, data.rotor_accel)[:, 2]
-        yaw = -(f * af.rotor_spin_directions).sum(1)
-        cols = [yaw, np.ones(data.n), data.omega]
+        return -dyn.rotational_residual(self._alloc().terms(self.airframe), data.omega, wd,
+                                        np.zeros((data.n, self.airframe.n_rotors)),
+                                        data.rotor_speed, data.rotor_accel)[:, 2]
+
+    def _regressors(self, data: FlightData) -> np.ndarray:
+        """``[sum_i -d_i f_i, 1, omega, v_B]`` (``v_B`` only when logged)."""
+        f = self._alloc().rotor_thrusts(data)
+        cols = [-(f * self.airframe.rotor_spin_directions).sum(1), np.ones(data.n), data.omega]
         if data.has_velocity:
             cols.append(data.v_body)
-        X = np.column_stack(cols)
-        ok = mask & np.isfinite(y) & np.all(np.isfinite(X), 1)
+        return np.column_stack(cols)
+
+    def predict(self, data) -> np.ndarray:
+        """The modelled yaw moment [N m] (n,) (NaN when too few samples were fitted)."""
+        self._check_fitted()
+        data = self._data(data)
+        if self.fit_ is None:
+            return np.full(data.n, np.nan)
+        return self._regressors(data) @ self.fit_.coef[:, 0]
+
+    def fit(self, data, mask: np.ndarray | None = None) -> TorqueCoefficientEstimator:
+        """Fit on the samples of ``data`` selected by ``mask``."""
+        data = self._data(data)
+        af = self.airframe
+        kept = f"kappa_tau = {af.torque_coefficient_m:g} m kept from the airframe"
+        y, X = self.target(data), self._regressors(data)
+        ok = (np.ones(data.n, bool) if mask is None else mask) & np.isfinite(y) \
+            & np.all(np.isfinite(X), 1)
+        self.fit_ = None
         if ok.sum() < 50:
-            return TorqueCoefficientFit(af.torque_coefficient_m, float("nan"), False,
-                                        f"{kept}: too few samples to identify it")
+            self.result_ = TorqueCoefficientFit(af.torque_coefficient_m, float("nan"), False,
+                                                f"{kept}: too few samples to identify it")
+            return self
         sub = data.subset(ok)
         lp = partial(lowpass, data=sub, cutoff_hz=self.prefilter_hz)
         fit = fit_linear(lp(X[ok]), lp(y[ok]), segments=sub.segment,
                          uncertainty=self.uncertainty, seed=self.seed)
+        self.fit_ = fit
         k, se = float(fit.coef[0, 0]), float(fit.stderr[0, 0])
         lo, hi = KAPPA_LIMITS_M
         if k > KAPPA_MIN_T * se and lo <= k <= hi:
-            return TorqueCoefficientFit(k, se, True, f"kappa_tau = {k:.4g} ± {se:.2g} m "
-                                        "identified on the yaw row (airframe: "
-                                        f"{af.torque_coefficient_m:g} m; geometry kept)")
+            self.result_ = TorqueCoefficientFit(k, se, True, f"kappa_tau = {k:.4g} ± {se:.2g} "
+                                                "m identified on the yaw row (airframe: "
+                                                f"{af.torque_coefficient_m:g} m; geometry kept)")
+            return self
         why = ("not positive" if not k > 0 else
                "not significant" if not k > KAPPA_MIN_T * se else
                f"outside the plausible {lo:g}-{hi:g} m; closed-loop yaw control biases it")
-        return TorqueCoefficientFit(k, se, False, f"{kept}: the yaw row does not determine "
-                                    f"it ({k:.3g} ± {se:.2g} m, {why})")
+        self.result_ = TorqueCoefficientFit(k, se, False, f"{kept}: the yaw row does not "
+                                            f"determine it ({k:.3g} ± {se:.2g} m, {why})")
+        return self
 
 
 def check_identified_map(fit: AllocationFit, airframe: Airframe) -> list[str]:

@@ -36,10 +36,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from spinid.errors import IdentificationError
-from spinid.identify.base import r_squared
+from spinid.identify.base import Estimator, r_squared
 from spinid.identify.data import FlightData
 from spinid.identify.motor import minimise_time_constant
 from spinid.identify.regression import fit_linear, lowpass, segment_slices
+from spinid.model.airframe import Airframe
 from spinid.model.dynamics import measured_specific_force
 from spinid.model.rhs import motor_lag_filter
 from spinid.model.thrust_curve import command_thrusts, normalise_pwm, thrust_curve
@@ -196,22 +197,31 @@ def vertical_specific_force(data: FlightData) -> tuple[np.ndarray, str]:
         "specific force from the differentiated velocity"
 
 
-class CommandThrustEstimator:
+class CommandThrustEstimator(Estimator):
     """Identify a :class:`CommandThrustModel` (module docstring).
 
     Parameters
     ----------
-    mass_kg : vehicle mass [kg] (from the airframe).
+    airframe : Airframe
+        Mass [kg] and rotor count.
     parameters : the log's parameters (``attrs["spinid"]["parameters"]`` of the table).
     uncertainty, seed : as :func:`~spinid.identify.regression.fit_linear`.
     bounds_s : search range of ``tau_m`` [s].
+    command_rate_hz : native rate of the logged command (sets the pre-filter; ``None``:
+        10 Hz assumed).
+
+    Attributes (after fit): ``result_`` (:class:`CommandThrustModel`), ``fit_`` (the
+    force-balance :class:`~spinid.identify.regression.LinearFit`).
     """
 
-    def __init__(self, mass_kg: float, parameters: dict | None = None,
+    def __init__(self, airframe: Airframe, parameters: dict | None = None,
                  uncertainty: str = "hac", seed: int = 0,
-                 bounds_s: tuple[float, float] = (2e-3, 0.4)):
-        self.mass_kg, self.parameters = float(mass_kg), dict(parameters or {})
+                 bounds_s: tuple[float, float] = (2e-3, 0.4),
+                 command_rate_hz: float | None = None):
+        super().__init__(airframe)
+        self.mass_kg, self.parameters = float(airframe.mass_kg), dict(parameters or {})
         self.uncertainty, self.seed, self.bounds_s = uncertainty, seed, bounds_s
+        self.command_rate_hz = command_rate_hz
 
     def _setup(self, data: FlightData, n_rotors: int):
         p = self.parameters
@@ -229,22 +239,43 @@ class CommandThrustEstimator:
                 return signal, channels, lo, hi, float(fac), f"THR_MDL_FAC from the log; {how}"
         return signal, channels, lo, hi, None, "identified (no THR_MDL_FAC in the log)"
 
-    def commands(self, data: FlightData, n_rotors: int) -> np.ndarray:
+    def commands(self, data) -> np.ndarray:
         """The normalised commands ``u`` (n, N) this estimator fits (before any curve)."""
-        signal, channels, lo, hi, *_ = self._setup(data, n_rotors)
+        data = self._data(data)
+        signal, channels, lo, hi, *_ = self._setup(data, self.airframe.n_rotors)
         return _commands(data, signal, channels, lo, hi)
 
-    def fit(self, data: FlightData, mask: np.ndarray, n_rotors: int,
-            command_rate_hz: float | None = None) -> CommandThrustModel:
-        """Fit on the samples of ``data`` selected by ``mask`` (airborne ones)."""
-        signal, channels, lo, hi, fac, fac_source = self._setup(data, n_rotors)
-        u = _commands(data, signal, channels, lo, hi)
-        s_z, _ = vertical_specific_force(data)
+    def _columns(self, data: FlightData, fac: float | None) -> tuple[np.ndarray, np.ndarray]:
+        """The thrust-curve parts (summed over rotors) and the drag nuisance ``-v_B,z``."""
+        u = self.commands(data)
         if fac is None:       # both curve terms as regressors: a identified
             parts = np.column_stack([np.clip(u, 0, None).sum(1), (np.clip(u, 0, None)**2).sum(1)])
         else:
             parts = thrust_curve(u, fac).sum(1)[:, None]
-        nuisance = -data.v_body[:, [2]] if data.has_velocity else np.zeros((data.n, 0))
+        return parts, -data.v_body[:, [2]] if data.has_velocity else np.zeros((data.n, 0))
+
+    def target(self, data) -> np.ndarray:
+        """Vertical specific force ``s_z`` [m/s^2] (n,) (:func:`vertical_specific_force`)."""
+        return vertical_specific_force(self._data(data))[0]
+
+    def predict(self, data) -> np.ndarray:
+        """``s_z`` [m/s^2] (n,) of the fitted model: the lagged curve thrusts over the mass
+        and the drag nuisance (the force balance, unfiltered)."""
+        self._check_fitted()
+        data = self._data(data)
+        parts, nuisance = self._columns(data, self._setup(data, self.airframe.n_rotors)[4])
+        X = np.column_stack([lag_per_segment(parts, data, self.result_.motor_time_constant_s)
+                             / self.mass_kg, nuisance])
+        return X @ self.fit_.coef[:, 0]
+
+    def fit(self, data, mask: np.ndarray | None = None) -> CommandThrustEstimator:
+        """Fit on the samples of ``data`` selected by ``mask`` (airborne ones)."""
+        data = self._data(data)
+        mask = np.ones(data.n, bool) if mask is None else mask
+        signal, channels, lo, hi, fac, fac_source = self._setup(data, self.airframe.n_rotors)
+        command_rate_hz = self.command_rate_hz
+        s_z = self.target(data)
+        parts, nuisance = self._columns(data, fac)
         ok = mask & np.isfinite(s_z) & np.all(np.isfinite(parts), 1) \
             & np.all(np.isfinite(nuisance), 1)
         if ok.sum() < 50:
@@ -296,9 +327,11 @@ class CommandThrustEstimator:
                          uncertainty=self.uncertainty, seed=self.seed)
         gain = float(dcoef.sum() / coef[:n_curve].sum())
         r2 = r_squared(y, y - fit.residual[:, 0])
-        return CommandThrustModel(
+        self.fit_ = fit
+        self.result_ = CommandThrustModel(
             signal=signal, max_thrust_n=fmax, max_thrust_stderr_n=fmax_se,
             curve_factor=float(a), curve_factor_stderr=a_se, curve_source=fac_source,
             motor_time_constant_s=tau, motor_time_constant_stderr_s=float(lin.stderr[-1, 0]),
             channels=channels, pwm_min_us=lo, pwm_max_us=hi, r2=r2,
             command_rate_hz=command_rate_hz, dynamic_gain_ratio=gain)
+        return self

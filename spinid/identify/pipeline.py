@@ -276,9 +276,8 @@ def _allocation(data: FlightData, usable: np.ndarray, airframe: Airframe,
                 "speeds, and this log has motor commands only; use auto or thrust (geometry "
                 "from the airframe)")
         rate = _native_rate(tables, ("motor_cmd", "motor_pwm"))
-        cmd = CommandThrustEstimator(airframe.mass_kg, log_parameters(tables),
-                                     options.uncertainty, options.seed).fit(
-            data, usable, airframe.n_rotors, rate)
+        cmd = CommandThrustEstimator(airframe, log_parameters(tables), options.uncertainty,
+                                     options.seed, command_rate_hz=rate).fit(data, usable).result_
         notes.append(cmd.note())
         lo, hi = GAIN_RATIO_LIMITS
         if not lo <= cmd.dynamic_gain_ratio <= hi:
@@ -306,8 +305,8 @@ def _allocation(data: FlightData, usable: np.ndarray, airframe: Airframe,
             if mode == "full":
                 warns += check_identified_map(alloc_fit, airframe)
     if mode != "airframe" and mode != "full":
-        kappa = TorqueCoefficientEstimator(airframe, options.uncertainty, options.seed).fit(
-            data, usable, alloc)
+        kappa = TorqueCoefficientEstimator(airframe, alloc, options.uncertainty,
+                                           options.seed).fit(data, usable).result_
         notes.append(kappa.note)
         if kappa.determined:
             alloc = replace(alloc, matrix=_with_kappa(alloc.matrix, airframe, kappa.value),
@@ -364,8 +363,7 @@ def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
                                   "use them); this log has motor commands only")
     activity = None
     if commands:
-        u = CommandThrustEstimator(airframe.mass_kg, log_parameters(tables)).commands(
-            data, airframe.n_rotors)
+        u = CommandThrustEstimator(airframe, log_parameters(tables)).commands(data)
         activity = np.sum(np.clip(u, 0, None) ** 2, axis=1)
     # commands rise before lift-off (ground contact holds the vehicle): a stricter
     # airborne threshold keeps take-off and landing out of the force balance
