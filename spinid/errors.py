@@ -39,3 +39,8 @@ class SimulationError(SpinidError):
     """A simulated flight diverged (exit 3: the inputs were valid, the flight was not)."""
 
     exit_code = 3
+
+
+class OptionError(SpinidError):
+    """An option (a command-line flag or the library argument behind it) is not one of its
+    choices or is out of range."""

@@ -145,3 +145,37 @@ def test_report_files(flights, capsys, tmp_path):
                      "--report", vhtml)
     assert rc == 0, err
     assert "held-out" in vhtml.read_text() and vhtml.read_text().count("<img") >= 2
+
+
+@pytest.mark.parametrize(("kw", "msg"), [
+    ({"loss": "l1"}, "--loss must be one of ols, huber"),
+    ({"drag_structure": "sparse"}, "--drag must be one of diagonal, full"),
+    ({"allocation": "guess"}, "--allocation must be one of auto, airframe, thrust, full"),
+    ({"time_offset": "soon"}, "--time-offset must be auto, off or a number"),
+    ({"window": (5.0, 1.0)}, "t1 must be larger than t0"),
+    ({"min_rate_radps": float("nan")}, "min_rate_radps must be a finite number"),
+])
+def test_fit_options_are_validated_on_construction(kw, msg):
+    from spinid.errors import OptionError
+    from spinid.identify import FitOptions
+
+    with pytest.raises(OptionError, match=msg):
+        FitOptions(**kw)
+
+
+def test_fit_logs_flags_take_their_defaults_and_help_from_fit_options():
+    import dataclasses
+
+    import typer
+
+    from spinid.cli.fit import fit_app
+    from spinid.identify.options import DEFAULTS, FitOptions
+
+    cmd = typer.main.get_command(fit_app).commands["logs"]
+    by_flag = {o: p for p in cmd.params for o in getattr(p, "opts", ())}
+    flagged = [f for f in dataclasses.fields(FitOptions) if f.metadata["flag"]]
+    assert len(flagged) >= 9
+    for f in flagged:
+        param = by_flag[f.metadata["flag"]]
+        assert param.default == getattr(DEFAULTS, f.name), f.name
+        assert param.help == f.metadata["help"], f.name

@@ -16,7 +16,9 @@ import numpy as np
 import typer
 
 from spinid.cli.guard import guarded
-from spinid.errors import IdentificationError
+from spinid.errors import IdentificationError, OptionError
+from spinid.identify import options
+from spinid.identify.options import DEFAULTS
 from spinid.jsonsafe import json_safe
 
 fit_app = typer.Typer(help="Identify model parameters (paper Sec. IV-B).", no_args_is_help=True)
@@ -34,15 +36,18 @@ Topics = Annotated[Path | None, typer.Option(
 MsgDirs = Annotated[list[Path] | None, typer.Option(
     "--msg-dir", help="Directory of extra .msg definitions (<pkg>/msg/<Name>.msg).")]
 Rate = Annotated[float | None, typer.Option("--rate", help="Table rate [Hz] for raw logs.")]
-TimeOffsetOpt = Annotated[str, typer.Option(
-    "--time-offset", help="Lag of the attitude/velocity stream behind the gyro: auto "
-    "(estimate and compensate), off, or seconds (e.g. 0.004).")]
+
+
+def _fit_flag(name: str) -> typer.models.OptionInfo:
+    """The typer option of :class:`~spinid.identify.options.FitOptions` field ``name``: its
+    flag and help from the field (the default is ``DEFAULTS.<name>``)."""
+    flag, text = options.flag(name)
+    return typer.Option(flag, help=text)
+
+
+TimeOffsetOpt = Annotated[str, _fit_flag("time_offset")]
 ReportOpt = Annotated[Path | None, typer.Option("--report", help="Write an HTML report.")]
-RegressorsOpt = Annotated[str, typer.Option(
-    "--regressors", help="Regressor library of the force/torque residuals: paper (D/m, c, "
-    "A_v, B_omega only), rotor-aero (+ rotor drag, inflow, lift, hub moment, body drag, "
-    "per-rotor thrust; terms selected by leave-one-log-out error) or a FILE.toml of user "
-    "terms.")]
+RegressorsOpt = Annotated[str, _fit_flag("regressors")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
 #: the parameters of fit/validate that name files read (spinid.cli.guard)
 _LOG_INPUTS = ("logs", "airframe", "profile", "topics", "msg_dir")
@@ -78,9 +83,7 @@ def _parse_window(text: str | None) -> tuple[float, float] | None:
     try:
         t0, t1 = (float(x) for x in text.split(":"))
     except ValueError:
-        raise IdentificationError(f"--window {text!r}: expected t0:t1 in seconds") from None
-    if not t1 > t0:
-        raise IdentificationError(f"--window {text!r}: t1 must be larger than t0")
+        raise OptionError(f"--window {text!r}: expected t0:t1 in seconds") from None
     return t0, t1
 
 
@@ -90,8 +93,7 @@ def _parse_time_offset(text: str) -> str | float:
     try:
         return float(text)
     except ValueError:
-        raise IdentificationError(f"--time-offset {text!r}: expected auto, off or seconds") \
-            from None
+        raise OptionError(f"--time-offset {text!r}: expected auto, off or seconds") from None
 
 
 def _fmt(value, stderr) -> str:
@@ -116,24 +118,16 @@ def fit_logs_cmd(
     rate: Rate = None,
     window: Annotated[str | None, typer.Option(
         "--window", help="Spin-rate window t0:t1 [s] in the first log (default: detect a "
-        "12 s steady hover).")] = None,
-    drag: Annotated[str, typer.Option(
-        "--drag", help="D/m structure: diagonal (paper) or full 3x3.")] = "diagonal",
-    nonneg_drag: Annotated[bool, typer.Option(
-        "--nonneg-drag", help="Constrain the diagonal of D/m to be >= 0 (cvxpy).")] = False,
-    loss: Annotated[str, typer.Option("--loss", help="ols or huber.")] = "ols",
-    uncertainty: Annotated[str, typer.Option(
-        "--uncertainty", help="hac (Newey-West, fixed-b) or bootstrap (moving block).")] = "hac",
-    allocation: Annotated[str, typer.Option(
-        "--allocation", help="auto (the airframe's k_t if it gives one, else as thrust), "
-        "airframe, thrust (identify k_t and kappa_tau where determined; geometry kept) or "
-        "full (k_t and the whole moment map, checked against the airframe). Logs without "
-        "rotor speeds identify the thrust from motor commands.")] = "auto",
-    select: Annotated[str, typer.Option(
-        "--select", help="excited (2 s blocks with enough excitation) or all.")] = "excited",
-    seed: Annotated[int, typer.Option("--seed", help="Bootstrap seed.")] = 0,
-    time_offset: TimeOffsetOpt = "auto",
-    regressors: RegressorsOpt = "paper",
+        f"{DEFAULTS.window_s:g} s steady hover).")] = None,
+    drag: Annotated[str, _fit_flag("drag_structure")] = DEFAULTS.drag_structure,
+    nonneg_drag: Annotated[bool, _fit_flag("nonnegative_drag")] = DEFAULTS.nonnegative_drag,
+    loss: Annotated[str, _fit_flag("loss")] = DEFAULTS.loss,
+    uncertainty: Annotated[str, _fit_flag("uncertainty")] = DEFAULTS.uncertainty,
+    allocation: Annotated[str, _fit_flag("allocation")] = DEFAULTS.allocation,
+    select: Annotated[str, _fit_flag("select")] = DEFAULTS.select,
+    seed: Annotated[int, _fit_flag("seed")] = DEFAULTS.seed,
+    time_offset: TimeOffsetOpt = DEFAULTS.time_offset,
+    regressors: RegressorsOpt = DEFAULTS.regressors,
     strict: Annotated[bool, typer.Option(
         "--strict", help="Fail if any group (D/m, c, A_v, B_omega, spin) cannot be "
         "determined.")] = False,
@@ -152,25 +146,15 @@ def fit_logs_cmd(
     from spinid.identify import FitOptions, fit_logs, write_params
     from spinid.model.airframe import load_airframe
 
-    for name, val, allowed in (("--drag", drag, ("diagonal", "full")),
-                               ("--loss", loss, ("ols", "huber")),
-                               ("--uncertainty", uncertainty, ("hac", "bootstrap")),
-                               ("--allocation", allocation, ("auto", "airframe", "thrust",
-                                                             "full")),
-                               ("--select", select, ("excited", "all"))):
-        if val not in allowed:
-            raise IdentificationError(f"{name} must be one of {', '.join(allowed)} "
-                                      f"(got {val!r})")
-    offset = _parse_time_offset(time_offset)
+    opts = FitOptions(drag_structure=drag, nonnegative_drag=nonneg_drag, loss=loss,
+                      uncertainty=uncertainty, allocation=allocation, select=select,
+                      window=_parse_window(window), seed=seed,
+                      time_offset=_parse_time_offset(time_offset), regressors=regressors)
     af = load_airframe(airframe)
     if regressors != "paper":
         from spinid.identify.features import resolve_library
 
         resolve_library(regressors, drag, af.n_rotors)     # bad --regressors fails here
-    opts = FitOptions(drag_structure=drag, nonnegative_drag=nonneg_drag, loss=loss,
-                      uncertainty=uncertainty, allocation=allocation, select=select,
-                      window=_parse_window(window), seed=seed, time_offset=offset,
-                      regressors=regressors)
     tables = _read(logs, profile, topics, msg_dir, rate)
     rep = fit_logs(tables, af, opts)
     missing = [f"{k}: {g.reason}" for k, g in rep.groups.items() if not g.identified]
@@ -301,7 +285,7 @@ def held_out_cmd(
     topics: Topics = None,
     msg_dir: MsgDirs = None,
     rate: Rate = None,
-    time_offset: TimeOffsetOpt = "auto",
+    time_offset: TimeOffsetOpt = DEFAULTS.time_offset,
     regressors: Annotated[str | None, typer.Option(
         "--regressors", help="Tier of a fitted regressor library: the one in --params "
         "(default), paper (leave it out), rotor-aero or FILE.toml (must be the library the "

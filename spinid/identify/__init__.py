@@ -16,21 +16,24 @@ Estimators (scikit-learn-like ``fit`` / ``predict`` / ``score``, one module each
 bootstrap) is in :mod:`.regression`, identifiability in :mod:`.identifiability`.
 """
 
-from spinid.identify.aero_model import AeroModelEstimator, FittedAeroModel
-from spinid.identify.allocation import AllocationEstimator, AllocationModel
-from spinid.identify.bench import fit_bench, read_bench_csv
-from spinid.identify.data import FlightData
-from spinid.identify.drag import DragEstimator
-from spinid.identify.motor import MotorLagEstimator
-from spinid.identify.params import read_aero_model, read_allocation, write_params
-from spinid.identify.pipeline import FitOptions, FitReport, fit_logs
-from spinid.identify.residual import RotationalResidualEstimator
-from spinid.identify.spin import SpinRateEstimator, SpinRateResult, estimate_spin_rate
+from importlib import import_module
 
-__all__ = [
-    "AeroModelEstimator", "FittedAeroModel", "read_aero_model",
-    "AllocationEstimator", "AllocationModel", "DragEstimator", "FitOptions", "FitReport",
-    "FlightData", "MotorLagEstimator", "RotationalResidualEstimator", "SpinRateEstimator",
-    "SpinRateResult", "estimate_spin_rate", "fit_bench", "fit_logs", "read_allocation",
-    "read_bench_csv", "write_params",
-]
+#: public name -> the submodule defining it, imported on first use (so that the command line
+#: can read :mod:`.options` without loading the estimators)
+_PUBLIC = {
+    "AeroModelEstimator": "aero_model", "FittedAeroModel": "aero_model",
+    "AllocationEstimator": "allocation", "AllocationModel": "allocation",
+    "fit_bench": "bench", "read_bench_csv": "bench", "FlightData": "data",
+    "DragEstimator": "drag", "MotorLagEstimator": "motor", "read_aero_model": "params",
+    "read_allocation": "params", "write_params": "params", "FitOptions": "options",
+    "FitReport": "pipeline", "fit_logs": "pipeline",
+    "RotationalResidualEstimator": "residual", "SpinRateEstimator": "spin",
+    "SpinRateResult": "spin", "estimate_spin_rate": "spin",
+}
+__all__ = sorted(_PUBLIC)
+
+
+def __getattr__(name: str):
+    if name not in _PUBLIC:
+        raise AttributeError(f"module 'spinid.identify' has no attribute {name!r}")
+    return getattr(import_module(f"spinid.identify.{_PUBLIC[name]}"), name)

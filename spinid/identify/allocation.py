@@ -41,6 +41,7 @@ from spinid.errors import IdentificationError
 from spinid.identify.base import Estimator, r_squared
 from spinid.identify.commands import CommandThrustModel
 from spinid.identify.data import FlightData
+from spinid.identify.options import ALLOCATIONS, check_choice
 from spinid.identify.regression import fit_linear, lowpass
 from spinid.model import dynamics as dyn
 from spinid.model.airframe import Airframe
@@ -209,8 +210,7 @@ class AllocationEstimator(Estimator):
 
     def __init__(self, airframe: Airframe, mode: str = "full", uncertainty: str = "hac",
                  seed: int = 0, prefilter_hz: float = 2.0):
-        if mode not in ("thrust", "full"):
-            raise ValueError(f"mode must be 'thrust' or 'full' (got {mode!r})")
+        check_choice("mode", mode, ALLOCATIONS[2:])
         super().__init__(airframe)
         self.mode, self.uncertainty, self.seed = mode, uncertainty, seed
         self.prefilter_hz = prefilter_hz

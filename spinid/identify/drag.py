@@ -16,6 +16,7 @@ import numpy as np
 from spinid.identify.allocation import AllocationModel
 from spinid.identify.base import Estimator, GroupEstimate
 from spinid.identify.identifiability import GroupSpec, assess_groups
+from spinid.identify.options import DRAG_STRUCTURES, check_choice
 from spinid.identify.regression import fit_linear
 from spinid.logs import schema as S
 from spinid.model import dynamics as dyn
@@ -52,8 +53,7 @@ class DragEstimator(Estimator):
                  structure: str = "diagonal", nonnegative: bool = False, loss: str = "ols",
                  uncertainty: str = "hac", min_velocity_mps: float = 0.2, seed: int = 0):
         super().__init__(airframe)
-        if structure not in ("diagonal", "full"):
-            raise ValueError(f"structure must be 'diagonal' or 'full' (got {structure!r})")
+        check_choice("structure", structure, DRAG_STRUCTURES)
         self.allocation = allocation
         self.structure, self.nonnegative = structure, nonnegative
         self.loss, self.uncertainty, self.seed = loss, uncertainty, seed

@@ -35,6 +35,7 @@ import numpy as np
 
 from spinid.errors import IdentificationError
 from spinid.identify.data import FlightData
+from spinid.identify.options import DRAG_STRUCTURES, check_choice
 from spinid.model import rotor_aero as ra
 from spinid.model.airframe import Airframe
 
@@ -100,9 +101,7 @@ class PaperLibrary(FeatureLibrary):
     name = "paper"
 
     def __init__(self, drag_structure: str = "diagonal"):
-        if drag_structure not in ("diagonal", "full"):
-            raise IdentificationError(f"drag structure must be diagonal or full "
-                                      f"(got {drag_structure!r})")
+        check_choice("drag structure", drag_structure, DRAG_STRUCTURES)
         self.drag_structure = drag_structure
 
     def _drag_pairs(self) -> list[tuple[int, int]]:

@@ -34,45 +34,16 @@ from spinid.identify.data import FlightData, table_source
 from spinid.identify.drag import DragEstimator
 from spinid.identify.excitation import Selection, select_excited, usable_mask
 from spinid.identify.features import resolve_library
+from spinid.identify.options import ALLOCATIONS, FitOptions, check_choice
 from spinid.identify.regression import fit_linear
 from spinid.identify.residual import RotationalResidualEstimator
 from spinid.identify.spin import SpinRateResult, estimate_spin_rate
 from spinid.identify.timing import TimeOffset, align_tables
 from spinid.logs import schema as S
-from spinid.logs.derivatives import Differentiator, SavitzkyGolay
 from spinid.model.airframe import AeroCoefficients, Airframe
 
 #: shortest airborne record a fit accepts [s]
 MIN_DURATION_S = 3.0
-
-
-@dataclass(frozen=True)
-class FitOptions:
-    """Choices of ``spinid fit logs`` (defaults follow the paper)."""
-
-    drag_structure: str = "diagonal"       #: "diagonal" (paper) or "full"
-    nonnegative_drag: bool = False         #: diagonal of D/m >= 0 (cvxpy)
-    loss: str = "ols"                      #: "ols" or "huber"
-    uncertainty: str = "hac"               #: "hac" (Newey-West) or "bootstrap" (moving block)
-    #: "auto" (airframe k_t, else "thrust"), "airframe", "thrust" (k_t and kappa_tau where
-    #: determined, geometry kept) or "full" (whole moment map, checked); logs without rotor
-    #: speeds always identify the command -> thrust model (:mod:`.commands`)
-    allocation: str = "auto"
-    select: str = "excited"                #: "excited" blocks or "all" usable samples
-    window: tuple[float, float] | None = None   #: explicit spin window [s] in the first log
-    window_s: float = 12.0                 #: automatic spin window length (paper: 12 s)
-    min_velocity_mps: float = 0.2          #: identifiability threshold, velocity groups
-    min_rate_radps: float = 0.1            #: identifiability threshold, rate groups
-    seed: int = 0                          #: bootstrap seed
-    #: lag of the attitude/velocity stream behind the gyro: "auto" (estimate and compensate,
-    #: :mod:`.timing`), "off", or a number of seconds to compensate
-    time_offset: str | float = "auto"
-    #: regressor library of the force/torque residuals: "paper" (the D/m, c, A_v, B_omega
-    #: fits only), "rotor-aero" or a user FILE.toml (:mod:`.features`; fitted and selected
-    #: in addition by :mod:`.aero_model`)
-    regressors: str = "paper"
-    #: differentiates omega for eq. (10) and smooths its other terms alike (:mod:`.residual`)
-    differentiator: Differentiator = field(default_factory=SavitzkyGolay)
 
 
 @dataclass
@@ -261,9 +232,7 @@ def _allocation(data: FlightData, usable: np.ndarray, airframe: Airframe,
     """The allocation of the fit (see :class:`FitOptions.allocation`) with its notes and
     warnings: ``(model, AllocationFit or None, {"notes": [...], "warnings": [...]})``."""
     mode = options.allocation
-    if mode not in ("auto", "airframe", "thrust", "full"):
-        raise IdentificationError(f"allocation must be auto, airframe, thrust or full "
-                                  f"(got {options.allocation!r})")
+    check_choice("--allocation", mode, ALLOCATIONS)
     notes, warns = [], []
     notes.append("mass and inertia from the airframe"
                  + (" (PX4 logs do not record them)" if log_parameters(tables) else ""))
@@ -338,7 +307,7 @@ GAIN_RATIO_LIMITS = (0.7, 1.4)
 
 
 def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
-             options: FitOptions = FitOptions()) -> FitReport:
+             options: FitOptions | None = None) -> FitReport:
     """Identify ``D/m``, ``c``, ``A_v``, ``B_omega`` and the spin rate from canonical tables.
 
     Raises
@@ -348,6 +317,7 @@ def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
     IdentificationError
         Too little airborne data, or an explicit spin window that is not in the log.
     """
+    options = options or FitOptions()
     tables = [tables] if isinstance(tables, pd.DataFrame) else list(tables)
     library = (None if options.regressors == "paper"
                else resolve_library(options.regressors, options.drag_structure,

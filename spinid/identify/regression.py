@@ -33,6 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
+from spinid.identify.options import LOSSES, UNCERTAINTIES, check_choice
+
 #: default fixed-b bandwidth fraction ``b = L / n``
 BANDWIDTH_FRACTION = 0.1
 
@@ -215,10 +217,8 @@ def fit_linear(X: np.ndarray, Y: np.ndarray, *, segments: np.ndarray | None = No
     X = np.asarray(X, dtype=float)
     Y = np.asarray(Y, dtype=float)
     Y = Y[:, None] if Y.ndim == 1 else Y
-    if loss not in ("ols", "huber"):
-        raise ValueError(f"loss must be 'ols' or 'huber' (got {loss!r})")
-    if uncertainty not in ("hac", "bootstrap"):
-        raise ValueError(f"uncertainty must be 'hac' or 'bootstrap' (got {uncertainty!r})")
+    check_choice("loss", loss, LOSSES)
+    check_choice("uncertainty", uncertainty, UNCERTAINTIES)
     n, p = X.shape
     k = Y.shape[1]
     low = None if lower is None else np.asarray(lower, dtype=float).reshape(p, k)

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from spinid.errors import IdentificationError
+from spinid.errors import OptionError
 from spinid.identify.regression import segment_slices
 from spinid.logs import schema as S
 from spinid.model.rotations import (
@@ -370,8 +370,8 @@ def align_tables(tables: Sequence[pd.DataFrame], offset: str | float = "auto") \
     elif isinstance(offset, (int, float)) and np.isfinite(offset):
         delta, se = float(offset), 0.0
     else:
-        raise IdentificationError(f"time offset must be 'auto', 'off' or a number of seconds "
-                                  f"(got {offset!r})")
+        raise OptionError(f"time offset must be 'auto', 'off' or a number of seconds "
+                          f"(got {offset!r})")
     out = [advance_columns(tab, c, delta) if (c := _stream_columns(tab)[0]) else tab
            for tab in tables]
     return out, TimeOffset(delta, se, tuple(per_log), True, cols, topic, None)

@@ -31,7 +31,6 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import savgol_coeffs, savgol_filter
 
 #: default Savitzky-Golay window [s] and polynomial order (ingest and estimators)
 WINDOW_S = 0.05
@@ -96,6 +95,8 @@ class SavitzkyGolay(Differentiator):
 
     def apply(self, x: np.ndarray, rate_hz: float, deriv: int = 1, axis: int = 0) -> np.ndarray:
         """``d^deriv x / dt^deriv`` (at least :meth:`window` samples along ``axis``)."""
+        from scipy.signal import savgol_filter  # scipy.signal only when filtering
+
         return savgol_filter(x, self.window(rate_hz), self.polyorder, deriv=deriv,
                              delta=1.0 / rate_hz, axis=axis, mode="interp")
 
@@ -105,6 +106,8 @@ class SavitzkyGolay(Differentiator):
 
     def bandwidth_hz(self, rate_hz: float, deriv: int = 1) -> float:
         """Frequency [Hz] where the gain drops to 1/sqrt(2) of the ideal differentiator."""
+        from scipy.signal import savgol_coeffs
+
         n = self.window(rate_hz)
         taps = savgol_coeffs(n, self.polyorder, deriv=deriv, delta=1.0 / rate_hz, use="dot")
         m = n // 2
