@@ -17,7 +17,13 @@ import pandas as pd
 
 from spinid.errors import LogError
 from spinid.logs import schema
-from spinid.model.rotations import quat_from_axis_angle, quat_normalize, quat_to_rotmat, yaw_of
+from spinid.model.rotations import (
+    quat_from_axis_angle,
+    quat_normalize,
+    quat_to_rotmat,
+    slerp,
+    yaw_of,
+)
 
 
 @dataclass(frozen=True)
@@ -92,7 +98,7 @@ class Trajectory:
         idx = np.repeat(np.arange(n - 1), pieces)
         offsets = np.arange(idx.size) - np.repeat(np.cumsum(pieces) - pieces, pieces)
         u = offsets / np.repeat(pieces, pieces)
-        q_new = _slerp(q[:-1][idx], q[1:][idx], u)
+        q_new = slerp(np.arange(n, dtype=float), q, idx + u)
         t0, t1 = self.t_s[:-1][idx], self.t_s[1:][idx]
         p0, p1 = self.position_w_m[:-1][idx], self.position_w_m[1:][idx]
         return Trajectory(
@@ -112,24 +118,12 @@ class Trajectory:
         i = np.clip(np.searchsorted(self.t_s, t, side="right") - 1, 0, self.t_s.shape[0] - 2)
         u = (t - self.t_s[i]) / (self.t_s[i + 1] - self.t_s[i])
         p = self.position_w_m[i] + u[:, None] * (self.position_w_m[i + 1] - self.position_w_m[i])
-        q = quat_normalize(self.quat_wb)
-        return p, _slerp(q[i], q[i + 1], u)
+        return p, slerp(self.t_s, quat_normalize(self.quat_wb), t)
 
 
 def _half_angles(q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
     """Half rotation angle [rad] between unit quaternions (row-wise, sign-insensitive)."""
     return np.arccos(np.clip(np.abs(np.sum(q0 * q1, axis=1)), 0.0, 1.0))
-
-
-def _slerp(q0: np.ndarray, q1: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Row-wise spherical interpolation of unit quaternions along the shorter arc."""
-    q1 = np.where((np.sum(q0 * q1, axis=1) < 0)[:, None], -q1, q1)
-    h = _half_angles(q0, q1)
-    small = h < 1e-9
-    sin_h = np.where(small, 1.0, np.sin(h))
-    w0 = np.where(small, 1.0 - u, np.sin((1.0 - u) * h) / sin_h)
-    w1 = np.where(small, u, np.sin(u * h) / sin_h)
-    return quat_normalize(w0[:, None] * q0 + w1[:, None] * q1)
 
 
 def hover_spin(height_m: float, spin_rate_radps: float, duration_s: float, *,
