@@ -9,20 +9,25 @@ recovery is not a replay of the same runs.
 import json
 import math
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from spinid.cli import main
 from spinid.design.calibration import (
     FIXED,
+    LAW_TOLERANCE,
     LOG_SD,
+    Evaluator,
     MeasuredRow,
     Parameter,
     RunSettings,
     SearchSpace,
     calibrate,
     data_loss,
+    measured_law,
     measured_rows,
+    mechanism_torque,
     predict_row,
     refit_law,
 )
@@ -31,6 +36,7 @@ from spinid.design.plan import SweepPlan
 from spinid.design.sweep import run_sweep
 from spinid.errors import DesignError
 from spinid.model.airframe import load_airframe
+from spinid.model.allocation import residual_yaw_torque
 from spinid.model.yaw_damping import YawDampingLaw
 from spinid.sim.uncertainty import load_profile, save_profile
 
@@ -67,12 +73,12 @@ def test_calibration_recovers_a_known_lever_arm_from_simulated_rows(synthetic):
     assert res.profile.lever_arm_compensated is False
     at_zero = next(e for e in res.history if e.point["imu_lever_arm_x_m"] == 0.0)
     assert res.best.data_loss < at_zero.data_loss
-    # the re-fitted law moves the hovers towards the measured (synthetic) rates; one re-fit
-    # step leaves ~10 % where the lever arm shifts the spin by ~40 % (its torque grows with
-    # the spin, the re-fit holds it at the first hover's value)
+    # the law iterated to its fixed point holds the measured (synthetic) hover rates although
+    # the lever arm's yaw torque grows with the spin: within the iteration's tolerance plus
+    # the seed-to-seed spread of a 12 s hover mean
     for r in rows:
         sim = res.best.simulated[r.prototype]["omega_z_mean_radps"]
-        assert sim == pytest.approx(r.values["omega_z_mean_radps"], rel=0.15)
+        assert sim == pytest.approx(r.values["omega_z_mean_radps"], rel=0.05)
     prov = res.profile.provenance
     assert prov["prototypes"] == ["I", "II"] and "in-sample" in prov["calibrated_against"]
     assert set(prov["targets"]) == {"I", "II"}
@@ -133,16 +139,58 @@ def test_sweep_labels_every_calibration_row_in_sample(tmp_path):
 def test_loss_and_law_refit():
     row = MeasuredRow("II", load_airframe("II"), {"e_rmse_5_m": 0.151, "u95_5": 0.834,
                                                   "omega_z_mean_radps": 8.2})
-    assert data_loss({"II": {"e_rmse_5_m": 0.151, "u95_5": 0.834}}, [row]) == 0.0
-    doubled = data_loss({"II": {"e_rmse_5_m": 0.302, "u95_5": 0.834}}, [row])
+    hit = {"e_rmse_5_m": 0.151, "u95_5": 0.834, "omega_z_mean_radps": 8.2}
+    assert data_loss({"II": hit}, [row]) == 0.0
+    doubled = data_loss({"II": {**hit, "e_rmse_5_m": 0.302}}, [row])
     assert doubled == pytest.approx((math.log(2) / LOG_SD) ** 2)
-    assert data_loss({"II": {"e_rmse_5_m": float("nan"), "u95_5": 0.8}}, [row]) == math.inf
+    # the hover rate is in the loss: a hover settling at half the measured rate costs as much
+    halved = data_loss({"II": {**hit, "omega_z_mean_radps": 4.1}}, [row])
+    assert halved == pytest.approx(doubled)
+    assert data_loss({"II": {**hit, "e_rmse_5_m": float("nan")}}, [row]) == math.inf
     law = YawDampingLaw("linear", b_n_m_s=4e-3)
     # a hover that settled 20 % fast under `law` carries an extra yaw torque D(1.2 W) - tau_res;
     # the re-fitted law balances eq. (3) plus that torque at the measured rate W
-    new = refit_law(law, [row], [1.2 * 8.2])
+    tau = residual_yaw_torque(row.airframe)
+    new = refit_law("linear", [row], [[(1.2 * 8.2, law.torque(1.2 * 8.2) - tau)]])
     assert new.kind == "linear"
     assert new.torque(8.2) == pytest.approx(law.torque(1.2 * 8.2), rel=1e-9)
+    # two samples: the secant through them (exact for a torque linear in the rate)
+    samples = [(6.0, 1e-3 + 2e-4 * 6.0), (12.0, 1e-3 + 2e-4 * 12.0)]
+    assert mechanism_torque(samples, 8.2) == pytest.approx(1e-3 + 2e-4 * 8.2, rel=1e-12)
+    assert mechanism_torque(samples[:1], 8.2) == samples[0][1]
+
+
+def test_yaw_law_fixed_point_holds_the_rates_where_one_step_misses():
+    """An analytic plant whose mechanism torque grows with the square of the spin
+    (``D(W) = tau_res + c W^2`` at equilibrium): the iterated re-fit settles every row within
+    the tolerance, the first re-fit (the former one-step law) does not."""
+    rows = measured_rows(["I", "II", "III"])
+    tau = np.array([residual_yaw_torque(r.airframe) for r in rows])
+    measured = np.array([r.values["omega_z_mean_radps"] for r in rows])
+    c = 6e-5                                                # N m s^2
+
+    def settle(law):
+        # b W = tau + c W^2, the stable (smaller) root; none: the spin runs away (30 rad/s)
+        b, disc = law.b_n_m_s, law.b_n_m_s ** 2 - 4 * c * tau
+        return np.where(disc > 0, (b - np.sqrt(np.maximum(disc, 0.0))) / (2 * c), 30.0)
+
+    ev = Evaluator(rows, SearchSpace((), KNOWN), RunSettings(), runner=None)
+    flown = []
+
+    def hover_rates(points, laws):
+        flown.extend(laws.values())
+        return {i: settle(law) for i, law in laws.items()}
+
+    ev._hover_rates = hover_rates
+    law = ev.refit([{}])[0]
+    assert law == flown[-1] and 2 < len(flown) <= 5
+    # the fixed point of a one-parameter law over three rows is its least-squares compromise:
+    # the miss left is the law's own (the bare law's, with no mechanism), not the iteration's
+    bare = measured_law(rows)
+    bare_miss = np.abs(np.log(bare.steady_rate(tau) / measured))
+    assert np.all(np.abs(np.log(settle(law) / measured)) < bare_miss + 2 * LAW_TOLERANCE)
+    one_step = np.abs(np.log(settle(flown[1]) / measured))
+    assert np.max(one_step) > np.max(bare_miss) + 0.1
 
 
 def test_bad_calibration_requests_are_one_line_errors(tmp_path, capsys):

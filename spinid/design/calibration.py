@@ -11,21 +11,30 @@ Loss (a negative log posterior up to a constant)::
     L = sum_rows sum_q ( ln(sim_q / meas_q) / LOG_SD )^2  +  sum_k ( (theta_k - mu_k) / s_k )^2
 
 over the quantities ``q`` a row has among e_RMSE at each speed, Delta f_RMS and U95 at the
-highest speed and the hover sigma(Omega_z); :data:`LOG_SD` is the stated model-error scale
-of one quantity. The second sum is the prior of each searched parameter
+highest speed and the hover mean and sigma of Omega_z; :data:`LOG_SD` is the stated
+model-error scale of one quantity. The second sum is the prior of each searched parameter
 (:class:`Parameter`: physical bounds, prior mean and spread a user can measure or look up).
 
-Yaw damping is re-fitted with the mechanisms present: the mechanisms change where a hover
-settles, so for every candidate profile the hovers are first flown with the law fitted to
-the measured rates (:mod:`spinid.model.yaw_damping`, kind chosen by leave-one-out); each
-row's extra yaw torque ``tau_x = D(Omega_sim) - tau_res`` is then added to its eq.-(3)
-torque and the law re-fitted to the measured rates, so the candidate's hovers settle near
-them. The re-fitted law travels in the profile (``[yaw_law]``).
+Yaw damping is re-fitted with the mechanisms present, to a fixed point: the mechanisms add a
+yaw torque ``tau_x(Omega)`` that changes where a hover settles, and it grows with the spin
+(the uncompensated lever arm's does), so a law re-fitted at one hover's rate misses the
+measured rate. For every candidate the hovers are flown under the current law ``D_k`` (the
+law fitted to the measured rates, :mod:`spinid.model.yaw_damping`, kind chosen by
+leave-one-out, or the incumbent's law for a neighbour); each settled rate ``Omega_k`` gives a
+sample ``tau_x(Omega_k) = D_k(Omega_k) - tau_res`` per row; ``tau_x`` at the measured rate is
+the secant through the two samples nearest to it (the one sample at first), and ``D_{k+1}``
+is fitted to ``tau_res + tau_x(Omega_meas)`` at the measured rates. Iterations stop when
+``D`` moves by less than :data:`LAW_TOLERANCE` at every measured rate (the last flown law is
+kept) or after :data:`LAW_ITERATIONS` hovers (the flown law whose hovers are nearest to the
+measured rates is kept); the residual miss is in the loss through Omega_z. The re-fitted law
+travels in the profile (``[yaw_law]``).
 
 Search: coordinate descent on the parameters of :data:`SEARCH` (each step: all neighbours
-``theta_k +- step_k`` of the incumbent, every run of every neighbour in one parallel batch;
-steps halve after each pass), at most ``max_evaluations`` profiles. Runs whose hover never
-settles or whose flight diverges make a candidate's loss infinite.
+``theta_k +- step_k`` of the incumbent, every run of every neighbour in one parallel batch,
+each neighbour's law iteration starting from the incumbent's law; steps halve after each
+pass), at most ``max_evaluations`` profiles. A run already flown (same profile, law and task)
+is reused, so the hovers of a law's last iteration are the candidate's hovers. Runs whose
+flight diverges make a candidate's loss infinite.
 
 :func:`leave_one_out` calibrates on all rows but one and predicts the held-out row.
 """
@@ -55,6 +64,11 @@ from spinid.sim.uncertainty import UncertaintyProfile
 
 #: model-error scale of one quantity in log space (a 25 % miss costs one unit)
 LOG_SD = 0.25
+#: most hovers per candidate in the yaw-law fixed-point iteration (module docstring)
+LAW_ITERATIONS = 5
+#: the iteration has converged when the law's torque at every measured rate moves by less
+#: than this (relative; about the same relative change of the hover rate)
+LAW_TOLERANCE = 0.02
 #: quantities of a leave-one-out prediction (the sweep table's columns)
 PREDICTED = ("e_rmse_2_m", "e_rmse_3_m", "e_rmse_4_m", "e_rmse_5_m", "df_rms_5_n", "u95_5",
              "omega_z_mean_radps", "omega_z_std_radps", "T_s_s")
@@ -169,10 +183,10 @@ class MeasuredRow:
 
     def targets(self) -> dict[str, float]:
         """The loss's quantities: e_RMSE per speed, Delta f_RMS and U95 at the top speed,
-        sigma(Omega_z)."""
+        the hover mean and sigma of Omega_z."""
         top = f"{max(self.speeds_mps):g}"
         keys = [f"e_rmse_{v:g}_m" for v in self.speeds_mps] + [
-            f"df_rms_{top}_n", f"u95_{top}", "omega_z_std_radps"]
+            f"df_rms_{top}_n", f"u95_{top}", "omega_z_mean_radps", "omega_z_std_radps"]
         return {k: self.values[k] for k in keys if k in self.values}
 
 
@@ -253,14 +267,33 @@ def _pairs(rows: Sequence[MeasuredRow]) -> tuple[np.ndarray, np.ndarray]:
             np.array([r.values["omega_z_mean_radps"] for r in rows]))
 
 
-def refit_law(law: YawDampingLaw, rows: Sequence[MeasuredRow],
-              omega_sim: Sequence[float]) -> YawDampingLaw:
-    """``law`` re-fitted so hovers that settled at ``omega_sim`` under it settle at the
-    measured rates: each row's extra torque ``D(Omega_sim) - tau_res`` joins its eq.-(3)
-    torque (module docstring)."""
+def mechanism_torque(samples: Sequence[tuple[float, float]], omega_target: float) -> float:
+    """The mechanisms' extra yaw torque [N m] at ``omega_target`` from ``(Omega_sim, tau_x)``
+    samples of one row: the secant through the two samples nearest to the target (the nearest
+    one alone when they are closer than 2 % of it in rate, or there is one)."""
+    near = sorted(samples, key=lambda s: abs(s[0] - omega_target))
+    (w1, t1) = near[0]
+    if len(near) < 2 or abs(near[1][0] - w1) < 0.02 * abs(omega_target):
+        return float(t1)
+    (w2, t2) = near[1]
+    return float(t1 + (t2 - t1) / (w2 - w1) * (omega_target - w1))
+
+
+def refit_law(kind: str, rows: Sequence[MeasuredRow],
+              samples: Sequence[Sequence[tuple[float, float]]]) -> YawDampingLaw:
+    """One fixed-point step: the law of ``kind`` balancing each row's eq.-(3) torque plus the
+    mechanisms' torque at its measured rate, ``tau_res + tau_x(Omega_meas) = D(Omega_meas)``;
+    ``samples[j]`` are row ``j``'s ``(Omega_sim, D_k(Omega_sim) - tau_res)`` (module
+    docstring)."""
     tau, omega = _pairs(rows)
-    extra = np.asarray(law.torque(np.asarray(omega_sim, dtype=float))) - tau
-    return fit_yaw_damping(tau + extra, omega, law.kind)
+    extra = np.array([mechanism_torque(s, w) for s, w in zip(samples, omega, strict=True)])
+    return fit_yaw_damping(tau + extra, omega, kind)
+
+
+def _moved(new: YawDampingLaw, old: YawDampingLaw, omega: np.ndarray) -> float:
+    """Largest relative change of the law's torque at the measured rates."""
+    d_old = np.asarray(old.torque(omega), dtype=float)
+    return float(np.max(np.abs(np.asarray(new.torque(omega)) / d_old - 1.0)))
 
 
 def _run(item):
@@ -276,13 +309,16 @@ def _run(item):
 
 
 class Evaluator:
-    """Simulates candidate profiles on the measured rows, every batch on one runner."""
+    """Simulates candidate profiles on the measured rows, every batch on one runner; a run
+    already flown (same profile, law, row and task) is taken from the cache."""
 
     def __init__(self, rows: Sequence[MeasuredRow], space: SearchSpace, settings: RunSettings,
                  runner: TaskRunner) -> None:
         self.rows, self.space, self.settings, self.runner = list(rows), space, settings, runner
         self.law0 = measured_law(self.rows)
         self.n_runs = 0
+        self.law_iterations: list[int] = []
+        self._cache: dict = {}
 
     def _plan(self, row: MeasuredRow, law: YawDampingLaw) -> SweepPlan:
         s = self.settings
@@ -291,8 +327,17 @@ class Evaluator:
                          flight_duration_s=s.flight_duration_s, yaw_law=law)
 
     def _batch(self, items: list, desc: str) -> dict:
-        self.n_runs += len(items)
-        return self.runner.run(_run, items, key=lambda it: (it[0], it[2].key), desc=desc).results
+        """``{(tag, run key): outcome}`` of ``items = [((i, j), profile, task)]``."""
+        def cache_key(it):
+            return (it[1], it[0][1], it[2].key)
+
+        todo = [it for it in items if cache_key(it) not in self._cache]
+        if todo:
+            self.n_runs += len(todo)
+            done = self.runner.run(_run, todo, key=lambda it: (it[0], it[2].key),
+                                   desc=desc).results
+            self._cache.update({cache_key(it): done[it[0], it[2].key] for it in todo})
+        return {(it[0], it[2].key): self._cache[cache_key(it)] for it in items}
 
     def simulate(self, profiles: Sequence[UncertaintyProfile]) -> list[dict | None]:
         """Each profile (with its law) on every row: ``{prototype: sweep-table row}`` or
@@ -314,33 +359,63 @@ class Evaluator:
             out.append(sims if len(sims) == len(self.rows) else None)
         return out
 
-    def refit(self, points: Sequence[Mapping[str, float]]) -> list[YawDampingLaw | None]:
-        """Each point's re-fitted yaw law (hovers under the measured-rate law first)."""
+    def _hover_rates(self, points: Sequence[Mapping[str, float]], laws: Mapping[int, YawDampingLaw]
+                     ) -> dict[int, np.ndarray | None]:
+        """Mean hover rate per row of each point ``i`` flown under ``laws[i]``."""
         items = []
-        for i, pt in enumerate(points):
-            prof = self.space.profile(pt, self.law0)
+        for i, law in laws.items():
+            prof = self.space.profile(points[i], law)
             for j, row in enumerate(self.rows):
-                items += [((i, j), prof, t) for t in self._plan(row, self.law0).survey_tasks()
+                items += [((i, j), prof, t) for t in self._plan(row, law).survey_tasks()
                           if t.key.task == HOVER]
         done = self._batch(items, "yaw-law hovers")
-        laws = []
-        for i in range(len(points)):
-            omega = []
-            for j in range(len(self.rows)):
-                spins = [o for (tag, _), o in done.items() if tag == (i, j)]
-                if any(o is None for o in spins):
-                    break
-                omega.append(np.mean([o.spin["omega_z_mean_radps"] for o in spins]))
-            try:
-                laws.append(refit_law(self.law0, self.rows, omega)
-                            if len(omega) == len(self.rows) else None)
-            except SpinidError:
-                laws.append(None)
-        return laws
+        out = {}
+        for i in laws:
+            spins = [[o for (tag, _), o in done.items() if tag == (i, j)]
+                     for j in range(len(self.rows))]
+            out[i] = (None if any(o is None for s in spins for o in s) else
+                      np.array([np.mean([o.spin["omega_z_mean_radps"] for o in s])
+                                for s in spins]))
+        return out
 
-    def evaluate(self, points: Sequence[Mapping[str, float]]) -> list[Evaluation]:
-        """Loss of every point (module docstring), all runs in two batches."""
-        laws = self.refit(points)
+    def refit(self, points: Sequence[Mapping[str, float]],
+              starts: Sequence[YawDampingLaw] | None = None) -> list[YawDampingLaw | None]:
+        """Each point's yaw law iterated to its fixed point (module docstring), all points'
+        hovers of one iteration in one batch; ``starts``: first laws (default: the
+        measured-rate law)."""
+        tau, measured = _pairs(self.rows)
+        laws = dict(enumerate(starts or [self.law0] * len(points)))
+        samples = {i: [[] for _ in self.rows] for i in laws}
+        flown: dict[int, list[tuple[float, YawDampingLaw]]] = {i: [] for i in laws}
+        final: dict[int, YawDampingLaw | None] = {}
+        for _ in range(LAW_ITERATIONS):
+            for i, omega in self._hover_rates(points, laws).items():
+                law = laws.pop(i)
+                if omega is None:
+                    final[i] = None
+                    continue
+                flown[i].append((float(np.sqrt(np.mean(np.log(omega / measured) ** 2))), law))
+                for j, w in enumerate(omega):
+                    samples[i][j].append((float(w), float(law.torque(w)) - float(tau[j])))
+                try:
+                    new = refit_law(law.kind, self.rows, samples[i])
+                except SpinidError:
+                    new = None
+                if new is None or _moved(new, law, measured) < LAW_TOLERANCE:
+                    final[i] = law
+                else:
+                    laws[i] = new
+            if not laws:
+                break
+        for i in laws:                       # not converged: the flown law nearest the rates
+            final[i] = min(flown[i], key=lambda f: f[0])[1]
+        self.law_iterations += [len(flown[i]) for i in sorted(flown)]
+        return [final[i] for i in range(len(points))]
+
+    def evaluate(self, points: Sequence[Mapping[str, float]],
+                 starts: Sequence[YawDampingLaw] | None = None) -> list[Evaluation]:
+        """Loss of every point (module docstring)."""
+        laws = self.refit(points, starts)
         profiles = [self.space.profile(pt, law) for pt, law in zip(points, laws, strict=True)]
         ok = [k for k, law in enumerate(laws) if law is not None]
         sims = dict(zip(ok, self.simulate([profiles[k] for k in ok]), strict=True))
@@ -388,7 +463,7 @@ class CalibrationResult:
         lines = []
         for row in self.rows:
             sim = self.best.simulated.get(row.prototype, {})
-            for q in (*row.targets(), "omega_z_mean_radps"):
+            for q in dict.fromkeys((*row.targets(), "omega_z_mean_radps")):
                 m, s = row.values.get(q, math.nan), sim.get(q, math.nan)
                 lines.append({"prototype": row.prototype, "quantity": q, "measured": m,
                               "simulated": s, "ratio": s / m if m else math.nan})
@@ -424,7 +499,7 @@ def coordinate_search(evaluator: Evaluator, max_evaluations: int = 30,
             cands = cands[:max(0, max_evaluations - len(history))]
             if not cands:
                 continue
-            evals = evaluator.evaluate(cands)
+            evals = evaluator.evaluate(cands, [best.law or evaluator.law0] * len(cands))
             history += evals
             top = min(evals, key=lambda e: e.loss)
             if top.loss < best.loss:
@@ -454,7 +529,8 @@ def calibrate(rows: Sequence[MeasuredRow], space: SearchSpace | None = None,
         "prototypes": [r.prototype for r in rows],
         "method": f"coordinate search ({len(history)} profiles, {max_passes} passes), loss = "
                   f"sum over rows and quantities of (ln(sim/measured)/{LOG_SD:g})^2 + "
-                  "sum of squared prior z-scores; yaw damping re-fitted with the mechanisms",
+                  "sum of squared prior z-scores; yaw damping re-fitted with the mechanisms "
+                  "present, iterated to a fixed point of the hover rates",
         "calibrated_against": f"measured lemniscate rows of prototype(s) {names} "
                               f"({source}); all are in-sample",
         "reference_file": str(source),
@@ -471,6 +547,7 @@ def calibrate(rows: Sequence[MeasuredRow], space: SearchSpace | None = None,
         "flight_duration_s": settings.flight_duration_s if settings.flight_duration_s
         is not None else "simulator default (ramp + one lap)",
         "yaw_law": best.law.describe(), "elapsed_s": elapsed, "runs": ev.n_runs,
+        "law_hovers_per_candidate": float(np.mean(ev.law_iterations)),
     }
     profile = dataclasses.replace(space.profile(best.point, best.law,
                                                 name=f"calibrated on prototypes {names}"),
