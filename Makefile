@@ -3,7 +3,8 @@ PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: install test test-all test-slow lint bench clean datasets dataset-files datasets-check datasets-sums reproduce
+.PHONY: install test test-all test-slow lint bench clean datasets dataset-files datasets-check datasets-sums reproduce \
+  calibrated-profile
 
 install: $(BIN)/spinid
 
@@ -66,6 +67,17 @@ HELDOUT_LOGS = $(wildcard datasets/heldout/II/*.mcap)
 BENCH_CSVS = $(wildcard datasets/bench/*.csv)
 SWEEP_ARGS ?= --alpha-range 0.40:0.90:0.05 --speeds 2,3,4,5 --uncertainty calibrated --jobs 2 \
   --no-progress
+
+# Maintainers: re-calibrate the shipped default profile on every flown prototype of the bundled
+# table (I, II, III at once, then leave-one-out), ~15-30 min on 2 cores; `make reproduce` and
+# the default `spinid sweep-alpha` read the committed file, they never run this.
+CALIBRATED_PROFILE = spinid/data/uncertainty/prototypes_I_II_III.toml
+calibrated-profile: install
+	@mkdir -p $(REPORTS)
+	nice $(BIN)/spinid calibrate-uncertainty --prototype I,II,III --leave-one-out --jobs 2 \
+	  --no-progress --note "written by make calibrated-profile" -o $(CALIBRATED_PROFILE) \
+	  --history-csv $(REPORTS)/calibration_history.csv \
+	  --report $(REPORTS)/calibration.html
 
 reproduce: install
 	@mkdir -p $(REPORTS)

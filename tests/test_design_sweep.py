@@ -47,11 +47,15 @@ def test_table_physics_and_selection(serial):
     assert set(comp["prototype"]) == {"I", "II", "III"}
     basis = comp.set_index(["task", "prototype", "quantity"])["basis"]
     assert basis[("lemniscate", "II", "omega_z_mean_radps")] == "calibrated"
-    assert basis[("lemniscate", "I", "omega_z_mean_radps")] == "out-of-sample"
+    assert basis[("lemniscate", "I", "omega_z_mean_radps")] == "calibrated"
     assert basis[("lemniscate", "III", "e_rmse_5_m")] == "out-of-sample"
-    # the truth law is fitted to prototype II alone: its hover rate is reproduced
-    ii = lem.loc[0.65, "omega_z_mean_radps"]
-    assert ii == pytest.approx(8.20, rel=0.05)
+    # the truth law is fitted to all three measured hover rates (one parameter, linear): each
+    # hover settles within the law's own least-squares miss of its measured rate (II: 7.52
+    # against 8.20 rad/s) plus 5 %
+    law = serial.truth_spin_model.law
+    for alpha, measured in ((0.5, 11.03), (0.65, 8.20), (0.75, 4.69)):
+        own = abs(np.log(serial.truth_spin_model.predict(alpha) / measured))
+        assert abs(np.log(lem.loc[alpha, "omega_z_mean_radps"] / measured)) < own + 0.05, law
 
 
 def test_identical_results_for_1_and_2_workers(serial):
@@ -98,3 +102,22 @@ def test_default_sweep_on_a_local_dask_cluster_matches_processes(tmp_path):
     assert np.all(np.diff(lem["omega_z_mean_radps"]) < 0)
     assert np.all(np.diff(lem["u95_5"]) > 0)
     assert len(local.outcomes) == 3 + 12 + 4
+
+
+def test_one_yaw_damping_truth_for_simulate_sweep_and_datasets():
+    """Issue 11 item 6: without a profile the sweep's truth law is the one ``spinid simulate``
+    and the datasets fly (fitted to every measured hover rate); the shipped default profile
+    carries the same rates' law re-fitted with its mechanisms present, and the sweep uses it."""
+    from spinid.design.spin_model import paper_prototypes
+    from spinid.design.sweep import resolve_uncertainty, truth_yaw_model
+    from spinid.model.yaw_damping import calibrated_yaw_law
+    from spinid.sim.runner import ScenarioSpec
+    from spinid.sim.uncertainty import DEFAULT
+
+    base = load_airframe("II")
+    bare = truth_yaw_model(base, DEFAULT, "auto", paper_prototypes()).law
+    assert bare == calibrated_yaw_law().law == ScenarioSpec(base).resolved_yaw_law()
+    profile = resolve_uncertainty("calibrated")
+    assert tuple(profile.provenance["prototypes"]) == paper_prototypes()
+    assert truth_yaw_model(base, profile, "auto", paper_prototypes()).law == profile.yaw_law
+    assert profile.yaw_law.kind == bare.kind

@@ -33,7 +33,7 @@ from spinid.model.airframe import PROTOTYPE_DIR
 
 ROOT = Path(__file__).resolve().parents[1]
 DATASETS = ROOT / "datasets"
-UNCERTAINTY = ROOT / "spinid" / "data" / "uncertainty" / "prototype_II.toml"
+UNCERTAINTY = ROOT / "spinid" / "data" / "uncertainty" / "prototypes_I_II_III.toml"
 SPINID = Path(sys.executable).with_name("spinid")
 LONG = "x" * 300 + ".parquet"
 PARAMS = """[aero]

@@ -18,7 +18,7 @@ PACKAGE = Path(spinid.__file__).resolve().parent
 
 
 def test_every_runtime_data_location_is_inside_the_package():
-    for path in (PAPER_TABLE, CALIBRATION_TABLE, calibrated_profile_path("II"), PROFILE_DIR,
+    for path in (PAPER_TABLE, CALIBRATION_TABLE, calibrated_profile_path(), PROFILE_DIR,
                  SHIPPED_MSG_DIR, PROTOTYPE_DIR):
         assert path.exists(), path
         assert path.resolve().is_relative_to(PACKAGE / "data"), path
@@ -28,7 +28,9 @@ def test_every_runtime_data_location_is_inside_the_package():
 def test_shipped_tables_and_profile_load():
     assert {"II"} <= set(load_paper_table()["prototype"])
     assert len(load_calibration_table()) == 3
-    assert resolve_uncertainty("calibrated").provenance["prototype"] == "II"
+    shipped = resolve_uncertainty("calibrated").provenance
+    assert shipped["prototypes"] == ["I", "II", "III"]
+    assert [r["held_out"] for r in shipped["leave_one_out"]] == ["I", "II", "III"]
 
 
 def test_calibrate_uncertainty_requires_an_output_path(capsys):

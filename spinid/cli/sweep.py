@@ -42,9 +42,10 @@ def sweep_alpha(
                                         "e_RMSE above the best, relative."),
     u95_margin: float = typer.Option(0.05, "--u95-margin", help="margin rule: allowed U95 "
                                      "above the best, absolute."),
-    spin_calibration: str = typer.Option("II", "--spin-calibration", help="Prototype(s) of "
+    spin_calibration: str = typer.Option("all", "--spin-calibration", help="Prototype(s) of "
                                          "the paper's measured hover table the simulator's "
-                                         "yaw damping is fitted to (e.g. II, or all)."),
+                                         "yaw damping is fitted to (e.g. II, or all); a "
+                                         "profile with its own re-fitted law overrides it."),
     spin_law: str = typer.Option("auto", "--spin-law", help="Yaw-damping law of the spin-rate "
                                  "model (auto = smallest leave-one-out error)."),
     duration: float = typer.Option(None, "--duration", help="Lemniscate/gate run length [s] "
@@ -55,10 +56,11 @@ def sweep_alpha(
                                "selected alpha."),
     progress: bool = typer.Option(None, "--progress/--no-progress", help="Progress bar on "
                                   "stderr [default: when stderr is a terminal]."),
-    uncertainty: str = typer.Option("default", "--uncertainty", help="Simulator "
-                                    "uncertainty profile: default (the simulator's own "
-                                    "settings), calibrated (the shipped calibrated profile, "
-                                    "written by calibrate-uncertainty) or a profile TOML."),
+    uncertainty: str = typer.Option("calibrated", "--uncertainty", help="Simulator "
+                                    "uncertainty profile: calibrated (the shipped profile "
+                                    "calibrated on prototypes I, II, III of the bundled table, "
+                                    "in-sample, with its leave-one-out rows), default (the "
+                                    "simulator's own settings) or a profile TOML."),
 ) -> None:
     """Sweep the rear-arm parameter alpha and select it (paper Sec. VI-B, Table II)."""
     from spinid.atomic import atomic_write_bytes
@@ -181,6 +183,8 @@ def calibrate_uncertainty(
     if max_evaluations < 1 or passes < 1:
         raise DesignError("--max-evaluations and --passes must be >= 1")
     table = measured or str(PAPER_TABLE)
+    # provenance names the bundled table by its place in the package, not this machine's path
+    source = measured or f"spinid/data/reference/{PAPER_TABLE.name}"
     if prototype is None:
         df = load_measured_table(table)
         names = [str(p) for p in df[df["task"] == "lemniscate"]["prototype"]]
@@ -201,11 +205,11 @@ def calibrate_uncertainty(
     settings = cal.RunSettings(seeds, base_seed, hover_duration, duration)
     executor = ExecutorConfig(jobs=jobs, progress=progress)
     search_kw = {"max_evaluations": max_evaluations, "max_passes": passes}
-    result = cal.calibrate(rows, space, settings, executor, source=table, **search_kw)
+    result = cal.calibrate(rows, space, settings, executor, source=source, **search_kw)
     profile = result.profile
     loo = None
     if leave_one_out:
-        loo = cal.leave_one_out(rows, space, settings, executor, source=table, **search_kw)
+        loo = cal.leave_one_out(rows, space, settings, executor, source=source, **search_kw)
         profile = dataclasses.replace(profile, provenance={**profile.provenance,
                                                            "leave_one_out": loo})
     if note:

@@ -8,15 +8,18 @@
 3. Selection by the explicit rule (:mod:`spinid.design.selection`) on the lemniscate rows.
 4. The gate task at the selected alpha (parallel), added as a ``gates`` row.
 5. Comparison with the paper's measured Table II, each cell labelled with how the simulator
-   came to it: the truth yaw damping is fitted to ONE prototype's measured hover rate by
-   default (:data:`DEFAULT_CALIBRATION`), so the other prototypes' spin rates are
-   out-of-sample (:meth:`SweepResult.calibration_statement`). An uncertainty profile
-   (:mod:`spinid.sim.uncertainty`; ``default`` = the simulator's own settings, ``calibrated``
-   = :func:`calibrated_profile_path`, the shipped profile fitted to prototype II's row; or a
-   TOML written by :mod:`spinid.design.calibration`, fitted to several rows at once) applies
-   to every run; its calibration rows are labelled in-sample and its leave-one-out
-   predictions, when it carries them, are shown beside. A profile with a re-fitted
-   yaw-damping law replaces the truth law of step 5.
+   came to it (:meth:`SweepResult.calibration_statement`).
+
+One yaw-damping truth (issue 11): the truth law is fitted to EVERY measured hover rate of the
+paper's table, with whatever mechanisms the run has present. Without an uncertainty profile
+(``--uncertainty default``, ``spinid simulate``, the bundled datasets) that is
+:func:`spinid.model.yaw_damping.calibrated_yaw_law`; a calibrated profile carries the same
+rates' law re-fitted to a fixed point with its mechanisms present (``[yaw_law]``,
+:mod:`spinid.design.calibration`), which replaces it. The default profile ``calibrated``
+(:func:`calibrated_profile_path`) is the one fitted to all flown prototypes of the bundled
+table (I, II, III), so every measured row is in-sample and its leave-one-out predictions are
+shown beside as the out-of-sample figures. ``--spin-calibration`` fits the bare law to a
+subset of the rates instead (then the other rates are out-of-sample).
 """
 
 from __future__ import annotations
@@ -57,13 +60,14 @@ from spinid.sim.uncertainty import UncertaintyProfile, load_profile
 PERCEPTION_COLUMNS = ("swept_vfov_deg", "envelope_lower_deg", "envelope_upper_deg", "s_fov",
                       "refresh_period_s", "coverage_rate_sr_per_s", "t90_s")
 
-#: the paper's rows used to calibrate the truth yaw damping by default: one prototype only
-DEFAULT_CALIBRATION = ("II",)
+#: the shipped profile calibrated on every flown prototype of the bundled table
+#: (``make calibrated-profile`` writes it)
+CALIBRATED_PROFILE = "prototypes_I_II_III.toml"
 
 
-def calibrated_profile_path(prototype: str = "II") -> Path:
-    """The shipped profile calibrated on ``prototype`` (``spinid/data/uncertainty/``)."""
-    return data_path("uncertainty", f"prototype_{prototype}.toml")
+def calibrated_profile_path() -> Path:
+    """The shipped all-prototype profile (``spinid/data/uncertainty/``)."""
+    return data_path("uncertainty", CALIBRATED_PROFILE)
 
 
 def resolve_uncertainty(name: str) -> UncertaintyProfile:
@@ -270,7 +274,7 @@ def _per_alpha_columns(plan: SweepPlan, outcomes: dict[RunKey, RunOutcome],
 def run_sweep(plan: SweepPlan, rule: SelectionRule | None = None,
               executor: ExecutorConfig | None = None, gates: bool = True,
               spin_law: str = "auto",
-              calibration: tuple[str, ...] = DEFAULT_CALIBRATION,
+              calibration: tuple[str, ...] | None = None,
               uncertainty: UncertaintyProfile | None = None) -> SweepResult:
     """Run a sweep plan and select alpha.
 
@@ -286,8 +290,9 @@ def run_sweep(plan: SweepPlan, rule: SelectionRule | None = None,
         Also fly the gate task at the selected alpha.
     spin_law : str
         Yaw-damping law kind of the spin-rate models (``auto`` = smallest leave-one-out).
-    calibration : tuple of str
-        Prototypes of the paper's measured hover table the truth yaw damping is fitted to.
+    calibration : tuple of str, optional
+        Prototypes of the paper's measured hover table the truth yaw damping is fitted to
+        (default: all of them; a profile with its own law names its own).
     uncertainty : UncertaintyProfile, optional
         Simulator imperfections of every run (:mod:`spinid.sim.uncertainty`); ``None`` =
         :data:`~spinid.sim.uncertainty.DEFAULT`, the simulator's own settings.
@@ -298,11 +303,10 @@ def run_sweep(plan: SweepPlan, rule: SelectionRule | None = None,
     task_fn = run_task if uncertainty.is_default() else partial(run_task,
                                                                 uncertainty=uncertainty)
     check_spin_law(spin_law)
+    calibration = tuple(calibration or paper_prototypes())
     if uncertainty.yaw_law is not None:
         calibration = tuple(uncertainty.provenance.get("prototypes", calibration))
-        truth_model = profile_spin_model(plan.base, uncertainty, calibration)
-    else:
-        truth_model = spin_model_from_paper(plan.base, spin_law, calibration)
+    truth_model = truth_yaw_model(plan.base, uncertainty, spin_law, calibration)
     paper_model = spin_model_from_paper(plan.base, spin_law)
     plan = dataclasses.replace(plan, yaw_law=truth_model.law)
     survey_tasks = plan.survey_tasks()
@@ -338,6 +342,17 @@ def run_sweep(plan: SweepPlan, rule: SelectionRule | None = None,
     comparison = compare_with_paper(table, load_paper_table(), calibrated)
     return SweepResult(plan, table, selection, alternatives, comparison, tuple(calibration),
                        truth_model, paper_model, sim_model, outcomes, executions, uncertainty)
+
+
+def truth_yaw_model(base: Airframe, uncertainty: UncertaintyProfile, spin_law: str,
+                    calibration: tuple[str, ...]) -> SpinRateModel:
+    """The sweep's truth yaw damping (module docstring, one truth): the profile's re-fitted
+    law when it has one (``calibration``: its calibration rows), else the law of the measured
+    hover rates of ``calibration`` (all rows: :func:`spinid.model.yaw_damping.
+    calibrated_yaw_law`, the law ``spinid simulate`` and the datasets use)."""
+    if uncertainty.yaw_law is not None:
+        return profile_spin_model(base, uncertainty, calibration)
+    return spin_model_from_paper(base, spin_law, calibration)
 
 
 def profile_spin_model(base: Airframe, profile: UncertaintyProfile,
