@@ -83,13 +83,18 @@ def flights(af, truth, seeds=(1, 2), duration_s=30.0, rate_hz=200.0):
         rs = np.clip(1100.0 + smooth(rng, n, dt, 400.0, 4, (0.2, 4.0)), 450.0, 2000.0)
         ra_dot = np.gradient(rs, dt, axis=0)
         pos = af.rotor_positions_m
-        v_i = ra.rotor_air_velocity(v_b, omega, pos)
-        per = {"k_d": ra.rotor_drag_force(rs, v_i), "k_z": ra.inflow_thrust_force(rs, v_i),
-               "k_h": ra.edgewise_thrust_force(v_i)}
-        f_aero = sum(truth[c] * f.sum(1) for c, f in per.items())
-        f_aero = f_aero + truth["c_b"] * ra.body_quadratic_drag(v_b)
-        t_aero = sum(truth[c + "_m"] * ra.moment_of_forces(pos, f) for c, f in per.items())
-        t_aero = t_aero + truth["k_f"] * ra.hub_moment(rs, v_i).sum(1)
+        vb, w = ra.components(v_b), ra.components(omega)
+        f_aero = truth["c_b"] * ra.stacked(ra.body_quadratic_drag(vb))
+        t_aero = np.zeros((n, 3))
+        for i, r in enumerate(pos):                 # per rotor, from the primitives
+            v_i = ra.rotor_air_velocity(vb, w, r)
+            per = {"k_d": ra.rotor_drag_force(rs[:, i], v_i),
+                   "k_z": ra.inflow_thrust_force(rs[:, i], v_i),
+                   "k_h": ra.edgewise_thrust_force(v_i)}
+            for c, f in per.items():
+                f_aero = f_aero + truth[c] * ra.stacked(f)
+                t_aero = t_aero + truth[c + "_m"] * np.cross(r, ra.stacked(f))
+            t_aero = t_aero + truth["k_f"] * ra.stacked(ra.hub_moment(rs[:, i], v_i))
         M = np.vstack([np.ones(4), pos[:, 1], -pos[:, 0],
                        -af.rotor_spin_directions * af.torque_coefficient_m])
         terms = dyn.numeric_terms(mass_kg=af.mass_kg, inertia=af.inertia_kg_m2, allocation=M)

@@ -48,7 +48,8 @@ def simulate(
         "flies prototype II's identified coefficients).")],
     params: Annotated[str | None, typer.Option(
         "--params", help="Fitted parameter TOML (or a prototype name) whose [aero] is merged "
-        "into the airframe.")] = None,
+        "into the airframe; with an [aero_model] (fit logs --regressors rotor-aero) the truth "
+        "flies that identified model.")] = None,
     trajectory: Annotated[str, typer.Option(
         "--trajectory", help=f"One of {', '.join(TRAJECTORIES)}.")] = "lemniscate",
     speed: Annotated[float, typer.Option("--speed", help="Reference (peak) speed [m/s].")] = 2.0,
@@ -87,7 +88,14 @@ def simulate(
     from spinid.sim.runner import ScenarioSpec, run_scenario
 
     base = load_airframe(airframe, _params_path(params))
-    truth = truth_airframe(base)
+    truth, rotor_terms, model = truth_airframe(base), (), None
+    if params is not None:
+        from spinid.identify.params import read_aero_model
+        from spinid.sim.models import identified_truth
+
+        model = read_aero_model(_params_path(params))
+        if model is not None:
+            truth, rotor_terms = identified_truth(base, model.coefficients)
     log_fmt = _log_format(fmt, output) if output is not None else None
     if compress and log_fmt == "db3":
         raise SpinidError("--compress is available for mcap and bag logs, not db3")
@@ -95,7 +103,8 @@ def simulate(
         raise SpinidError(f"--disturbance-at must be a finite time >= 0 s (got {disturbance_at})")
     spec = ScenarioSpec(truth, trajectory=trajectory, speed_mps=speed, duration_s=duration,
                         seed=seed, use_indi=not no_indi,
-                        disturbances=tuple(preset(d, disturbance_at) for d in disturbance or ()))
+                        disturbances=tuple(preset(d, disturbance_at) for d in disturbance or ()),
+                        truth_rotor_aero=rotor_terms)
     result = run_scenario(spec)
     m = result.metrics
     if m["diverged"] and not keep_diverged:
@@ -113,15 +122,20 @@ def simulate(
     if as_json:
         typer.echo(json.dumps({
             "airframe": truth.name, "trajectory": trajectory, "speed_mps": speed, "seed": seed,
-            "aero": "file" if has_aero(base) else "prototype-II",
+            "aero": ("model" if model is not None else "file" if has_aero(base)
+                     else "prototype-II"),
+            "aero_model": None if model is None else model.coefficients,
             "disturbances": list(disturbance or ()), "indi": not no_indi,
             "metrics": {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                         for k, v in m.items()},
             "log": None if output is None else str(output), "format": log_fmt,
         }))
         return
-    lines = [f"airframe     {truth.name}"
-             + ("" if has_aero(base) else "  (aero: prototype-II identified coefficients)"),
+    aero_note = ("" if has_aero(base) else "  (aero: prototype-II identified coefficients)")
+    if model is not None:
+        aero_note = (f"  (aero: the {model.library.name} model of {params}: "
+                     f"{len(model.coefficients)} terms, {len(rotor_terms)} rotor-level)")
+    lines = [f"airframe     {truth.name}" + aero_note,
              f"trajectory   {trajectory}" + ("" if trajectory == "hover" else f" at {speed:g} m/s")
              + f", {m['duration_s']:.2f} s, seed {seed}"
              + ("" if not disturbance else f", disturbances {', '.join(disturbance)}")

@@ -65,7 +65,7 @@ def _cross(a, b):
 def _perp(x):
     if x.shape[-1] != 3:
         raise ValueError("perp() needs a vector")
-    return ra.in_plane(x)
+    return ra.stacked(ra.in_plane(ra.components(x)))
 
 
 FUNCTIONS: dict[str, tuple[int, Callable]] = {
@@ -174,7 +174,9 @@ class CompiledTerm:
         rs = data.require("rotor_speed", f"{self.where} (per_rotor)")
         pos = airframe.rotor_positions_m
         env.update({"varpi": rs[..., None],
-                    "vr": ra.rotor_air_velocity(data.v_body, data.omega, pos),
+                    "vr": np.stack([ra.stacked(ra.rotor_air_velocity(
+                        ra.components(data.v_body), ra.components(data.omega), r))
+                        for r in pos], axis=1),
                     "r": np.broadcast_to(pos, (n,) + pos.shape),
                     "d": np.broadcast_to(airframe.rotor_spin_directions[:, None],
                                          (n, pos.shape[0], 1))})
@@ -205,7 +207,8 @@ class CompiledTerm:
         t = (self._vector(self.torque, env, "torque", shape) if self.torque is not None
              else np.zeros(shape + (3,)))
         if self.per_rotor:
-            t = t.sum(axis=1) + ra.moment_of_forces(airframe.rotor_positions_m, f)
+            t = t.sum(axis=1) + sum(ra.stacked(ra.cross(tuple(r), ra.components(f[:, i])))
+                                    for i, r in enumerate(airframe.rotor_positions_m))
             f = f.sum(axis=1)
         return np.concatenate([f, t], axis=-1)
 

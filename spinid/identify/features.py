@@ -160,17 +160,14 @@ def thrust_terms(n_rotors: int) -> tuple[Term, ...]:
 
 def rotor_features(data: FlightData, airframe: Airframe) -> np.ndarray:
     """Features ``(n, 6, 8 + N)`` of :data:`ROTOR_FORCE_TERMS`, :data:`ROTOR_MOMENT_TERMS` and
-    :func:`thrust_terms` (equations of :mod:`spinid.model.rotor_aero`)."""
+    :func:`thrust_terms` (:func:`spinid.model.rotor_aero.rotor_level_features`, the function
+    the truth plant flies too)."""
     rs = data.require("rotor_speed", "the rotor-level regressors")
-    pos = airframe.rotor_positions_m
-    v_i = ra.rotor_air_velocity(data.v_body, data.omega, pos)
-    per_rotor = [ra.rotor_drag_force(rs, v_i), ra.inflow_thrust_force(rs, v_i),
-                 ra.edgewise_thrust_force(v_i)]
-    cols = [_force(f.sum(axis=1)) for f in per_rotor]
-    cols.append(_force(ra.body_quadratic_drag(data.v_body)))
-    cols += [_moment(ra.moment_of_forces(pos, f)) for f in per_rotor]
-    cols.append(_moment(ra.hub_moment(rs, v_i).sum(axis=1)))
-    cols += [_force(ra.rotor_thrust_force(rs[:, i])) for i in range(rs.shape[1])]
+    per_term = ra.rotor_level_features(ra.components(data.v_body), ra.components(data.omega),
+                                       list(rs.T), airframe.rotor_positions_m)
+    cols = [np.concatenate([ra.stacked(f), ra.stacked(m)], axis=-1)
+            for f, m in (per_term[t.name] for t in ROTOR_FORCE_TERMS + ROTOR_MOMENT_TERMS)]
+    cols += [_force(ra.stacked(ra.rotor_thrust_force(rs[:, i]))) for i in range(rs.shape[1])]
     return np.stack(cols, axis=-1)
 
 

@@ -2,9 +2,11 @@
 
 State layout :mod:`spinid.model.state` (``[p, q, v, omega, f]``). :func:`rhs_expr` evaluates
 :func:`spinid.model.rhs.rhs` (eqs. 5-8, 11) with the coefficients of a flat parameter vector
-(:class:`PlantParameters`, :func:`model_terms`) and the yaw-damping law of
-:mod:`spinid.model.yaw_damping` as an extra resisting yaw moment ``D(omega_z)``; wind, an
-external force/moment and rotor efficiencies enter as the model's
+(:class:`PlantParameters`, :func:`model_terms`) and two extra terms: the yaw-damping law of
+:mod:`spinid.model.yaw_damping` as a resisting yaw moment ``D(omega_z)``, and the rotor-level
+aerodynamics of :func:`spinid.model.rotor_aero.rotor_level_features` with the coefficients of
+an identified model (``spinid fit logs --regressors rotor-aero``; zero unless the truth flies
+one); wind, an external force/moment and rotor efficiencies enter as the model's
 :class:`~spinid.model.rhs.Environment`.
 
 The same function, evaluated with the *nominal* parameters, gives the controller's model
@@ -16,16 +18,19 @@ yaw row of ``tau_aero`` by the calibrated damping law (see the sign-convention n
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
 
 from spinid.errors import AirframeError
+from spinid.model import rotor_aero as ra
 from spinid.model.airframe import Airframe
 from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix
+from spinid.model.dynamics import rotor_speed_from_thrust
 from spinid.model.rhs import Environment, ModelTerms, numeric_rhs, rhs
-from spinid.model.state import YAW_RATE, Q, hover_state, state_size  # noqa: F401 - re-exported
+from spinid.model.state import YAW_RATE, Q, W, hover_state, state_size  # noqa: F401 - re-exported
 from spinid.model.state import P as P_
 from spinid.model.yaw_damping import YawDampingLaw, damping_moment
 
@@ -35,8 +40,11 @@ _PARAM_LAYOUT = (
     ("allocation", lambda n: 4 * n), ("spin_dirs", lambda n: n), ("k_t", lambda n: 1),
     ("rotor_inertia", lambda n: 1), ("tau_m", lambda n: 1), ("drag", lambda n: 9),
     ("c", lambda n: 3), ("A_v", lambda n: 9), ("B_omega", lambda n: 9), ("yaw_law", lambda n: 4),
-    ("gravity", lambda n: 1),
+    ("gravity", lambda n: 1), ("rotor_positions", lambda n: 3 * n),
+    ("rotor_aero", lambda n: len(ROTOR_AERO_TERMS) + n),
 )
+#: the rotor-level coefficients of the parameter vector (then ``dk_t_1 .. dk_t_N``)
+ROTOR_AERO_TERMS = ra.FORCE_TERMS + ra.MOMENT_TERMS
 
 
 def n_params(n_rotors: int) -> int:
@@ -59,7 +67,9 @@ class PlantParameters:
     """Numeric plant parameters (one side of the truth/nominal pair), packed by :meth:`vector`.
 
     Matrices are [row-major] numpy arrays; ``yaw_law`` is ``(a, b, k, n)`` of
-    :class:`~spinid.model.yaw_damping.YawDampingLaw` (all zero: no yaw damping).
+    :class:`~spinid.model.yaw_damping.YawDampingLaw` (all zero: no yaw damping);
+    ``rotor_positions_m`` ``(N, 3)`` the hub positions; ``rotor_aero`` the coefficients of
+    :data:`ROTOR_AERO_TERMS` and ``dk_t_1 .. dk_t_N`` (``None``: all zero).
     """
 
     mass_kg: float
@@ -74,7 +84,9 @@ class PlantParameters:
     A_v: np.ndarray
     B_omega: np.ndarray
     yaw_law: tuple[float, float, float, float]
+    rotor_positions_m: np.ndarray
     gravity: float = GRAVITY_MPS2
+    rotor_aero: np.ndarray | None = None
 
     @property
     def n_rotors(self) -> int:
@@ -92,6 +104,9 @@ class PlantParameters:
             np.asarray(self.drag_over_mass, dtype=float).ravel("F"), self.c,
             np.asarray(self.A_v, dtype=float).ravel("F"),
             np.asarray(self.B_omega, dtype=float).ravel("F"), self.yaw_law, [self.gravity],
+            np.asarray(self.rotor_positions_m, dtype=float).ravel("F"),
+            np.zeros(len(ROTOR_AERO_TERMS) + self.n_rotors) if self.rotor_aero is None
+            else self.rotor_aero,
         ]
         vec = np.concatenate([np.asarray(p, dtype=float).ravel() for p in parts])
         assert vec.size == n_params(self.n_rotors)
@@ -120,13 +135,29 @@ def model_parameters(af: Airframe, yaw_law: YawDampingLaw | None = None) -> Plan
         tau_m_s=af.motor_time_constant_s, drag_over_mass=af.aero.drag_or_zero(),
         c=np.array(c, dtype=float), A_v=np.array(A_v, dtype=float),
         B_omega=np.array(B_omega, dtype=float), yaw_law=_law_tuple(yaw_law),
+        rotor_positions_m=np.asarray(af.rotor_positions_m, dtype=float),
     )
 
 
-def truth_parameters(af: Airframe, yaw_law: YawDampingLaw) -> PlantParameters:
+def rotor_aero_vector(coefficients: Mapping[str, float], n_rotors: int) -> np.ndarray:
+    """The ``rotor_aero`` block of the parameter vector from named coefficients
+    (:data:`ROTOR_AERO_TERMS`, ``dk_t_i``); absent names are zero, unknown names an error."""
+    names = (*ROTOR_AERO_TERMS, *(f"dk_t_{i + 1}" for i in range(n_rotors)))
+    unknown = set(coefficients) - set(names)
+    if unknown:
+        raise AirframeError(f"rotor-level terms {', '.join(sorted(unknown))} cannot be flown "
+                            f"by the truth plant (it has {', '.join(names)})")
+    return np.array([float(coefficients.get(k, 0.0)) for k in names])
+
+
+def truth_parameters(af: Airframe, yaw_law: YawDampingLaw,
+                     rotor_aero: Mapping[str, float] | None = None) -> PlantParameters:
     """Truth parameters: ``af`` with the yaw row of ``tau_aero`` (``c_z``, ``A_v[z, :]``,
-    ``B_omega[z, :]``) replaced by the calibrated damping law ``D(omega_z)``."""
+    ``B_omega[z, :]``) replaced by the calibrated damping law ``D(omega_z)``, plus the
+    rotor-level terms ``rotor_aero`` (named coefficients, :func:`rotor_aero_vector`)."""
     p = model_parameters(af, yaw_law)
+    if rotor_aero:
+        p = replace(p, rotor_aero=rotor_aero_vector(rotor_aero, af.n_rotors))
     p.c[2] = 0.0
     p.A_v[2, :] = 0.0
     p.B_omega[2, :] = 0.0
@@ -138,7 +169,7 @@ def truth_parameters(af: Airframe, yaw_law: YawDampingLaw) -> PlantParameters:
 
 def _unpack(p: ca.SX, n: int) -> dict[str, ca.SX]:
     shapes = {"inertia": (3, 3), "inertia_inv": (3, 3), "allocation": (4, n), "drag": (3, 3),
-              "A_v": (3, 3), "B_omega": (3, 3)}
+              "A_v": (3, 3), "B_omega": (3, 3), "rotor_positions": (n, 3)}
     out = {}
     for name, _ in _PARAM_LAYOUT:
         block = p[param_slice(name, n)]
@@ -154,12 +185,31 @@ def model_terms(p: ca.SX, n: int) -> ModelTerms:
     def yaw_damping(x_rigid, f, v_b, terms):
         return None, ca.vertcat(0, 0, damping_moment(x_rigid[YAW_RATE], P["yaw_law"], ca))
 
+    def rotor_aero(x_rigid, f, v_b, terms):
+        """The identified rotor-level wrench, resisted (subtracted) like the drag: minus the
+        body force over the mass and minus the moment."""
+        coef = P["rotor_aero"]
+        omega = x_rigid[W]
+        speeds = [rotor_speed_from_thrust(f[i], P["k_t"], ca) for i in range(n)]
+        positions = [[P["rotor_positions"][i, k] for k in range(3)] for i in range(n)]
+        per_term = ra.rotor_level_features(tuple(v_b[k] for k in range(3)),
+                                           tuple(omega[k] for k in range(3)), speeds, positions)
+        force, moment = ca.DM.zeros(3), ca.DM.zeros(3)
+        for j, name in enumerate(ROTOR_AERO_TERMS):
+            f_j, m_j = per_term[name]
+            force += coef[j] * ca.vertcat(*f_j)
+            moment += coef[j] * ca.vertcat(*m_j)
+        for i in range(n):
+            force += coef[len(ROTOR_AERO_TERMS) + i] * ca.vertcat(
+                *ra.rotor_thrust_force(speeds[i]))
+        return -force / P["mass"], -moment
+
     return ModelTerms(
         mass_kg=P["mass"], inertia=P["inertia"], inertia_inv=P["inertia_inv"],
         allocation=P["allocation"], spin_directions=P["spin_dirs"], k_t=P["k_t"],
         rotor_inertia=P["rotor_inertia"], tau_m_s=P["tau_m"], drag_over_mass=P["drag"],
         c=P["c"], A_v=P["A_v"], B_omega=P["B_omega"], gravity=P["gravity"],
-        extra=(yaw_damping,))
+        extra=(yaw_damping, rotor_aero))
 
 
 def rhs_expr(x: ca.SX, u: ca.SX, wind_w: ca.SX, force_w: ca.SX, moment_b: ca.SX, eff: ca.SX,

@@ -110,6 +110,10 @@ class ScenarioSpec:
     command_delay_s : NMPC -> flight-controller command delay [s], a multiple of the NMPC
         period: the flight controller's INDI receives (and logs) the command and the state
         it was computed from this much later; until the first arrives it holds hover thrust.
+    truth_rotor_aero : ``(name, coefficient)`` pairs of rotor-level terms the truth plant flies
+        besides ``airframe.aero`` (:func:`spinid.sim.plant.rotor_aero_vector`: ``k_d, k_z,
+        k_h, c_b, k_d_m, k_z_m, k_h_m, k_f, dk_t_i``), e.g. a model identified from real flights
+        by ``spinid fit logs --regressors rotor-aero``; the controller does not know them.
     """
 
     airframe: Airframe
@@ -132,6 +136,7 @@ class ScenarioSpec:
     imu_lever_arm_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     lever_arm_compensated: bool = True
     command_delay_s: float = 0.0
+    truth_rotor_aero: tuple[tuple[str, float], ...] = ()
 
     def resolved_yaw_law(self) -> YawDampingLaw:
         """The truth's yaw damping law."""
@@ -245,8 +250,9 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
     tout = np.zeros((n_ticks, max(s.stop for s in lo.values())))
 
     p_ctrl = control_parameters(nominal, spec.indi, rates.indi_hz, spec.use_indi)
-    loop = InnerLoop(n, rates, truth_parameters(truth_af, law).vector(),
-                     model_parameters(nominal).vector(), p_ctrl, tin, tout)
+    p_truth = truth_parameters(truth_af, law, dict(spec.truth_rotor_aero))
+    loop = InnerLoop(n, rates, p_truth.vector(), model_parameters(nominal).vector(), p_ctrl, tin,
+                     tout)
     f0 = hover_thrusts(truth_af)
     spin0 = (passive_rate(truth_af, law) if spec.initial_spin_radps is None
              else float(spec.initial_spin_radps))
