@@ -88,3 +88,32 @@ def test_simulate_flies_the_aero_model_of_a_params_file(tmp_path, capsys):
                  "--params", str(bad)]) == 2
     err = capsys.readouterr().err
     assert "k_q" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_closed_loop_flights_of_a_rotor_drag_truth_identify_its_equivalent_lumped_drag(
+        tmp_path):
+    """Closed-loop lemniscates of a truth with rotor drag k_d, fitted with the paper's model:
+    near hover the rotor speeds hardly change, so k_d sum_i varpi_i v_perp is a linear drag
+    and the fitted D/m (x, y) is the truth's D/m + k_d sum_i varpi_i,hover / m, within 3 %
+    (the speeds vary by a few per cent along the lemniscate)."""
+    from spinid.identify.pipeline import FitOptions, fit_logs
+    from spinid.logs import read_log
+    from spinid.sim.logwriter import write_log
+    from spinid.sim.runner import ScenarioSpec, run_scenario
+
+    af = truth_airframe(load_airframe("II"))
+    k_d = 3e-4
+    tables = []
+    for i, speed in enumerate((3.0, 5.0)):
+        result = run_scenario(ScenarioSpec(af, "lemniscate", speed, duration_s=14.0,
+                                           seed=40 + i, truth_rotor_aero=(("k_d", k_d),)))
+        assert not result.metrics["diverged"]
+        write_log(result, tmp_path / f"l{i}.mcap")
+        tables.append(read_log(tmp_path / f"l{i}.mcap"))
+    report = fit_logs(tables, af, FitOptions())
+    fitted = np.diag(report.drag.value)[:2]
+    hover_speeds = np.sqrt(hover_thrusts(af) / af.thrust_coefficient_n_s2)
+    expected = np.diag(af.aero.drag_over_mass)[:2] + k_d * hover_speeds.sum() / af.mass_kg
+    np.testing.assert_allclose(fitted, expected, rtol=0.03)
+    assert np.all(fitted > 4 * np.diag(af.aero.drag_over_mass)[:2])   # k_d dominates

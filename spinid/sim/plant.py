@@ -28,8 +28,7 @@ from spinid.errors import AirframeError
 from spinid.model import rotor_aero as ra
 from spinid.model.airframe import Airframe
 from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix
-from spinid.model.dynamics import rotor_speed_from_thrust
-from spinid.model.rhs import Environment, ModelTerms, numeric_rhs, rhs
+from spinid.model.rhs import Environment, ModelTerms, numeric_rhs, rhs, rotor_speed_from_thrust
 from spinid.model.state import YAW_RATE, Q, W, hover_state, state_size  # noqa: F401 - re-exported
 from spinid.model.state import P as P_
 from spinid.model.yaw_damping import YawDampingLaw, damping_moment
