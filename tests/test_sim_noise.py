@@ -7,7 +7,8 @@ import pytest
 from scipy.signal import butter, lfilter
 
 from spinid.sim.indi import filter_coefficients
-from spinid.sim.noise import ar1, gauss_markov
+from spinid.model.recursion import ar1
+from spinid.sim.noise import gauss_markov
 
 
 def test_ar1_equals_scipy_lfilter_recursion_with_and_without_start():
@@ -42,3 +43,17 @@ def test_indi_butterworth_coefficients_equal_scipy_design(cutoff_hz):
     b, a = butter(2, cutoff_hz, fs=500.0)
     np.testing.assert_allclose(filter_coefficients(cutoff_hz, 500.0), [*b, *a[1:]],
                                rtol=1e-12, atol=1e-14)
+
+
+def test_motor_lag_filter_equals_the_zero_order_hold_recursion():
+    """Eq. (11) discretised: f[k+1] = a f[k] + (1 - a) u[k], f[0] = f0 (scipy lfilter as the
+    reference recursion)."""
+    from spinid.model.rhs import motor_lag_filter
+
+    rng = np.random.default_rng(5)
+    u, f0, tau, dt = rng.uniform(1.0, 4.0, (400, 3)), np.array([2.0, 2.5, 3.0]), 0.02, 0.002
+    a = math.exp(-dt / tau)
+    want = lfilter([0.0, 1.0 - a], [1.0, -a], u, axis=0, zi=f0[None, :])[0]
+    np.testing.assert_allclose(motor_lag_filter(u, f0, tau, dt), want, rtol=1e-13, atol=1e-13)
+    np.testing.assert_array_equal(motor_lag_filter(u[:1], f0, tau, dt), f0[None, :])
+    assert motor_lag_filter(u[:0], f0, tau, dt).shape == (0, 3)

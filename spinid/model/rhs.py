@@ -34,10 +34,10 @@ from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
-from scipy.signal import lfilter
 
 from spinid.model import state as S
 from spinid.model.backend import CASADI, rotmat  # noqa: F401 - rotmat re-exported
+from spinid.model.recursion import ar1
 from spinid.model.rotations import hamilton
 
 E3 = ca.DM([0.0, 0.0, 1.0])
@@ -243,9 +243,10 @@ def motor_lag_filter(commands_n: np.ndarray, thrusts0_n: np.ndarray, tau_m_s: fl
     thrusts0_n``."""
     a = motor_lag_response(1.0, 0.0, dt_s, tau_m_s, np)[0]          # d f[k+1] / d f[k]
     b = motor_lag_response(0.0, 1.0, dt_s, tau_m_s, np)[0]          # d f[k+1] / d u[k]
-    # y[k] = a y[k-1] + b u[k-1]; lfilter state chosen so that y[0] = f0
-    zi = np.asarray(thrusts0_n, dtype=float)[None, :]
-    return lfilter([0.0, b], [1.0, -a], commands_n, axis=0, zi=zi)[0]
+    # y[k] = a y[k-1] + b u[k-1] for k >= 1, y[0] = f0
+    f0 = np.asarray(thrusts0_n, dtype=float)[None, :]
+    commands_n = np.asarray(commands_n, dtype=float)
+    return np.concatenate([f0, ar1(b * commands_n[:-1], a, f0)])[: len(commands_n)]
 
 
 def rhs(x, u, terms: ModelTerms, n_rotors: int, env: Environment = NO_ENVIRONMENT):

@@ -6,10 +6,8 @@ A first-order Gauss-Markov process of standard deviation :math:`\\sigma` and cor
 .. math:: y_k = \\varphi\\, y_{k-1} + w_k, \\qquad \\varphi = e^{-\\Delta t/\\tau},\\quad
           w_k \\sim \\mathcal N(0, \\sigma^2 (1 - \\varphi^2)),
 
-stationary when :math:`y_{-1} \\sim \\mathcal N(0, \\sigma^2)`. The recursion is the
-lower-bidiagonal system :math:`(I - \\varphi S)\\, y = w + \\varphi y_{-1} e_0` (:math:`S` the
-shift), solved for all columns at once by LAPACK's banded solver in :math:`O(n)`: the same
-floating-point operations as the recursion, without a Python loop.
+stationary when :math:`y_{-1} \\sim \\mathcal N(0, \\sigma^2)`, evaluated by
+:func:`spinid.model.recursion.ar1`.
 """
 
 from __future__ import annotations
@@ -18,20 +16,7 @@ import math
 
 import numpy as np
 
-
-def ar1(drive: np.ndarray, phi: float, start: np.ndarray | None = None) -> np.ndarray:
-    """``y_k = phi * y_{k-1} + drive_k`` along axis 0, ``y_{-1} = start`` (zero if None)."""
-    from scipy.linalg import solve_banded
-
-    drive = np.asarray(drive, dtype=float)
-    if drive.shape[0] == 0:
-        return drive.copy()
-    rhs = drive.copy()
-    if start is not None:
-        rhs[0] += phi * np.asarray(start, dtype=float).reshape(rhs.shape[1:])
-    bands = np.ones((2, rhs.shape[0]))
-    bands[1, :-1] = -phi
-    return solve_banded((1, 0), bands, rhs, check_finite=False)
+from spinid.model.recursion import ar1
 
 
 def gauss_markov(rng: np.random.Generator, n: int, dims: int, sigma: float, tau_s: float,
