@@ -13,9 +13,10 @@ Printed, all measured in this run (compiled libraries are built by a warm-up fli
   in casadi's virtual machine (not compiled);
 * baseline 3, a plain Python RK4 loop of the same plant at 1 kHz calling the model's
   right-hand side from numpy once per stage (extrapolated from ``--numpy-seconds``);
-* writing the flight as a ROS 2 mcap (messages per second; target >= 200 k msg/s), against
-  baseline 4: the same serialised messages written one at a time by a bare rosbags
-  ``rosbag2.Writer`` loop (storage plugin mcap), measured here.
+* writing the flight as a ROS 2 mcap (``write_log``: CDR encoding + file; messages per second,
+  best of 3; target >= 200 k msg/s), against baseline 4: the same serialised messages
+  written one at a time by a bare rosbags ``rosbag2.Writer`` loop (storage plugin mcap, best
+  of 3; the encoding is not timed there), measured here.
 """
 
 from __future__ import annotations
@@ -147,19 +148,25 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench.mcap"
         n_msgs = sum(len(s) for s in result.streams.values())
-        start = time.perf_counter()
-        write_log(result, path)
-        t_w = time.perf_counter() - start
-        start = time.perf_counter()
-        write_log(result, Path(tmp) / "bench_zstd.mcap", compress=True)
-        t_z = time.perf_counter() - start
-        t_r = rosbags_loop(result, Path(tmp) / "rosbags")
+        t_w = best_of(3, lambda: write_log(result, path))
+        t_z = best_of(3, lambda: write_log(result, Path(tmp) / "bench_zstd.mcap", compress=True))
+        t_r = min(rosbags_loop(result, Path(tmp) / f"rosbags{k}") for k in range(3))
         print(f"\n== log: {n_msgs} messages to ROS 2 mcap in {t_w:.3f} s "
               f"({n_msgs / t_w / 1e3:.0f} k msg/s, target >= 200 k; "
               f"{path.stat().st_size / 1e6:.1f} MB); zstd chunks {t_z:.3f} s "
               f"({n_msgs / t_z / 1e3:.0f} k msg/s)")
         print(f"4. bare rosbags rosbag2.Writer loop (mcap), same bytes: {t_r:.3f} s "
               f"({n_msgs / t_r / 1e3:.0f} k msg/s) -> ours {t_r / t_w:.1f}x faster")
+
+
+def best_of(k: int, run) -> float:
+    """Best wall time [s] of ``k`` calls of ``run`` (the first pays one-off costs)."""
+    times = []
+    for _ in range(k):
+        start = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - start)
+    return min(times)
 
 
 def rosbags_loop(result, path: Path) -> float:
