@@ -87,15 +87,17 @@ def simulate(
     from spinid.sim.models import has_aero, truth_airframe
     from spinid.sim.runner import ScenarioSpec, run_scenario
 
-    base = load_airframe(airframe, _params_path(params))
+    params_path = _params_path(params)
+    base = load_airframe(airframe, params_path)
     truth, rotor_terms, model = truth_airframe(base), (), None
-    if params is not None:
+    if params_path is not None:
+        from spinid.identify.features import split_paper_terms
         from spinid.identify.params import read_aero_model
-        from spinid.sim.models import identified_truth
 
-        model = read_aero_model(_params_path(params))
-        if model is not None:
-            truth, rotor_terms = identified_truth(base, model.coefficients)
+        model = read_aero_model(params_path)
+        if model is not None:       # the truth flies the identified model (paper + rotor terms)
+            aero, others = split_paper_terms(model.coefficients)
+            truth, rotor_terms = base.with_aero(aero), tuple(others.items())
     log_fmt = _log_format(fmt, output) if output is not None else None
     if compress and log_fmt == "db3":
         raise SpinidError("--compress is available for mcap and bag logs, not db3")

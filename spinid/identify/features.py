@@ -37,7 +37,7 @@ from spinid.errors import IdentificationError
 from spinid.identify.data import FlightData
 from spinid.identify.options import DRAG_STRUCTURES, check_choice
 from spinid.model import rotor_aero as ra
-from spinid.model.airframe import Airframe
+from spinid.model.airframe import AeroCoefficients, Airframe
 
 AXES = "xyz"
 
@@ -91,6 +91,28 @@ def _unit(n: int, k: int) -> np.ndarray:
     return e
 
 
+def _entry(group: str, i: int, j: int) -> str:
+    """Term name of entry ``(i, j)`` of a paper matrix (``D_over_m``, ``A_v``, ``B_omega``)."""
+    return f"{group}_{AXES[i]}{AXES[j]}"
+
+
+def split_paper_terms(coefficients: dict[str, float]
+                      ) -> tuple[AeroCoefficients, dict[str, float]]:
+    """A fitted model's coefficients as the paper's ``D/m, c, A_v, B_omega`` (terms of
+    :class:`PaperLibrary`; absent terms are zero, as the selection left them) and the
+    remaining, non-paper terms by name."""
+    def matrix(group):
+        return np.array([[coefficients.get(_entry(group, i, j), 0.0) for j in range(3)]
+                         for i in range(3)])
+
+    paper = set(PaperLibrary("full").names)
+    aero = AeroCoefficients(
+        drag_over_mass=matrix("D_over_m"),
+        residual_bias=np.array([coefficients.get(f"c_{a}", 0.0) for a in AXES]),
+        residual_velocity=matrix("A_v"), residual_rate=matrix("B_omega"))
+    return aero, {k: v for k, v in coefficients.items() if k not in paper}
+
+
 class PaperLibrary(FeatureLibrary):
     """``D/m`` (eq. 5) and ``c, A_v, B_omega`` (eq. 8) as wrench features.
 
@@ -110,12 +132,12 @@ class PaperLibrary(FeatureLibrary):
         return [(i, j) for i in range(3) for j in range(3)]
 
     def terms(self) -> tuple[Term, ...]:
-        out = [Term(f"D_over_m_{AXES[i]}{AXES[j]}", "1/s", "translational drag D/m, eq. (5)")
+        out = [Term(_entry("D_over_m", i, j), "1/s", "translational drag D/m, eq. (5)")
                for i, j in self._drag_pairs()]
         out += [Term(f"c_{a}", "N m", "residual bias c, eq. (8)") for a in AXES]
-        out += [Term(f"A_v_{AXES[i]}{AXES[j]}", "N s", "residual velocity coefficient A_v, "
+        out += [Term(_entry("A_v", i, j), "N s", "residual velocity coefficient A_v, "
                      "eq. (8)") for i in range(3) for j in range(3)]
-        out += [Term(f"B_omega_{AXES[i]}{AXES[j]}", "N m s", "residual rate coefficient "
+        out += [Term(_entry("B_omega", i, j), "N m s", "residual rate coefficient "
                      "B_omega, eq. (8)") for i in range(3) for j in range(3)]
         return tuple(out)
 

@@ -20,8 +20,6 @@ mismatch (:func:`nominal_airframe`) is:
 from __future__ import annotations
 
 import dataclasses
-import re
-from collections.abc import Mapping
 
 import numpy as np
 
@@ -43,35 +41,6 @@ def truth_airframe(af: Airframe, aero_source: str = "II") -> Airframe:
     """``af`` itself when it carries aero coefficients, else ``af`` with those of
     ``aero_source`` (a prototype name or airframe TOML)."""
     return af if has_aero(af) else af.with_aero(load_airframe(aero_source).aero)
-
-
-_MATRIX_TERM = re.compile(r"^(D_over_m|A_v|B_omega)_([xyz])([xyz])$")
-_BIAS_TERM = re.compile(r"^c_([xyz])$")
-
-
-def identified_truth(af: Airframe, coefficients: Mapping[str, float]
-                     ) -> tuple[Airframe, tuple[tuple[str, float], ...]]:
-    """The truth that flies an identified regressor model (the ``[aero_model]`` of a params
-    TOML, ``spinid fit logs --regressors rotor-aero``).
-
-    Its paper terms (``D_over_m_ij`` of eq. 5, ``c_i``, ``A_v_ij``, ``B_omega_ij`` of eq. 8)
-    replace ``af.aero`` entirely (terms the selection dropped are zero); the others are
-    returned as rotor-level ``(name, coefficient)`` pairs for
-    :attr:`spinid.sim.runner.ScenarioSpec.truth_rotor_aero` (checked by the plant).
-    """
-    mats = {k: np.zeros((3, 3)) for k in ("D_over_m", "A_v", "B_omega")}
-    bias = np.zeros(3)
-    rotor = []
-    for name, value in coefficients.items():
-        if (m := _MATRIX_TERM.match(name)):
-            mats[m[1]]["xyz".index(m[2]), "xyz".index(m[3])] = value
-        elif (m := _BIAS_TERM.match(name)):
-            bias["xyz".index(m[1])] = value
-        else:
-            rotor.append((name, float(value)))
-    aero = AeroCoefficients(drag_over_mass=mats["D_over_m"], residual_bias=bias,
-                            residual_velocity=mats["A_v"], residual_rate=mats["B_omega"])
-    return af.with_aero(aero), tuple(rotor)
 
 
 def passive_rate(af: Airframe, law: YawDampingLaw) -> float:
