@@ -34,7 +34,7 @@ from spinid.identify.base import Estimator
 from spinid.identify.data import SEGMENT_STRIDE, FlightData
 from spinid.identify.features import FeatureLibrary
 from spinid.identify.regression import fit_linear
-from spinid.identify.residual import matched_smoothing, omega_dot
+from spinid.identify.smoothing import matched_smoothing, omega_dot
 from spinid.logs.derivatives import Differentiator
 from spinid.model import dynamics as dyn
 from spinid.model.airframe import Airframe
@@ -159,7 +159,7 @@ class AeroModelEstimator(Estimator):
         As :func:`~spinid.identify.regression.fit_linear`.
     differentiator : Differentiator, optional
         Differentiates ``omega``; its matched smoother filters the moment rows alike
-        (:func:`~spinid.identify.residual.matched_smoothing`). ``None``: the table's
+        (:func:`~spinid.identify.smoothing.matched_smoothing`). ``None``: the table's
         ``omega_dot``, unfiltered.
     min_separability : float
         Identifiability threshold on ``1/sqrt(VIF)``.

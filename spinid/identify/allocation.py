@@ -18,11 +18,13 @@ coefficients are unknown (e.g. the NeuroBEM quadrotor):
   by Frisch-Waugh-Lovell gives the same values on the same samples.) ``G = k_t M[1:4]``, so
   the identified allocation is ``M = [1 ... 1; G / k_t]``, spin directions
   ``d_i = -sign G_zi`` and ``kappa_tau,i = |G_zi| / k_t``. When the airframe does not give
-  ``I_r`` and the log has rotor accelerations, ``I_r`` is estimated on the yaw row from the
-  spin-up term ``tau_ip,z = -I_r sum_i d_i varpi_dot_i`` (kept when positive and
-  significant).
+  ``I_r``, it is estimated from ``tau_ip`` (gyroscopic term on roll/pitch, spin-up
+  ``tau_ip,z = -I_r sum_i d_i varpi_dot_i`` on yaw; kept when positive and significant).
 
-The moment-map regressions are pre-filtered: the same zero-phase low-pass (2nd-order
+``omega_dot`` and the rotor accelerations ``varpi_dot`` come from the estimators'
+``differentiator`` (:mod:`spinid.logs.derivatives`, the fit's), and every other term of eq.
+(7) and the regressors pass through its matched smoother (:mod:`spinid.identify.smoothing`).
+The moment-map regressions are then pre-filtered: the same zero-phase low-pass (2nd-order
 Butterworth, forward-backward, ``prefilter_hz``) is applied to every regressor and to the
 response within each segment. A linear relation survives any common linear filter, while
 the differentiated-noise in ``omega_dot`` and ``varpi_dot`` (blue, mostly above a few Hz)
@@ -43,6 +45,8 @@ from spinid.identify.commands import CommandThrustModel
 from spinid.identify.data import FlightData
 from spinid.identify.options import ALLOCATIONS, check_choice
 from spinid.identify.regression import fit_linear, lowpass
+from spinid.identify.smoothing import rotor_accel, smooth_except
+from spinid.logs.derivatives import DEFAULT_DIFFERENTIATOR, Differentiator
 from spinid.model import dynamics as dyn
 from spinid.model.airframe import Airframe
 from spinid.model.allocation import allocation_matrix
@@ -203,17 +207,21 @@ class AllocationEstimator(Estimator):
         Mass and inertia are used; geometry/``k_t`` only in mode ``"thrust"`` (geometry kept).
     mode : {"thrust", "full"}
     uncertainty : {"hac", "bootstrap"}
+    differentiator : Differentiator
+        Gives ``omega_dot`` and ``varpi_dot`` of the moment map and smooths its other terms
+        (module docstring).
 
     Attributes (after fit): ``result_`` (:class:`AllocationFit`), ``fit_`` (the thrust-
     coefficient regression of the body z specific force that :meth:`predict` evaluates).
     """
 
     def __init__(self, airframe: Airframe, mode: str = "full", uncertainty: str = "hac",
-                 seed: int = 0, prefilter_hz: float = 2.0):
+                 seed: int = 0, prefilter_hz: float = 2.0,
+                 differentiator: Differentiator = DEFAULT_DIFFERENTIATOR):
         check_choice("mode", mode, ALLOCATIONS[2:])
         super().__init__(airframe)
         self.mode, self.uncertainty, self.seed = mode, uncertainty, seed
-        self.prefilter_hz = prefilter_hz
+        self.prefilter_hz, self.differentiator = prefilter_hz, differentiator
 
     def _thrust_regressors(self, data: FlightData) -> np.ndarray:
         """``[sum varpi^2 / m, -v_B,z]`` per sample (the z-force model's columns)."""
@@ -259,41 +267,41 @@ class AllocationEstimator(Estimator):
 
     def _moment_map(self, data: FlightData, ok, kt: float, kt_se: float) -> AllocationFit:
         af = self.airframe
-        J = af.inertia_kg_m2
-        wd = data.require("omega_dot", "the rotor moment map")
-        rs, ra = data.rotor_speed, data.rotor_accel
+        J, diff = af.inertia_kg_m2, self.differentiator
+        wd, ra = diff.per_segment(data.omega, data.t, data.segment), rotor_accel(data, diff)
+        rs = data.rotor_speed
         N = rs.shape[1]
-        # eq. (10) without rotors: J omega_dot + omega x J omega (tau_ip is fitted below)
+        smooth = partial(diff.per_segment, t=data.t, segment=data.segment, deriv=0)
+        # eq. (10) without rotors: J omega_dot + omega x J omega (tau_ip is fitted below);
+        # all but the derivatives through the matched smoother
         tau_meas = -dyn.rotational_residual(dyn.numeric_terms(inertia=J,
                                                               allocation=np.zeros((4, N))),
                                             data.omega, wd, np.zeros_like(rs))
-        X = np.column_stack([rs**2, np.ones(data.n), data.v_body, data.omega])
-        ok = ok & np.all(np.isfinite(X), 1) & np.all(np.isfinite(tau_meas), 1)
-        if ra is not None:
-            ok &= np.all(np.isfinite(ra), 1)
-        data, X, tau_meas = data.subset(ok), X[ok], tau_meas[ok]
-        rs, ra = data.rotor_speed, data.rotor_accel
+        tau_meas = smooth_except(tau_meas, wd @ J.T, data, diff)
+        X = smooth(np.column_stack([rs**2, np.ones(data.n), data.v_body, data.omega]))
+        # tau_ip per unit I_r of each rotor turning CCW: smoothed gyroscopic + spin-up parts
+        unit = [AllocationModel(1.0, np.zeros((4, N)), np.eye(N)[i], 1.0, "") for i in range(N)]
+        per_rotor = np.stack([smooth(m.tau_ip(data.omega, rs, np.zeros_like(rs)))
+                              + m.tau_ip(np.zeros_like(data.omega), rs, ra) for m in unit])
+        ok = ok & np.all(np.isfinite(X), 1) & np.all(np.isfinite(tau_meas), 1) \
+            & np.all(np.isfinite(ra), 1) & np.all(np.isfinite(per_rotor), (0, 2))
+        data, X, tau_meas, ra, per_rotor = (data.subset(ok), X[ok], tau_meas[ok], ra[ok],
+                                            per_rotor[:, ok])
         lp = partial(lowpass, data=data, cutoff_hz=self.prefilter_hz)
         X, tau_meas = lp(X), lp(tau_meas)
-        ir, ir_se = af.rotor_inertia_kg_m2, None
         kw = dict(uncertainty=self.uncertainty, seed=self.seed)
-        if ra is not None:
-            # yaw row with per-rotor spin-up regressors h_i varpi_dot_i, h_i = -I_r d_i:
-            # the drag-torque signs G_zi = -d_i kappa k_t give the spin directions
-            yaw = fit_linear(np.column_stack([X, lp(ra)]), tau_meas[:, 2],
-                             segments=data.segment, **kw)
-            dirs = -np.sign(yaw.coef[:N, 0])
-            dirs[dirs == 0] = 1.0
-            if ir is None:
-                ir, ir_se = self._rotor_inertia(data, X, tau_meas, dirs, lp)
-        else:
-            first = fit_linear(X, tau_meas[:, 2], segments=data.segment, **kw)
-            dirs = -np.sign(first.coef[:N, 0])
-            dirs[dirs == 0] = 1.0
+        # yaw row with per-rotor spin-up regressors h_i varpi_dot_i, h_i = -I_r d_i:
+        # the drag-torque signs G_zi = -d_i kappa k_t give the spin directions
+        yaw = fit_linear(np.column_stack([X, lp(ra)]), tau_meas[:, 2], segments=data.segment,
+                         **kw)
+        dirs = -np.sign(yaw.coef[:N, 0])
+        dirs[dirs == 0] = 1.0
+        per_unit = lp(np.tensordot(dirs, per_rotor, axes=1))
+        ir, ir_se = af.rotor_inertia_kg_m2, None
+        if ir is None:
+            ir, ir_se = self._rotor_inertia(data, X, tau_meas, per_unit)
         # tau_ip needs I_r and d only (not M), so remove it before fitting G
-        tau_ip = AllocationModel(kt, np.zeros((4, N)), dirs, ir, "identified").tau_ip(
-            data.omega, rs, ra)
-        y = tau_meas - lp(tau_ip)
+        y = tau_meas - (0.0 if ir is None else ir) * per_unit
         fit = fit_linear(X, y, segments=data.segment, **kw)
         G, G_se = fit.coef[:N].T, fit.stderr[:N].T
         model = AllocationModel(kt, np.vstack([np.ones(N), G / kt]), dirs, ir, "identified")
@@ -303,15 +311,13 @@ class AllocationEstimator(Estimator):
         return AllocationFit(model, kt_se, G, G_se, positions, np.abs(G[2]) / kt, ir_se,
                              fit.uncertainty, r2)
 
-    def _rotor_inertia(self, data: FlightData, X, tau_meas, dirs, lp) -> tuple[float | None,
-                                                                             float | None]:
+    def _rotor_inertia(self, data: FlightData, X, tau_meas, per_unit) -> tuple[float | None,
+                                                                              float | None]:
         """``I_r`` shared by the three rows of eq. (7): ``tau_ip = I_r s`` with ``s`` the
-        rotor-inertia moment per unit inertia (gyroscopic ``-omega x sum d varpi e3`` on
-        roll/pitch, spin-up ``-sum d varpi_dot`` on yaw), the three rows stacked, each with
-        its own ``G`` and nuisance columns (partialled out). ``None`` unless positive and
+        rotor-inertia moment per unit inertia ``per_unit`` (gyroscopic ``-omega x sum d varpi
+        e3`` on roll/pitch, spin-up ``-sum d varpi_dot`` on yaw), the three rows stacked, each
+        with its own ``G`` and nuisance columns (partialled out). ``None`` unless positive and
         significant (> 2 standard errors)."""
-        per_unit = lp(AllocationModel(1.0, np.zeros((4, dirs.size)), dirs, 1.0, "").tau_ip(
-            data.omega, data.rotor_speed, data.rotor_accel))
         # Frisch-Waugh-Lovell: partial each row's own columns X out of response and s
         proj = np.linalg.lstsq(X, np.column_stack([tau_meas, per_unit]), rcond=None)[0]
         resid = np.column_stack([tau_meas, per_unit]) - X @ proj
@@ -358,32 +364,44 @@ class TorqueCoefficientEstimator(Estimator):
     + B_omega,z omega``
 
     with the rotor thrusts ``f_i`` of ``allocation`` (rotor speeds or motor commands) and
-    the residual terms of eq. (8) as nuisance regressors, all pre-filtered like the moment
-    map (:func:`lowpass`). Kept only when positive and at least :data:`KAPPA_MIN_T` standard
-    errors from zero (in closed loop the yaw controller makes the yaw torque small).
+    the residual terms of eq. (8) as nuisance regressors; ``omega_dot`` and ``varpi_dot``
+    from ``differentiator``, the other terms through its matched smoother, then all
+    pre-filtered like the moment map (:func:`lowpass`). Kept only when positive and at least
+    :data:`KAPPA_MIN_T` standard errors from zero (in closed loop the yaw controller makes
+    the yaw torque small).
 
     Attributes (after fit): ``result_`` (:class:`TorqueCoefficientFit`), ``fit_`` (the
     regression, ``None`` with too few samples).
     """
 
     def __init__(self, airframe: Airframe, allocation: AllocationModel | None = None,
-                 uncertainty: str = "hac", seed: int = 0, prefilter_hz: float = 2.0):
+                 uncertainty: str = "hac", seed: int = 0, prefilter_hz: float = 2.0,
+                 differentiator: Differentiator = DEFAULT_DIFFERENTIATOR):
         super().__init__(airframe)
         self.allocation = allocation
         self.uncertainty, self.seed = uncertainty, seed
-        self.prefilter_hz = prefilter_hz
+        self.prefilter_hz, self.differentiator = prefilter_hz, differentiator
 
     def _alloc(self) -> AllocationModel:
         return self.allocation or AllocationModel.from_airframe(self.airframe)
 
+    def _derivative_terms(self, data: FlightData) -> np.ndarray:
+        """``(J omega_dot - tau_ip,spin-up)_z`` [N m]: the part of :meth:`target` the
+        differentiator has filtered."""
+        J, diff = self.airframe.inertia_kg_m2, self.differentiator
+        wd, ra = diff.per_segment(data.omega, data.t, data.segment), rotor_accel(data, diff)
+        spin_up = self._alloc().tau_ip(np.zeros_like(data.omega), data.rotor_speed, ra)
+        return (wd @ J.T - spin_up)[:, 2]
+
     def target(self, data) -> np.ndarray:
         """The yaw row of eq. (10) without the rotor moment, ``(J omega_dot + omega x J omega
-        - tau_ip)_z`` [N m] (n,)."""
+        - tau_ip)_z`` [N m] (n,), ``omega_dot`` and ``varpi_dot`` by the differentiator."""
         data = self._data(data)
-        wd = data.require("omega_dot", "kappa_tau from the yaw row")
+        diff = self.differentiator
+        wd = diff.per_segment(data.omega, data.t, data.segment)
         return -dyn.rotational_residual(self._alloc().terms(self.airframe), data.omega, wd,
                                         np.zeros((data.n, self.airframe.n_rotors)),
-                                        data.rotor_speed, data.rotor_accel)[:, 2]
+                                        data.rotor_speed, rotor_accel(data, diff))[:, 2]
 
     def _regressors(self, data: FlightData) -> np.ndarray:
         """``[sum_i -d_i f_i, 1, omega, v_B]`` (``v_B`` only when logged)."""
@@ -406,7 +424,10 @@ class TorqueCoefficientEstimator(Estimator):
         data = self._data(data)
         af = self.airframe
         kept = f"kappa_tau = {af.torque_coefficient_m:g} m kept from the airframe"
-        y, X = self.target(data), self._regressors(data)
+        y = smooth_except(self.target(data), self._derivative_terms(data), data,
+                          self.differentiator)
+        X = self.differentiator.per_segment(self._regressors(data), data.t, data.segment,
+                                            deriv=0)
         ok = (np.ones(data.n, bool) if mask is None else mask) & np.isfinite(y) \
             & np.all(np.isfinite(X), 1)
         self.fit_ = None

@@ -268,14 +268,16 @@ def _allocation(data: FlightData, usable: np.ndarray, airframe: Airframe,
         if mode == "airframe":
             alloc = AllocationModel.from_airframe(airframe)
         else:
-            alloc_fit = AllocationEstimator(airframe, mode, options.uncertainty,
-                                            options.seed).fit(data, usable).result_
+            alloc_fit = AllocationEstimator(airframe, mode, options.uncertainty, options.seed,
+                                            differentiator=options.differentiator
+                                            ).fit(data, usable).result_
             alloc = alloc_fit.model
             if mode == "full":
                 warns += check_identified_map(alloc_fit, airframe)
     if mode != "airframe" and mode != "full":
-        kappa = TorqueCoefficientEstimator(airframe, alloc, options.uncertainty,
-                                           options.seed).fit(data, usable).result_
+        kappa = TorqueCoefficientEstimator(airframe, alloc, options.uncertainty, options.seed,
+                                           differentiator=options.differentiator
+                                           ).fit(data, usable).result_
         notes.append(kappa.note)
         if kappa.determined:
             alloc = replace(alloc, matrix=_with_kappa(alloc.matrix, airframe, kappa.value),

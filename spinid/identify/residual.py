@@ -24,38 +24,18 @@ standard errors off).
 
 from __future__ import annotations
 
-from functools import partial
-
 import numpy as np
 
 from spinid.identify.allocation import AllocationModel
 from spinid.identify.base import Estimator, GroupEstimate
 from spinid.identify.identifiability import GroupSpec, assess_groups
 from spinid.identify.regression import fit_linear
+from spinid.identify.smoothing import matched_smoothing, omega_dot
 from spinid.logs.derivatives import Differentiator
 from spinid.model import dynamics as dyn
 from spinid.model.airframe import Airframe
 
 GROUPS = {"c": (0,), "A_v": (1, 2, 3), "B_omega": (4, 5, 6)}
-
-
-def omega_dot(data, differentiator: Differentiator | None, what: str) -> np.ndarray:
-    """``omega_dot`` [rad/s^2]: ``differentiator`` applied to ``omega`` per segment, or the
-    table's (``None``)."""
-    if differentiator is None:
-        return data.require("omega_dot", what)
-    return differentiator.per_segment(data.omega, data.t, data.segment)
-
-
-def matched_smoothing(eta_omega: np.ndarray, regressors: np.ndarray, data,
-                      differentiator: Differentiator, inertia: np.ndarray
-                      ) -> tuple[np.ndarray, np.ndarray]:
-    """``eta_omega`` of eq. (10) with every term but ``J omega_dot`` (already filtered by the
-    differentiator), and the regressors, passed through ``differentiator``'s matched
-    smoother (module docstring)."""
-    smooth = partial(differentiator.per_segment, t=data.t, segment=data.segment, deriv=0)
-    J_wd = omega_dot(data, differentiator, "") @ np.asarray(inertia).T
-    return smooth(eta_omega + J_wd) - J_wd, smooth(regressors)
 
 
 class RotationalResidualEstimator(Estimator):

@@ -147,6 +147,10 @@ class FiniteDifference(Differentiator):
         return out
 
 
+#: the default differentiator of the fit (ingest widens its window per signal)
+DEFAULT_DIFFERENTIATOR = SavitzkyGolay()
+
+
 def make_differentiator(window_s: float, polyorder: int, native_rate_hz: float
                         ) -> SavitzkyGolay:
     """The ingest differentiator of a signal: :class:`SavitzkyGolay` spanning
