@@ -7,7 +7,8 @@ them. All functions build casadi expressions (``SX`` or ``MX``), so the same equ
 evaluated inside the compiled QP builder (:mod:`spinid.sim.nmpc_codegen`) and numerically
 through :func:`spinid.sim.nmpc_codegen.reference_function`.
 
-The equations:
+The equations (eqs. (5) and (7) are the model's own functions of :mod:`spinid.model.rhs`
+evaluated backwards, not restated here):
 
 * thrust vector, eq. (5) solved for the thrust with the nominal drag:
   ``F R e3 / m = a_ref + g e3 + R (D/m) R^T v_ref``, so ``b3_ref`` is its direction and
@@ -19,9 +20,10 @@ The equations:
   the yaw rate is not a reference (yaw is left to the passive spin) but the measured spin
   rate ``omega_z`` enters the moments below;
 * roll/pitch moment that holds ``omega_dot = 0`` in eq. (7) at ``omega_ref = [omega_xy_ref,
-  omega_z]``: ``tau_xy = [tau_aero + omega x J omega - tau_ip,gyro]_xy`` with ``tau_aero`` of
-  eq. (8) at the reference body velocity ``R_ref^T v_ref`` and ``tau_ip,gyro = -omega x h_r``
-  (the spin-up part of ``tau_ip`` acts on yaw only);
+  omega_z]``: ``tau_xy = -[net_moment(tau = 0)]_xy = [tau_aero + omega x J omega -
+  tau_ip,gyro]_xy`` with ``tau_aero`` of eq. (8) at the reference body velocity
+  ``R_ref^T v_ref`` and ``tau_ip,gyro = -omega x h_r`` (the spin-up part of ``tau_ip`` acts
+  on yaw only);
 * rotor thrusts from the allocation, ``f_ref = M_Fxy^-1 [F_ref; tau_xy]`` (eq. 1 rows F,
   tau_x, tau_y; the pseudo-inverse for more than three rotors).
 """
@@ -31,12 +33,15 @@ from __future__ import annotations
 import casadi as ca
 
 from spinid.model import state as S
+from spinid.model.backend import CASADI as XP
 from spinid.model.rhs import (
     ModelTerms,
     aero_residual,
+    net_moment,
     rotmat,
-    rotor_momentum,
+    rotor_inertia_moment,
     rotor_speed_from_thrust,
+    specific_force,
 )
 
 
@@ -52,19 +57,21 @@ def model_terms(prm: dict) -> ModelTerms:
         gravity=prm["gravity_mps2"])
 
 
-def thrust_vector(acc_ref, vel_ref, rotmat, drag_over_mass, gravity):
-    """Mass-specific thrust vector ``F R e3 / m = a + g e3 + R (D/m) R^T v`` [m/s^2] (eq. 5)."""
-    return (acc_ref + ca.vertcat(0, 0, gravity)
-            + ca.mtimes(rotmat, ca.mtimes(drag_over_mass, ca.mtimes(rotmat.T, vel_ref))))
+def thrust_vector(acc_ref, vel_ref, rot, terms: ModelTerms):
+    """Mass-specific thrust vector ``F R e3 / m = a + g e3 + R (D/m) R^T v`` [m/s^2]: eq. (5)
+    solved for the thrust, the drag term being the model's
+    :func:`~spinid.model.rhs.specific_force` at zero thrust (``-(D/m) v_B``)."""
+    drag_b = specific_force(0.0, XP.rotate_t(rot, vel_ref), terms, XP)
+    return acc_ref + terms.gravity * XP.e3 - XP.rotate(rot, drag_b)
 
 
-def reference_attitude(b3, rotmat):
+def reference_attitude(b3, rot):
     """``R_ref = [x_ref, y_ref, b3]``: the thrust axis ``b3`` with the heading of ``R``.
 
     ``y_ref = b3 x x_B / |.|``, ``x_ref = y_ref x b3`` (yaw is not a reference; it is taken
     from the attitude ``R`` of the linearisation trajectory).
     """
-    y_axis = ca.cross(b3, rotmat[:, 0])
+    y_axis = ca.cross(b3, rot[:, 0])
     y_axis = y_axis / ca.norm_2(y_axis)
     return ca.horzcat(ca.cross(y_axis, b3), y_axis, b3)
 
@@ -73,19 +80,18 @@ def body_rate_xy(b3_prev, b3_next, span_s, b3, ref_rotmat):
     """Roll/pitch body rates ``(R_ref^T (b3 x b3_dot))_xy`` [rad/s], ``b3_dot`` by finite
     difference over the nodes."""
     b3_dot = (b3_next - b3_prev) / span_s
-    return ca.mtimes(ref_rotmat.T, ca.cross(b3, b3_dot))[0:2]
+    return XP.rotate_t(ref_rotmat, ca.cross(b3, b3_dot))[0:2]
 
 
 def roll_pitch_moment(omega, v_body, thrusts_n, terms: ModelTerms):
-    """Rotor moment ``tau_xy`` [N m] that gives ``omega_dot = 0`` in eq. (7) at ``omega``.
-
-    ``tau = tau_aero + omega x J omega + omega x h_r`` with ``tau_aero`` of eq. (8) and the
-    rotor momentum ``h_r`` of the thrusts ``f``; only the x, y rows are returned.
+    """Rotor moment ``tau_xy`` [N m] that gives ``omega_dot = 0`` in eq. (7) at ``omega``:
+    minus the model's :func:`~spinid.model.rhs.net_moment` without rotor moment, with
+    ``tau_aero`` of eq. (8) and the gyroscopic ``tau_ip`` of the thrusts' rotor speeds (no
+    spin-up); only the x, y rows are returned.
     """
-    tau_aero = aero_residual(v_body, omega, terms)
-    gyro = ca.cross(omega, ca.mtimes(terms.inertia, omega))
-    h_r = rotor_momentum(rotor_speed_from_thrust(thrusts_n, terms.k_t, ca), terms)
-    return (tau_aero + gyro + ca.cross(omega, h_r))[0:2]
+    speeds = rotor_speed_from_thrust(thrusts_n, terms.k_t, ca)
+    tau_ip = rotor_inertia_moment(omega, speeds, ca.DM.zeros(speeds.shape), terms, XP)
+    return -net_moment(omega, 0.0, tau_ip, aero_residual(v_body, omega, terms), terms, XP)[0:2]
 
 
 def thrust_axis(acc_ref, vel_ref, q, prm):
@@ -94,10 +100,10 @@ def thrust_axis(acc_ref, vel_ref, q, prm):
     ``q`` is the node's attitude on the linearisation trajectory (for the body-frame drag).
     Returns the 4-vector ``[b3_ref, F_ref]``.
     """
-    vec = thrust_vector(acc_ref, vel_ref, rotmat(q), prm["drag_over_mass"],
-                        prm["gravity_mps2"])
+    terms = model_terms(prm)
+    vec = thrust_vector(acc_ref, vel_ref, rotmat(q), terms)
     norm = ca.norm_2(vec)
-    return ca.vertcat(vec / norm, prm["mass_kg"] * norm)
+    return ca.vertcat(vec / norm, terms.mass_kg * norm)
 
 
 def node_reference(state, p_ref, v_ref, axis, axis_prev, axis_next, span_s, omega_z, prm):
