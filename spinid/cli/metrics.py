@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 
 from spinid.cli.guard import guarded
+from spinid.config import DEFAULT_AIRFRAME, SPIN_WINDOW_S
 from spinid.errors import SpinidError
 
 
@@ -23,7 +24,8 @@ def metrics(
     logs: Annotated[list[Path], typer.Argument(help="Flight logs of ONE prototype: tracking "
                                                "runs (lemniscate/gates) and hovers.")],
     airframe: Annotated[str, typer.Option(
-        "--airframe", help="Airframe TOML or I/II/III: alpha, tau_n, k_t and u_max.")] = "II",
+        "--airframe", help="Airframe TOML or I/II/III: alpha, tau_n, k_t and u_max."
+    )] = DEFAULT_AIRFRAME,
     prototype: Annotated[str | None, typer.Option(
         "--prototype", help="Row label in the measured table [default: I/II/III as "
         "given to --airframe, else the airframe's name].")] = None,
@@ -36,7 +38,7 @@ def metrics(
         "--metric-start", help="Start of the metric window [s since the log start] "
         "[default: after the reference's speed ramp, max(2 s, v_peak x 1 s/(m/s))].")] = None,
     spin_window: Annotated[float, typer.Option(
-        "--spin-window", help="Steady-hover window of hover logs [s].")] = 12.0,
+        "--spin-window", help="Steady-hover window of hover logs [s].")] = SPIN_WINDOW_S,
     profile: Annotated[str | None, typer.Option(
         "--profile", help="Topic profile name or .toml (default: detect).")] = None,
     topics: Annotated[Path | None, typer.Option(

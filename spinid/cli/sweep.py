@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 
 from spinid.cli.guard import guarded
+from spinid.config import DEFAULT_AIRFRAME, HOVER_DURATION_S
 from spinid.errors import DesignError
 
 
@@ -28,8 +29,8 @@ def sweep_alpha(
     seeds: int = typer.Option(1, "--seeds", help="Seeds per (alpha, speed) and hovers per "
                               "alpha."),
     jobs: int = typer.Option(None, "--jobs", help="Worker processes [default: CPU count]."),
-    airframe: str = typer.Option("II", "--airframe", help="Base tricopter TOML (or I/II/III) "
-                                 "whose alpha is varied."),
+    airframe: str = typer.Option(DEFAULT_AIRFRAME, "--airframe", help="Base tricopter TOML "
+                                 "(or I/II/III) whose alpha is varied."),
     output: str = typer.Option(None, "-o", "--output", help="Sweep table CSV to write "
                                 "(required)."),
     report: str = typer.Option(None, "--report", help="Also write an HTML report."),
@@ -50,7 +51,8 @@ def sweep_alpha(
                                  "model (auto = smallest leave-one-out error)."),
     duration: float = typer.Option(None, "--duration", help="Lemniscate/gate run length [s] "
                                    "[default: the simulator's]."),
-    hover_duration: float = typer.Option(20.0, "--hover-duration", help="Hover run length [s]."),
+    hover_duration: float = typer.Option(HOVER_DURATION_S, "--hover-duration",
+                                         help="Hover run length [s]."),
     base_seed: int = typer.Option(0, "--base-seed", help="Folded into every run's seed."),
     gates: bool = typer.Option(True, "--gates/--no-gates", help="Fly the gate task at the "
                                "selected alpha."),
@@ -139,8 +141,8 @@ def calibrate_uncertainty(
     airframe_file: Annotated[list[str] | None, typer.Option(
         "--airframe-file", metavar="P=TOML", help="Airframe file of prototype P (repeatable) "
         "[default: the bundled I/II/III file, else --airframe at the row's alpha].")] = None,
-    airframe: str = typer.Option("II", "--airframe", help="Base tricopter for rows without "
-                                 "an airframe file."),
+    airframe: str = typer.Option(DEFAULT_AIRFRAME, "--airframe", help="Base tricopter for "
+                                 "rows without an airframe file."),
     search: str = typer.Option(None, "--search", help="Comma-separated parameters to search "
                                "[default: all of spinid.design.calibration.SEARCH]."),
     fix: Annotated[list[str] | None, typer.Option(
@@ -156,7 +158,8 @@ def calibrate_uncertainty(
     base_seed: int = typer.Option(0, "--base-seed", help="Folded into every run's seed."),
     duration: float = typer.Option(None, "--duration", help="Lemniscate run length [s] "
                                    "[default: the simulator's]."),
-    hover_duration: float = typer.Option(20.0, "--hover-duration", help="Hover run length [s]."),
+    hover_duration: float = typer.Option(HOVER_DURATION_S, "--hover-duration",
+                                         help="Hover run length [s]."),
     jobs: int = typer.Option(None, "--jobs", help="Worker processes [default: CPU count]."),
     output: str = typer.Option(..., "-o", "--output", help="Profile TOML to write (the "
                                "all-prototype profile; pass it to sweep-alpha as "

@@ -51,6 +51,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from spinid.config import DEFAULT_AIRFRAME, HOVER_DURATION_S
 from spinid.design.compare import PAPER_TABLE, load_measured_table
 from spinid.design.executor import ExecutorConfig, TaskRunner
 from spinid.design.plan import HOVER, LEMNISCATE, SweepPlan
@@ -192,7 +193,7 @@ class MeasuredRow:
 
 def measured_rows(prototypes: Sequence[str], table: str | Path = PAPER_TABLE,
                   airframes: Mapping[str, str] | None = None,
-                  base: str = "II") -> list[MeasuredRow]:
+                  base: str = DEFAULT_AIRFRAME) -> list[MeasuredRow]:
     """The lemniscate rows of ``prototypes`` from a measured table (paper Table II layout).
 
     Each row is flown on ``airframes[prototype]`` (a TOML path) when given, else the bundled
@@ -233,7 +234,7 @@ class RunSettings:
 
     n_seeds: int = 1
     base_seed: int = 0
-    hover_duration_s: float = 20.0
+    hover_duration_s: float = HOVER_DURATION_S
     flight_duration_s: float | None = None
 
 

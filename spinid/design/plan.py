@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from spinid.config import HOVER_DURATION_S, SPIN_WINDOW_S
 from spinid.design.grid import airframes_for
 from spinid.errors import DesignError
 from spinid.limits import check_count
@@ -96,9 +97,9 @@ class SweepPlan:
     speeds_mps: tuple[float, ...]
     n_seeds: int = 1
     base_seed: int = 0
-    hover_duration_s: float = 20.0
+    hover_duration_s: float = HOVER_DURATION_S
     flight_duration_s: float | None = None
-    spin_window_s: float = 12.0
+    spin_window_s: float = SPIN_WINDOW_S
     yaw_law: YawDampingLaw | None = None
 
     def __post_init__(self) -> None:

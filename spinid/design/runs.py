@@ -15,11 +15,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from spinid.config import SPIN_WINDOW_S
 from spinid.design.plan import HOVER, RunOutcome, RunTask
 from spinid.errors import IdentificationError
 from spinid.identify.spin import estimate_spin_rate
 from spinid.logs import schema
-from spinid.sim.metrics import SPIN_WINDOW_S
 from spinid.sim.models import truth_airframe
 from spinid.sim.runner import ScenarioSpec, run_scenario
 from spinid.sim.trajectories import make_trajectory
@@ -50,7 +50,7 @@ def _trace(table, task: RunTask) -> dict[str, np.ndarray]:
 def _unsteady_spin(metrics: dict[str, float]) -> dict:
     """Spin figures of a hover that never settles (the estimator finds no steady window, e.g.
     a latency-driven yaw/tilt oscillation): the gyro yaw-rate mean and deviation over the
-    simulator's last 12 s (:data:`spinid.sim.metrics.SPIN_WINDOW_S`), flagged ``steady=False``.
+    simulator's last 12 s (:data:`spinid.config.SPIN_WINDOW_S`), flagged ``steady=False``.
     """
     mean, end = metrics["omega_z_mean_radps"], metrics["duration_s"]
     return {"omega_z_mean_radps": mean, "omega_z_std_radps": metrics["omega_z_std_radps"],

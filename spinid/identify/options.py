@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
+from spinid.config import SPIN_WINDOW_S
 from spinid.errors import OptionError
 from spinid.logs.derivatives import Differentiator, SavitzkyGolay
 
@@ -55,7 +56,7 @@ class FitOptions:
                           "or all.", SELECTIONS)
     #: explicit spin window [s] in the first log (``--window t0:t1``)
     window: tuple[float, float] | None = _option(None, None, "explicit spin window [s]")
-    window_s: float = _option(12.0, None, "automatic spin window length [s] (paper: 12 s)")
+    window_s: float = _option(SPIN_WINDOW_S, None, "automatic spin window length [s] (paper: 12 s)")
     min_velocity_mps: float = _option(0.2, None, "identifiability threshold, velocity groups")
     min_rate_radps: float = _option(0.1, None, "identifiability threshold, rate groups")
     seed: int = _option(0, "--seed", "Bootstrap seed.")

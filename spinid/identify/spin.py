@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from spinid.config import SPIN_WINDOW_S
 from spinid.errors import IdentificationError
 from spinid.identify.base import Estimator
 from spinid.identify.data import table_source
@@ -71,7 +72,7 @@ def _result(t: np.ndarray, wz: np.ndarray, rows: np.ndarray) -> SpinRateResult:
 
 
 def estimate_spin_rate(table: pd.DataFrame, window: tuple[float, float] | None = None,
-                       window_s: float = 12.0, *, max_speed_mps: float = 0.5,
+                       window_s: float = SPIN_WINDOW_S, *, max_speed_mps: float = 0.5,
                        max_tilt_deg: float = 10.0, min_spin_radps: float = 0.5
                        ) -> SpinRateResult:
     """``Omega_z_bar``, ``sigma`` and ``T_s`` of a canonical table.
@@ -168,7 +169,7 @@ class SpinRateEstimator(Estimator):
     """
 
     def __init__(self, airframe: Airframe | None = None,
-                 window: tuple[float, float] | None = None, window_s: float = 12.0,
+                 window: tuple[float, float] | None = None, window_s: float = SPIN_WINDOW_S,
                  **criteria):
         super().__init__(airframe)
         self.window, self.window_s, self.criteria = window, window_s, criteria

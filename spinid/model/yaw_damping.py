@@ -44,6 +44,7 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import brentq, least_squares
 
+from spinid.config import DEFAULT_AIRFRAME
 from spinid.errors import SpinidError
 from spinid.model.airframe import Airframe, load_airframe
 from spinid.model.allocation import residual_yaw_torque
@@ -245,7 +246,7 @@ def _calibrated(base: str, path: str) -> LawComparison:
     return compare_laws(*calibration_pairs(load_airframe(base), load_calibration_table(path)))
 
 
-def calibrated_yaw_law(base_airframe: str = "II",
+def calibrated_yaw_law(base_airframe: str = DEFAULT_AIRFRAME,
                        path: str | Path = CALIBRATION_TABLE) -> LawComparison:
     """The law chosen by leave-one-out error on the measured prototype rates (cached).
 

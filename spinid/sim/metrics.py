@@ -21,10 +21,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from spinid.config import SPIN_WINDOW_S
 from spinid.logs import schema
 
 RECOVERY_RADIUS_M = 0.15
-SPIN_WINDOW_S = 12.0
 
 
 def position_error(table: pd.DataFrame) -> np.ndarray:

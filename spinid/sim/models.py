@@ -23,6 +23,7 @@ import dataclasses
 
 import numpy as np
 
+from spinid.config import DEFAULT_AIRFRAME
 from spinid.model.airframe import AeroCoefficients, Airframe, load_airframe
 from spinid.model.allocation import residual_yaw_torque
 from spinid.model.yaw_damping import YawDampingLaw
@@ -37,7 +38,7 @@ def has_aero(af: Airframe) -> bool:
                                        a.residual_rate))
 
 
-def truth_airframe(af: Airframe, aero_source: str = "II") -> Airframe:
+def truth_airframe(af: Airframe, aero_source: str = DEFAULT_AIRFRAME) -> Airframe:
     """``af`` itself when it carries aero coefficients, else ``af`` with those of
     ``aero_source`` (a prototype name or airframe TOML)."""
     return af if has_aero(af) else af.with_aero(load_airframe(aero_source).aero)

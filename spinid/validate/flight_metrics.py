@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from spinid.config import SPIN_WINDOW_S
 from spinid.errors import IdentificationError, LogError, SpinidError
 from spinid.identify.spin import estimate_spin_rate
 from spinid.logs import schema
@@ -127,7 +128,8 @@ def ramp_end_s(t: np.ndarray, speed: np.ndarray) -> float:
 
 
 def log_metrics(table: pd.DataFrame, airframe: Airframe, source: str, *,
-                metric_start_s: float | None = None, spin_window_s: float = 12.0) -> LogMetrics:
+                metric_start_s: float | None = None,
+                spin_window_s: float = SPIN_WINDOW_S) -> LogMetrics:
     """The Table II quantities of one canonical flight table (module docstring).
 
     Parameters
