@@ -1,4 +1,4 @@
-"""Gauss-Markov noise: the banded AR(1) solve equals the recursion; the process has its law."""
+"""Gauss-Markov noise: the AR(1) loop and banded solve equal the recursion; the process has its law."""
 
 import math
 
@@ -20,6 +20,20 @@ def test_ar1_equals_scipy_lfilter_recursion_with_and_without_start():
     np.testing.assert_allclose(ar1(drive, phi), lfilter([1.0], [1.0, -phi], drive, axis=0),
                                rtol=1e-12, atol=1e-12)
     assert ar1(np.zeros((0, 3)), phi).shape == (0, 3)
+
+
+@pytest.mark.parametrize("shape", [(7,), (300, 3), (20_000, 2)])
+def test_ar1_loop_and_banded_solve_are_bit_identical(shape, monkeypatch):
+    """Short inputs run as a loop, long ones through LAPACK: the same numbers either way."""
+    from spinid.model import recursion
+
+    rng = np.random.default_rng(11)
+    drive, phi = rng.normal(size=shape), 0.98
+    start = rng.normal(size=(1, *shape[1:]))
+    monkeypatch.setattr(recursion, "LOOP_MAX_SAMPLES", drive.size)
+    looped = ar1(drive, phi, start)
+    monkeypatch.setattr(recursion, "LOOP_MAX_SAMPLES", 0)
+    np.testing.assert_array_equal(ar1(drive, phi, start), looped)
 
 
 def test_stationary_gauss_markov_has_its_variance_and_correlation_time():

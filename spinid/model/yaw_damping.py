@@ -42,7 +42,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy.optimize import brentq, least_squares
 
 from spinid.config import DEFAULT_AIRFRAME
 from spinid.errors import SpinidError
@@ -97,11 +96,20 @@ class YawDampingLaw:
         return out if out.ndim else float(out)
 
     def _solve(self, tau: float) -> float:
+        """``|Omega|`` with ``D(|Omega|) = |tau|``, signed like ``tau``: in closed form for the
+        module's kinds (one growing term besides the Coulomb part ``a``), by root bracketing
+        for a law with both ``b`` and ``k``."""
         if tau == 0.0:
             return 0.0
-        target, sgn = abs(tau), np.sign(tau)
+        target, sgn = abs(tau), float(np.sign(tau))
         if target <= self.a_n_m:        # Coulomb part holds the spin at rest
             return 0.0
+        excess = target - self.a_n_m
+        if self.k == 0.0:
+            return sgn * excess / self.b_n_m_s if self.b_n_m_s > 0.0 else float("nan")
+        if self.b_n_m_s == 0.0:
+            return sgn * (excess / self.k) ** (1.0 / self.n)
+        from scipy.optimize import brentq
 
         def g(m: float) -> float:
             return float(self.torque(m)) - target
@@ -180,10 +188,38 @@ def fit_yaw_damping(tau_res_n_m, omega_z_radps, kind: str = "linear") -> YawDamp
     if kind == "affine":
         A = np.column_stack([np.ones_like(mag), mag])
         return _law(kind, np.linalg.lstsq(A, t, rcond=None)[0])
+    return _law(kind, _fit_power(mag, t))
+
+
+def _fit_power(mag: np.ndarray, t: np.ndarray, max_iter: int = 100) -> np.ndarray:
+    """``(k, n)`` minimising ``sum_i (k m_i^n - t_i)^2``: Gauss-Newton from the log-log line.
+
+    Each step solves the linearised problem ``J delta = -r`` with ``J = [m^n, k m^n ln m]``
+    and is halved until the squared residual does not grow; iteration stops when the step
+    is below 1e-15 relative. Two points are interpolated exactly by the log-log line.
+    """
     slope, icpt = np.polyfit(np.log(mag), np.log(t), 1)
-    sol = least_squares(lambda th: th[0] * mag ** th[1] - t, x0=[np.exp(icpt), slope],
-                        xtol=1e-15, ftol=1e-15, gtol=1e-15)
-    return _law(kind, sol.x)
+    theta = np.array([np.exp(icpt), slope])
+
+    def resid(th: np.ndarray) -> np.ndarray:
+        return th[0] * mag ** th[1] - t
+
+    r = resid(theta)
+    for _ in range(max_iter):
+        mn = mag ** theta[1]
+        jac = np.column_stack([mn, theta[0] * mn * np.log(mag)])
+        step = np.linalg.lstsq(jac, -r, rcond=None)[0]
+        while True:
+            trial = theta + step
+            r_trial = resid(trial)
+            if r_trial @ r_trial <= r @ r or np.all(np.abs(step) <= 1e-15 * np.abs(theta)):
+                break
+            step = step / 2.0
+        converged = np.all(np.abs(step) <= 1e-15 * np.abs(theta))
+        theta, r = trial, r_trial
+        if converged:
+            break
+    return theta
 
 
 def leave_one_out(tau_res_n_m, omega_z_radps, kind: str = "linear") -> np.ndarray:
