@@ -59,6 +59,38 @@ def test_a_broken_entry_is_rebuilt(cache, damage):
     assert again == lib and cc.is_valid(lib) and _twice(lib) == 3.0
 
 
+def test_a_recipe_finds_its_library_without_generating_the_source(cache, monkeypatch):
+    """Start-up skips building the casadi graph: the second lookup never calls ``source``;
+    a broken library, another recipe or edited generating sources call it again."""
+    calls = []
+
+    def source() -> str:
+        calls.append(1)
+        return SOURCE
+
+    lib = cc.recipe_library("r", ("twice", "1"), source, cc.compiler(), FLAGS)
+    assert calls == [1] and _twice(lib) == 3.0
+    assert cc.recipe_library("r", ("twice", "1"), source, cc.compiler(), FLAGS) == lib
+    assert calls == [1]                                        # found by its recipe
+    data = lib.read_bytes()                  # broken (a new file: this process maps the old)
+    lib.unlink()
+    lib.write_bytes(data[:64])
+    assert cc.recipe_library("r", ("twice", "1"), source, cc.compiler(), FLAGS) == lib
+    assert calls == [1, 1] and cc.is_valid(lib) and _twice(lib) == 3.0
+    cc.recipe_library("r", ("twice", "2"), source, cc.compiler(), FLAGS)
+    assert calls == [1, 1, 1]                                  # another recipe
+    monkeypatch.setattr(cc, "source_digest", lambda: "edited")
+    cc.recipe_library("r", ("twice", "1"), source, cc.compiler(), FLAGS)
+    assert len(calls) == 4                                     # sources changed
+
+
+def test_the_source_digest_covers_the_generating_packages():
+    from importlib.resources import files
+
+    names = {e.name for e in files("spinid").joinpath("sim").iterdir()}
+    assert "nmpc_codegen.py" in names and len(cc.source_digest()) == 64
+
+
 def _build(args) -> str:
     os.environ["SPINID_CACHE_DIR"] = args
     return str(cc.compiled_library("c", SOURCE, cc.compiler(), FLAGS))

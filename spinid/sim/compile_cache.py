@@ -10,6 +10,13 @@ is rebuilt. Building and validating happen under an exclusive lock per entry
 (``<name>_<key>.lock``), so concurrent processes build a library once and never load one that
 is half written; library and manifest appear atomically (temporary file + ``os.replace``).
 
+Generating a library's C source means building its casadi graph (about 0.4 s for the NMPC
+and the inner loop together), which a start-up should not pay when the library is cached:
+:func:`recipe_library` finds the library from a *recipe* instead (the arguments of the code
+generator plus :func:`source_digest`, the hash of the spinid sources that generate the code)
+through an index entry ``<name>_recipe_<key>.json`` naming the library, and generates the
+source only on a miss or a broken library.
+
 The cache directory is ``$SPINID_CACHE_DIR``, else ``$XDG_CACHE_HOME/spinid`` or
 ``~/.cache/spinid``.
 """
@@ -17,6 +24,7 @@ The cache directory is ``$SPINID_CACHE_DIR``, else ``$XDG_CACHE_HOME/spinid`` or
 from __future__ import annotations
 
 import fcntl
+import functools
 import hashlib
 import json
 import os
@@ -24,10 +32,13 @@ import platform
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from importlib.resources import files
 from pathlib import Path
 
 NATIVE_FLAG = "-march=native"
+GENERATING_PACKAGES = ("model", "sim")
+"""spinid subpackages whose sources generate the simulator's C code (the recipe's digest)."""
 
 
 def cache_dir() -> Path:
@@ -127,4 +138,48 @@ def compiled_library(name: str, source: str, cc: str, flags: Sequence[str], *,
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not is_valid(target):
             _build(source, cc, flags, target, libs)
+    return target
+
+
+@functools.lru_cache(maxsize=1)
+def source_digest() -> str:
+    """SHA-256 of the Python sources of :data:`GENERATING_PACKAGES` (paths and bytes): any
+    edit there gives new recipe keys, so a library is never found for code it was not built
+    from."""
+    digest = hashlib.sha256()
+    root = files("spinid")
+    for package in GENERATING_PACKAGES:
+        for entry in sorted((e for e in root.joinpath(package).iterdir()
+                             if e.name.endswith(".py")), key=lambda e: e.name):
+            digest.update(f"{package}/{entry.name}\0".encode())
+            digest.update(entry.read_bytes())
+    return digest.hexdigest()
+
+
+def recipe_library(name: str, recipe: Sequence[str], source: Callable[[], str], cc: str,
+                   flags: Sequence[str], *, extra_key: Sequence[str] = (),
+                   libs: Sequence[str] = ("-lm",)) -> Path:
+    """:func:`compiled_library` of ``source()``, found by ``recipe`` without calling
+    ``source`` when the cache holds a valid library for it.
+
+    Parameters
+    ----------
+    name, cc, flags, extra_key, libs : as :func:`compiled_library`.
+    recipe : strings that, with :func:`source_digest`, determine the C source (e.g. the
+        generator's arguments).
+    source : generates the C source; called only on a miss or a broken library.
+    """
+    host = _host_signature() if NATIVE_FLAG in flags else ""
+    key = hashlib.sha256("\n".join([*recipe, source_digest(), cc, *flags, *extra_key, *libs,
+                                    host]).encode()).hexdigest()[:20]
+    index = cache_dir() / f"{name}_recipe_{key}.json"
+    try:
+        library = json.loads(index.read_text())["library"]
+        target = cache_dir() / library
+        if Path(library).name == library and is_valid(target):
+            return target
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    target = compiled_library(name, source(), cc, flags, extra_key=extra_key, libs=libs)
+    _atomic_write(index, json.dumps({"library": target.name}).encode())
     return target

@@ -28,7 +28,7 @@ import numpy as np
 from spinid.errors import SpinidError
 from spinid.model import state
 from spinid.model.rhs import rotor_speed_from_thrust
-from spinid.sim.compile_cache import compiled_library, compiler
+from spinid.sim.compile_cache import compiler, recipe_library
 from spinid.sim.indi import desired_rate_expr, indi_tick_expr, n_control_params, n_filter_states
 from spinid.sim.plant import n_params, param_slice, rhs_expr, rk4_expr
 
@@ -86,6 +86,9 @@ def _width(layout: dict[str, slice]) -> int:
     return max(s.stop for s in layout.values())
 
 
+BLOCK_NAME = "spinid_block"
+
+
 def build_block(n: int, K: int, S: int) -> ca.Function:
     """``block(x, fs, x_ctrl, u_nmpc, T, p_truth, p_nom, p_ctrl, h) -> (x', fs', w_dot_des, Y)``.
 
@@ -132,46 +135,49 @@ def build_block(n: int, K: int, S: int) -> ca.Function:
     for j in range(K):
         xk, fk, yj = tick(xk, fk, UN, W, T[:, j], PT, PC, H)
         cols.append(yj)
-    return ca.Function("spinid_block", [X, FS, XC, UN, T, PT, PN, PC, H],
+    return ca.Function(BLOCK_NAME, [X, FS, XC, UN, T, PT, PN, PC, H],
                        [xk, fk, W, ca.horzcat(*cols)])
 
 
 COMPILER_FLAGS = ("-O2", "-shared", "-fPIC")
 
 
-def _compile(fn: ca.Function) -> ca.Function:
-    """C code of ``fn`` compiled through the simulator's library cache
-    (:mod:`spinid.sim.compile_cache`), or ``fn`` itself, with a warning, when no compiler
-    works."""
-    cc = compiler()
-    if cc is None:
-        warnings.warn("no C compiler found (set CC): the simulator's inner loop runs in "
-                      "casadi's virtual machine (same numbers, about 5x slower)", stacklevel=3)
-        return fn
+def _block_source(n: int, K: int, S: int) -> str:
+    """C source of :func:`build_block`."""
+    fn = build_block(n, K, S)
     with tempfile.TemporaryDirectory() as tmp:
         cwd = os.getcwd()
         try:
             os.chdir(tmp)
-            fn.generate(f"{fn.name()}.c", {"with_header": False})
+            fn.generate(f"{BLOCK_NAME}.c", {"with_header": False})
         finally:
             os.chdir(cwd)
-        source = (Path(tmp) / f"{fn.name()}.c").read_text()
-    try:
-        library = compiled_library(fn.name(), source, cc, COMPILER_FLAGS,
-                                   extra_key=(ca.__version__,))
-        return ca.external(fn.name(), str(library))
-    except (OSError, RuntimeError, subprocess.CalledProcessError) as exc:
-        warnings.warn(f"compiling the simulator's inner loop with {cc} failed "
-                      f"({str(getattr(exc, 'stderr', b'') or exc)[:200]}); using "
-                      "casadi's virtual machine", stacklevel=3)
-        return fn
+        return (Path(tmp) / f"{BLOCK_NAME}.c").read_text()
 
 
 @functools.lru_cache(maxsize=8)
 def compiled_block(n: int, K: int, S: int, compiled: bool = True) -> ca.Function:
-    """The block of :func:`build_block`, compiled (cached per process and on disk)."""
-    fn = build_block(n, K, S)
-    return _compile(fn) if compiled else fn
+    """The block of :func:`build_block`, compiled C through the simulator's library cache
+    (:mod:`spinid.sim.compile_cache`, found by its recipe without building the graph; cached
+    per process and on disk); the casadi Function itself when ``compiled`` is False or, with
+    a warning, when no compiler works."""
+    if not compiled:
+        return build_block(n, K, S)
+    cc = compiler()
+    if cc is None:
+        warnings.warn("no C compiler found (set CC): the simulator's inner loop runs in "
+                      "casadi's virtual machine (same numbers, about 5x slower)", stacklevel=3)
+        return build_block(n, K, S)
+    try:
+        library = recipe_library(BLOCK_NAME, (str(n), str(K), str(S)),
+                                 lambda: _block_source(n, K, S), cc, COMPILER_FLAGS,
+                                 extra_key=(ca.__version__,))
+        return ca.external(BLOCK_NAME, str(library))
+    except (OSError, RuntimeError, subprocess.CalledProcessError) as exc:
+        warnings.warn(f"compiling the simulator's inner loop with {cc} failed "
+                      f"({str(getattr(exc, 'stderr', b'') or exc)[:200]}); using "
+                      "casadi's virtual machine", stacklevel=3)
+        return build_block(n, K, S)
 
 
 class InnerLoop:

@@ -30,8 +30,10 @@ All model coefficients and weights are a runtime parameter vector
 count, horizon and sub-step count. The C is compiled with ``gcc -O2 -march=native`` (plain
 ``-O2`` if the compiler refuses) into the simulator's one library cache
 (:mod:`spinid.sim.compile_cache`: keyed by code, compiler, flags and, for native builds, the
-CPU; validated on every load, rebuilt when broken; concurrent processes compile it once).
-Without a working C compiler casadi evaluates the same functions in its
+CPU; validated on every load, rebuilt when broken; concurrent processes compile it once),
+found there by its recipe (sizes, casadi version, the generating sources' digest), so a
+cached start-up neither builds the casadi graph nor generates C: the evaluators read their
+argument shapes from the library itself. Without a working C compiler casadi evaluates the same functions in its
 virtual machine, with a warning.
 """
 
@@ -51,7 +53,7 @@ from spinid.model.airframe import Airframe
 from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix, thrust_roll_pitch_inverse
 from spinid.model.rhs import motor_lag_response, rigid_body_rates, rotmat, rotor_speeds
 from spinid.model.state import state_size
-from spinid.sim.compile_cache import NATIVE_FLAG, compiled_library, compiler
+from spinid.sim.compile_cache import NATIVE_FLAG, compiler, recipe_library
 from spinid.sim.flatness import model_terms, node_reference, node_references, thrust_axis
 
 COMPILER_FLAGS = ("-O2", "-shared", "-fPIC")   # + NATIVE_FLAG tried first (FMA etc., ~35 %
@@ -323,9 +325,8 @@ def reference_function(n_nodes: int, n_rotors: int) -> ca.Function:
 # --------------------------------------------------------------------------- evaluation
 
 
-def _buffer_shape(sp: ca.Sparsity) -> tuple[int, ...]:
-    """numpy shape whose C order is casadi's dense column-major layout of ``sp``."""
-    rows, cols = sp.size1(), sp.size2()
+def _buffer_shape(rows: int, cols: int) -> tuple[int, ...]:
+    """numpy shape whose C order is casadi's dense column-major layout of ``rows x cols``."""
     return (rows,) if cols == 1 else (cols, rows)
 
 
@@ -336,20 +337,20 @@ class _Evaluator:
     A casadi ``(rows, cols)`` matrix is stored as a numpy ``(cols, rows)`` array.
     """
 
-    def __init__(self, fn: ca.Function):
-        self.inputs = [np.zeros(_buffer_shape(fn.sparsity_in(i))) for i in range(fn.n_in())]
-        self.outputs = [np.zeros(_buffer_shape(fn.sparsity_out(i))) for i in range(fn.n_out())]
+    def __init__(self, in_sizes: list[tuple[int, int]], out_sizes: list[tuple[int, int]]):
+        self.inputs = [np.zeros(_buffer_shape(*rc)) for rc in in_sizes]
+        self.outputs = [np.zeros(_buffer_shape(*rc)) for rc in out_sizes]
 
     def __call__(self) -> None:
         raise NotImplementedError
 
 
 class NativeEvaluator(_Evaluator):
-    """Calls the gcc-compiled C function through ctypes on the buffers, without copies."""
+    """Calls the gcc-compiled C function ``name`` through ctypes on the buffers, without
+    copies; argument shapes are read from the library (casadi's ``<name>_sparsity_in``)."""
 
-    def __init__(self, fn: ca.Function, lib: ctypes.CDLL):
-        super().__init__(fn)
-        name = fn.name()
+    def __init__(self, lib: ctypes.CDLL, name: str):
+        super().__init__(*(_library_sizes(lib, name, side) for side in ("in", "out")))
         sizes = [ctypes.c_longlong() for _ in range(4)]
         getattr(lib, f"{name}_work")(*[ctypes.byref(s) for s in sizes])
         n_arg, n_res, n_iw, n_w = (int(s.value) for s in sizes)
@@ -369,11 +370,31 @@ class NativeEvaluator(_Evaluator):
             raise RuntimeError("compiled NMPC function reported an evaluation error")
 
 
+def _library_sizes(lib: ctypes.CDLL, name: str, side: str) -> list[tuple[int, int]]:
+    """``(rows, cols)`` of each input (``side="in"``) or output of a generated function.
+
+    casadi's compressed sparsity is ``[rows, cols, 1]`` for a dense matrix, else ``[rows,
+    cols, colind..., row...]`` (``colind[0] = 0``); the buffers need dense arguments.
+    """
+    count = getattr(lib, f"{name}_n_{side}")
+    count.restype = ctypes.c_longlong
+    pattern = getattr(lib, f"{name}_sparsity_{side}")
+    pattern.restype, pattern.argtypes = ctypes.POINTER(ctypes.c_longlong), [ctypes.c_longlong]
+    sizes = []
+    for i in range(count()):
+        sp = pattern(i)
+        if sp[2] != 1:
+            raise RuntimeError(f"{name}: argument {side} {i} is not dense")
+        sizes.append((int(sp[0]), int(sp[1])))
+    return sizes
+
+
 class InMemoryEvaluator(_Evaluator):
     """Evaluates the casadi Function in memory (the no-compiler fallback and the baseline)."""
 
     def __init__(self, fn: ca.Function):
-        super().__init__(fn)
+        super().__init__([fn.size_in(i) for i in range(fn.n_in())],
+                         [fn.size_out(i) for i in range(fn.n_out())])
         self._fn = fn
 
     def __call__(self) -> None:
@@ -386,22 +407,29 @@ class InMemoryEvaluator(_Evaluator):
 
 @functools.lru_cache(maxsize=8)
 def _load_library(n_rotors: int, horizon: int, substeps: int) -> ctypes.CDLL | None:
-    """Generate, compile (once per code hash) and load the C library; None if impossible."""
-    fns = build_functions(n_rotors, horizon, substeps)
+    """Load the C library of the QP builder and rollout (found in the library cache by its
+    recipe; generated and compiled once per code hash); None if impossible."""
     cc = compiler()
     if cc is None:
         warnings.warn("no C compiler found (set CC); the NMPC evaluates its QP in casadi's "
                       "virtual machine, roughly an order of magnitude slower", stacklevel=3)
         return None
-    gen = ca.CodeGenerator("spinid_nmpc.c", {"with_header": False, "verbose": False,
-                                             "casadi_int": "long long int"})
-    gen.add(fns.qp)
-    gen.add(fns.rollout)
-    code = gen.dump()
+
+    @functools.lru_cache(maxsize=1)
+    def code() -> str:
+        fns = build_functions(n_rotors, horizon, substeps)
+        gen = ca.CodeGenerator("spinid_nmpc.c", {"with_header": False, "verbose": False,
+                                                 "casadi_int": "long long int"})
+        gen.add(fns.qp)
+        gen.add(fns.rollout)
+        return gen.dump()
+
+    recipe = (QP_NAME, ROLLOUT_NAME, str(n_rotors), str(horizon), str(substeps),
+              ca.__version__)
     failure = ""
     for flags in ((*COMPILER_FLAGS, NATIVE_FLAG), COMPILER_FLAGS):
         try:
-            return ctypes.CDLL(str(compiled_library("nmpc", code, cc, flags)))
+            return ctypes.CDLL(str(recipe_library("nmpc", recipe, code, cc, flags)))
         except (OSError, subprocess.CalledProcessError) as exc:
             failure = str(getattr(exc, "stderr", b"") or exc)[:200]
     warnings.warn(f"compiling the NMPC QP builder with {cc} failed ({failure}); falling back "
@@ -412,8 +440,8 @@ def _load_library(n_rotors: int, horizon: int, substeps: int) -> ctypes.CDLL | N
 def evaluators(n_rotors: int, horizon: int, substeps: int, *, compiled: bool = True
                ) -> tuple[_Evaluator, _Evaluator]:
     """Fresh ``(qp, rollout)`` evaluators: compiled C if possible (and asked), else in-memory."""
-    fns = build_functions(n_rotors, horizon, substeps)
     lib = _load_library(n_rotors, horizon, substeps) if compiled else None
     if lib is None:
+        fns = build_functions(n_rotors, horizon, substeps)
         return InMemoryEvaluator(fns.qp), InMemoryEvaluator(fns.rollout)
-    return NativeEvaluator(fns.qp, lib), NativeEvaluator(fns.rollout, lib)
+    return NativeEvaluator(lib, QP_NAME), NativeEvaluator(lib, ROLLOUT_NAME)
