@@ -49,3 +49,13 @@ def test_simulate_bench_does_not_load_the_closed_loop_simulator(tmp_path):
                              "-o", str(tmp_path / "b.csv")])
     assert "spinid.sim.bench" in loaded and "casadi" not in loaded
     assert "spinid.sim.runner" not in loaded
+
+
+def test_simulate_writing_a_log_imports_neither_pandas_nor_scipy(tmp_path):
+    """The simulator's start-up (issue 16): its results are columns, the yaw law's
+    calibration and the short AR(1) noise recursions need no scipy; cached compiled
+    libraries are found without building casadi graphs."""
+    loaded = {m.split(".")[0] for m in _modules_after(
+        ["simulate", "--airframe", "II", "--duration", "3", "-o", str(tmp_path / "r.mcap")])}
+    assert {"casadi", "rosbags", "mcap"} <= loaded
+    assert not loaded & {"pandas", "scipy", "pyarrow", "matplotlib"}

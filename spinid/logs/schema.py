@@ -64,6 +64,14 @@ def motor_pwm(n: int) -> list[str]:
     return [f"motor_pwm_{i}_us" for i in range(1, n + 1)]
 
 
+def column_block(table, names: list[str]):
+    """``(n, len(names))`` float array of the named columns of a flight table: a
+    DataFrame or any mapping of column name to array (the simulator's, pandas-free)."""
+    import numpy as np
+
+    return np.column_stack([np.asarray(table[name], dtype=float) for name in names])
+
+
 def count_rotors(columns, prefix: str = "rotor_speed_") -> int:
     """Number of consecutive numbered rotor columns with ``prefix`` present."""
     cols = set(columns)

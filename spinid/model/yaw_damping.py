@@ -36,18 +36,22 @@ from :func:`compare_laws`.
 
 from __future__ import annotations
 
+import csv
 import functools
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from spinid.config import DEFAULT_AIRFRAME
 from spinid.errors import SpinidError
 from spinid.model.airframe import Airframe, load_airframe
 from spinid.model.allocation import residual_yaw_torque
 from spinid.resources import data_path
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 KINDS = ("linear", "affine", "quadratic", "power")
 CALIBRATION_TABLE = data_path("reference", "hover_spin_rates_paper.csv")
@@ -233,23 +237,39 @@ def leave_one_out(tau_res_n_m, omega_z_radps, kind: str = "linear") -> np.ndarra
     return pred
 
 
-def load_calibration_table(path: str | Path = CALIBRATION_TABLE) -> pd.DataFrame:
-    """The measured hover spin rates (columns ``prototype, alpha, omega_z_mean_radps,
-    omega_z_std_radps``); ``#`` lines are the file's citation."""
+def read_calibration_columns(path: str | Path = CALIBRATION_TABLE) -> dict[str, np.ndarray]:
+    """The measured hover spin rates as columns (``prototype`` as strings, the others as
+    floats: ``alpha, omega_z_mean_radps, omega_z_std_radps``); ``#`` lines are the file's
+    citation. Read without pandas: the simulator's default yaw law needs it at start-up."""
     p = Path(path)
     if not p.is_file():
         raise SpinidError(f"{p}: no such file (yaw-damping calibration table)")
-    df = pd.read_csv(p, comment="#")
+    with p.open(newline="") as fh:
+        rows = list(csv.DictReader(line for line in fh if not line.lstrip().startswith("#")))
+    names = list(rows[0]) if rows else []
     for col in ("alpha", "omega_z_mean_radps"):
-        if col not in df.columns:
+        if col not in names:
             raise SpinidError(f"{p}: column {col!r} is missing")
-    return df
+    try:
+        return {name: (np.array([r[name] for r in rows]) if name == "prototype"
+                       else np.array([float(r[name]) for r in rows]))
+                for name in names}
+    except (TypeError, ValueError) as exc:
+        raise SpinidError(f"{p}: a value is not a number ({exc})") from None
 
 
-def calibration_pairs(airframe: Airframe, table: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
-    """``(tau_res, Omega)`` for each table row: eq. (3) of ``airframe.with_alpha(alpha)``."""
+def load_calibration_table(path: str | Path = CALIBRATION_TABLE) -> pd.DataFrame:
+    """:func:`read_calibration_columns` as a DataFrame (one row per prototype)."""
+    import pandas as pd
+
+    return pd.DataFrame(read_calibration_columns(path))
+
+
+def calibration_pairs(airframe: Airframe, table) -> tuple[np.ndarray, np.ndarray]:
+    """``(tau_res, Omega)`` for each table row (a DataFrame or the columns of
+    :func:`read_calibration_columns`): eq. (3) of ``airframe.with_alpha(alpha)``."""
     tau = np.array([residual_yaw_torque(airframe.with_alpha(float(a))) for a in table["alpha"]])
-    return tau, table["omega_z_mean_radps"].to_numpy(dtype=float)
+    return tau, np.asarray(table["omega_z_mean_radps"], dtype=float)
 
 
 @dataclass(frozen=True)
@@ -279,7 +299,7 @@ def compare_laws(tau_res_n_m, omega_z_radps, kinds=KINDS) -> LawComparison:
 
 @functools.lru_cache(maxsize=8)
 def _calibrated(base: str, path: str) -> LawComparison:
-    return compare_laws(*calibration_pairs(load_airframe(base), load_calibration_table(path)))
+    return compare_laws(*calibration_pairs(load_airframe(base), read_calibration_columns(path)))
 
 
 def calibrated_yaw_law(base_airframe: str = DEFAULT_AIRFRAME,

@@ -35,12 +35,13 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from spinid.errors import SpinidError
+from spinid.logs.schema import column_block
 from spinid.logs.typestore import make_typestore
 from spinid.sim.bulkcdr import encode
 from spinid.sim.mcapbulk import BulkStream, time_order, write_mcap
@@ -59,16 +60,15 @@ TOPICS = {
 }
 
 
-def _xyz(df: pd.DataFrame, field: str, columns: tuple[str, str, str]) -> dict:
-    return {f"{field}.{axis}": df[col].to_numpy() for axis, col in zip("xyz", columns,
-                                                                      strict=True)}
+def _xyz(df: Mapping, field: str, columns: tuple[str, str, str]) -> dict:
+    return {f"{field}.{axis}": df[col] for axis, col in zip("xyz", columns, strict=True)}
 
 
-def _quat(df: pd.DataFrame, field: str) -> dict:
-    return {f"{field}.{k}": df[f"q{k}"].to_numpy() for k in "wxyz"}
+def _quat(df: Mapping, field: str) -> dict:
+    return {f"{field}.{k}": df[f"q{k}"] for k in "wxyz"}
 
 
-def _fields(key: str, df: pd.DataFrame, result: SimResult) -> dict[str, object]:
+def _fields(key: str, df: Mapping, result: SimResult) -> dict[str, object]:
     """Message field values of one stream by dotted path (:func:`spinid.sim.bulkcdr.encode`)."""
     sc = result.spec.sensors
     if key == "odometry":
@@ -92,7 +92,7 @@ def _fields(key: str, df: pd.DataFrame, result: SimResult) -> dict[str, object]:
                        ("accel_x_mps2", "accel_y_mps2", "accel_z_mps2")),
                 "linear_acceleration_covariance": np.diag([sc.accel_noise_mps2**2] * 3).ravel()}
     if key in ("rotor_speeds", "thrust_command", "nmpc_command"):
-        rotors = df[[f"rotor_{i}" for i in range(1, _n_rotors(result) + 1)]].to_numpy(float)
+        rotors = column_block(df, [f"rotor_{i}" for i in range(1, _n_rotors(result) + 1)])
         return {"angular_velocities" if key == "rotor_speeds" else "thrust": rotors}
     if key == "reference":
         return {**_xyz(df, "position", ("pos_x_m", "pos_y_m", "pos_z_m")),
@@ -102,13 +102,13 @@ def _fields(key: str, df: pd.DataFrame, result: SimResult) -> dict[str, object]:
                                "omega_dot_z_radps2"))
 
 
-def _stamps_ns(df: pd.DataFrame) -> np.ndarray:
-    return np.round(df["t_s"].to_numpy() * 1e9).astype(np.int64)
+def _stamps_ns(df: Mapping) -> np.ndarray:
+    return np.round(np.asarray(df["t_s"]) * 1e9).astype(np.int64)
 
 
 def _serialized(store, ros1: bool, key: str, result: SimResult) -> np.ndarray:
     """Every message of one stream serialised, ``(n, size)`` bytes, in row order."""
-    df = result.streams[key]
+    df = result.stream_columns[key]
     ns = _stamps_ns(df)
     header = {"header.stamp.sec": ns // 1_000_000_000, "header.stamp.nanosec": ns % 1_000_000_000,
               "header.frame_id": BODY if key in _BODY_STAMPED else WORLD}
@@ -125,14 +125,15 @@ _BODY_STAMPED = frozenset({"imu", "rotor_speeds", "thrust_command", "nmpc_comman
 
 def _n_rotors(result: SimResult) -> int:
     """Rotor count of a result's streams."""
-    return sum(1 for c in result.streams["rotor_speeds"].columns if c.startswith("rotor_"))
+    return sum(1 for c in result.stream_columns["rotor_speeds"] if c.startswith("rotor_"))
 
 
 def bulk_streams(result: SimResult, store, *, ros1: bool = False) -> list[BulkStream]:
     """Every topic of ``result`` serialised (ROS 2 CDR, or ROS 1 with ``ros1``), in
     :data:`TOPICS` order."""
     return [BulkStream(topic, msgtype, store.generate_msgdef(msgtype, ros_version=2)[0],
-                       _stamps_ns(result.streams[key]), _serialized(store, ros1, key, result))
+                       _stamps_ns(result.stream_columns[key]),
+                       _serialized(store, ros1, key, result))
             for key, (topic, msgtype) in TOPICS.items()]
 
 

@@ -1,7 +1,9 @@
 """Closed-loop metrics of the paper's Table II and Sec. VI-D, computed from a flight table.
 
 All are computed from what a log holds (the canonical table: estimated state, IMU, rotor
-speeds, commands, reference), so they mean the same on simulated and real flights:
+speeds, commands, reference), so they mean the same on simulated and real flights. A table
+is a DataFrame or any mapping of column name to array (the simulator passes its columns
+without building a DataFrame):
 
 * ``e_rmse_m``: RMS of the Euclidean position error ``|p - p_ref|`` over the metric window;
 * ``df_rms_n``: RMS of the Euclidean norm of the INDI correction, ``|u_INDI - u_NMPC|`` [N];
@@ -18,8 +20,9 @@ speeds, commands, reference), so they mean the same on simulated and real flight
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
-import pandas as pd
 
 from spinid.config import SPIN_WINDOW_S
 from spinid.logs import schema
@@ -27,10 +30,10 @@ from spinid.logs import schema
 RECOVERY_RADIUS_M = 0.15
 
 
-def position_error(table: pd.DataFrame) -> np.ndarray:
+def position_error(table: Mapping) -> np.ndarray:
     """``|p - p_ref|`` [m] per row."""
-    return np.linalg.norm(table[schema.POSITION].to_numpy()
-                          - table[schema.REFERENCE_POSITION].to_numpy(), axis=1)
+    return np.linalg.norm(schema.column_block(table, schema.POSITION)
+                          - schema.column_block(table, schema.REFERENCE_POSITION), axis=1)
 
 
 def rms(x: np.ndarray) -> float:
@@ -38,10 +41,10 @@ def rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(x)))) if x.size else float("nan")
 
 
-def spin_statistics(table: pd.DataFrame, window_s: float = SPIN_WINDOW_S) -> tuple[float, float]:
+def spin_statistics(table: Mapping, window_s: float = SPIN_WINDOW_S) -> tuple[float, float]:
     """Mean and standard deviation of the gyro yaw rate over the last ``window_s``."""
-    t = table[schema.TIME].to_numpy()
-    w = table[schema.ANGULAR_RATE[2]].to_numpy()[t >= t[-1] - window_s]
+    t = np.asarray(table[schema.TIME])
+    w = np.asarray(table[schema.ANGULAR_RATE[2]])[t >= t[-1] - window_s]
     return float(np.mean(w)), float(np.std(w))
 
 
@@ -77,27 +80,27 @@ def solver_timing(timing_ms: np.ndarray) -> dict[str, float]:
             "solver_ms_max": float(np.max(t))}
 
 
-def indi_correction_rms(table: pd.DataFrame, mask: np.ndarray) -> float:
+def indi_correction_rms(table: Mapping, mask: np.ndarray) -> float:
     """``Delta f_RMS`` [N]: RMS over ``mask`` rows of ``|u_INDI - u_NMPC|`` (Table II)."""
-    n = schema.count_rotors(table.columns, "thrust_cmd_")
-    corr = (table[schema.thrust_command(n)].to_numpy()[mask]
-            - table[schema.nmpc_command(n)].to_numpy()[mask])
+    n = schema.count_rotors(table, "thrust_cmd_")
+    corr = (schema.column_block(table, schema.thrust_command(n))[mask]
+            - schema.column_block(table, schema.nmpc_command(n))[mask])
     return rms(np.linalg.norm(corr, axis=1))
 
 
-def thrust_utilisation_p95(table: pd.DataFrame, mask: np.ndarray, *, k_t: float,
+def thrust_utilisation_p95(table: Mapping, mask: np.ndarray, *, k_t: float,
                            u_max: float) -> float:
     """``U95``: 95th percentile over ``mask`` rows of ``max_i k_t varpi_i^2 / u_max``."""
-    n = schema.count_rotors(table.columns)
-    thrust = k_t * np.square(table[schema.rotor_speed(n)].to_numpy()[mask])
+    n = schema.count_rotors(table)
+    thrust = k_t * np.square(schema.column_block(table, schema.rotor_speed(n))[mask])
     return (float(np.percentile(np.max(thrust, axis=1) / u_max, 95)) if mask.any()
             else float("nan"))
 
 
-def flight_metrics(table: pd.DataFrame, *, k_t: float, u_max: float, metric_start_s: float,
+def flight_metrics(table: Mapping, *, k_t: float, u_max: float, metric_start_s: float,
                    onset_s: float | None = None) -> dict[str, float]:
     """Tracking, correction, utilisation and spin metrics of one flight table."""
-    t = table[schema.TIME].to_numpy()
+    t = np.asarray(table[schema.TIME])
     err = position_error(table)
     win = t >= metric_start_s
     mean, std = spin_statistics(table)
@@ -114,9 +117,9 @@ def flight_metrics(table: pd.DataFrame, *, k_t: float, u_max: float, metric_star
     return out
 
 
-def passage_metrics(table: pd.DataFrame, length_m: float, height_m: float) -> dict[str, float]:
+def passage_metrics(table: Mapping, length_m: float, height_m: float) -> dict[str, float]:
     """Deviation from the passage centre line (``y = 0``, ``z = height``) inside the tunnel."""
-    p = table[schema.POSITION].to_numpy()
+    p = schema.column_block(table, schema.POSITION)
     inside = (p[:, 0] >= 0.0) & (p[:, 0] <= length_m)
     dev = np.hypot(p[inside, 1], p[inside, 2] - height_m)
     if dev.size == 0:

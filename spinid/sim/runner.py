@@ -17,13 +17,13 @@ Schedule (:class:`~spinid.sim.inner.LoopRates`, default NMPC 100 Hz, INDI/IMU/ro
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
-import pandas as pd
 
 from spinid.errors import SimulationError, SpinidError
 from spinid.logs import schema
@@ -61,6 +61,9 @@ from spinid.sim.sensors import (
     rotor_speed_errors,
 )
 from spinid.sim.trajectories import Passage, make_trajectory
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 #: a run stops early (``metrics["diverged"] = 1``) when the truth leaves the reference this far
 DIVERGENCE_M = 20.0
@@ -155,20 +158,47 @@ class SimResult:
 
     Attributes
     ----------
-    table : canonical flight table (:mod:`spinid.logs.schema`) as a log gives it, on the
-        inner-loop time base.
-    truth : true state, thrusts, rotor speeds, specific force, disturbances and the INDI's
-        ``omega_dot_des`` per tick.
+    table_columns : canonical flight table (:mod:`spinid.logs.schema`) as a log gives it, on
+        the inner-loop time base, as columns (name -> array).
+    truth_columns : true state, thrusts, rotor speeds, specific force, disturbances and the
+        INDI's ``omega_dot_des`` per tick, as columns.
     metrics : :mod:`spinid.sim.metrics` values plus run facts.
-    streams : per-topic sample tables at their native rates (what :func:`write_log` writes).
+    stream_columns : per-topic samples at their native rates (what :func:`write_log`
+        writes), topic key -> columns.
     spec : the scenario.
+
+    :attr:`table`, :attr:`truth` and :attr:`streams` are the same as DataFrames, built on
+    first use (a simulation that only writes its log never imports pandas).
     """
 
-    table: pd.DataFrame
-    truth: pd.DataFrame
+    table_columns: dict[str, np.ndarray]
+    truth_columns: dict[str, np.ndarray]
     metrics: dict[str, float]
-    streams: dict[str, pd.DataFrame]
+    stream_columns: dict[str, dict[str, np.ndarray]]
     spec: ScenarioSpec
+
+    @functools.cached_property
+    def table(self) -> pd.DataFrame:
+        """The canonical flight table."""
+        import pandas as pd
+
+        table = pd.DataFrame(self.table_columns)
+        table.attrs["spinid"] = {"source": "spinid simulator", "trajectory": self.spec.trajectory}
+        return table
+
+    @functools.cached_property
+    def truth(self) -> pd.DataFrame:
+        """True state and inputs per inner-loop tick."""
+        import pandas as pd
+
+        return pd.DataFrame(self.truth_columns)
+
+    @functools.cached_property
+    def streams(self) -> dict[str, pd.DataFrame]:
+        """Per-topic sample tables at their native rates."""
+        import pandas as pd
+
+        return {key: pd.DataFrame(cols) for key, cols in self.stream_columns.items()}
 
 
 def default_controller(nominal: Airframe, rates: LoopRates) -> OuterLoop:
@@ -317,16 +347,15 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
     streams = _streams(t_k[:done], t_tick[:n_ticks], odo[:done], u_nmpc[:done],
                        P_ref[:done, 0], V_ref[:done, 0], A_ref[:done, 0], tout[:n_ticks], lo,
                        n, spec, rng_att)
-    table = _table(streams, traj, n)
+    table = _table(streams, n)
     truth = _truth(t_tick[:n_ticks], tout[:n_ticks], tin[:n_ticks], lo, li, n, traj,
                    np.repeat(w_des[:done], K, axis=0))
     m = met.flight_metrics(table, k_t=k_t_nom, u_max=truth_af.thrust_max_n,
                            metric_start_s=traj.metric_start_s,
                            onset_s=onset_s(spec.disturbances))
-    err_truth = np.linalg.norm(truth[_cols("pos", "m")].to_numpy()
-                               - truth[schema.REFERENCE_POSITION].to_numpy(), axis=1)
-    m["e_rmse_truth_m"] = met.rms(err_truth[truth[schema.TIME].to_numpy()
-                                            >= traj.metric_start_s])
+    err_truth = np.linalg.norm(schema.column_block(truth, _cols("pos", "m"))
+                               - schema.column_block(truth, schema.REFERENCE_POSITION), axis=1)
+    m["e_rmse_truth_m"] = met.rms(err_truth[truth[schema.TIME] >= traj.metric_start_s])
     m.update(met.solver_timing(controller.timing_ms))
     if isinstance(traj, Passage):
         m.update(met.passage_metrics(table, traj.length_m, traj.height_m))
@@ -348,7 +377,7 @@ def _cols(prefix: str, unit: str, axes: str = "xyz") -> list[str]:
 
 
 def _streams(t_k, t_tick, odo, u_nmpc, p_ref, v_ref, a_ref, tout, lo, n, spec,
-             rng_att) -> dict[str, pd.DataFrame]:
+             rng_att) -> dict[str, dict[str, np.ndarray]]:
     """Per-topic samples at native rates (the content of the written log)."""
     q_odo = odo[:, S.Q]
     v_body = rotate_world_to_body(q_odo, odo[:, S.V])
@@ -358,10 +387,7 @@ def _streams(t_k, t_tick, odo, u_nmpc, p_ref, v_ref, a_ref, tout, lo, n, spec,
     q_imu = quat_multiply(state[:, S.Q], dq / np.linalg.norm(dq, axis=1, keepdims=True))
 
     def frame(t, blocks):
-        cols = {"t_s": t}
-        for names, arr in blocks:
-            cols.update(dict(zip(names, np.asarray(arr).T, strict=True)))
-        return pd.DataFrame(cols)
+        return _columns({"t_s": t}, blocks)
 
     quat = ["qw", "qx", "qy", "qz"]
     rotor = [f"rotor_{i}" for i in range(1, n + 1)]
@@ -381,51 +407,56 @@ def _streams(t_k, t_tick, odo, u_nmpc, p_ref, v_ref, a_ref, tout, lo, n, spec,
     }
 
 
-def _table(streams: dict[str, pd.DataFrame], traj, n: int) -> pd.DataFrame:
+def _columns(cols: dict[str, np.ndarray], blocks) -> dict[str, np.ndarray]:
+    """``cols`` plus one contiguous column per name of each ``(names, (m, k) array)`` block
+    (copied, as a DataFrame would hold them)."""
+    for names, arr in blocks:
+        cols.update(zip(names, np.array(np.asarray(arr).T, order="C"), strict=True))
+    return cols
+
+
+def _table(streams: dict[str, dict[str, np.ndarray]], n: int) -> dict[str, np.ndarray]:
     """The canonical table on the inner-loop grid, as an ingester would build it from the log:
     odometry and reference interpolated (quaternions by slerp), commands zero-order held."""
     odo, imu = streams["odometry"], streams["imu"]
-    t_o = odo["t_s"].to_numpy()
-    t = imu["t_s"].to_numpy()
+    t_o = odo["t_s"]
+    t = imu["t_s"]
     t = t[t <= t_o[-1]]
-    quat = odo[["qw", "qx", "qy", "qz"]].to_numpy()
+    quat = schema.column_block(odo, ["qw", "qx", "qy", "qz"])
     q = slerp(t_o, quat, t)
     pos = np.column_stack([np.interp(t, t_o, odo[c]) for c in _cols("pos", "m")])
-    v_odo = rotate_body_to_world(quat, odo[_cols("vel_body", "mps")].to_numpy())
+    v_odo = rotate_body_to_world(quat, schema.column_block(odo, _cols("vel_body", "mps")))
     v_w = np.column_stack([np.interp(t, t_o, v_odo[:, i]) for i in range(3)])
     hold = np.searchsorted(t_o, t, side="right") - 1
     m = len(t)
     ref = streams["reference"]
-    cols: dict[str, np.ndarray] = {schema.TIME: t, schema.SEGMENT: np.zeros(m, dtype=np.int64)}
-
-    def put(names, arr):
-        cols.update(dict(zip(names, np.asarray(arr).T, strict=True)))
-
     rotor = [f"rotor_{i}" for i in range(1, n + 1)]
-    put(schema.POSITION, pos)
-    put(schema.VELOCITY, v_w)
-    put(schema.QUATERNION, q)
-    put(schema.ANGULAR_RATE, imu[_cols("gyro", "radps")].to_numpy()[:m])
-    put(schema.SPECIFIC_FORCE, imu[_cols("accel", "mps2")].to_numpy()[:m])
-    put(schema.rotor_speed(n), streams["rotor_speeds"][rotor].to_numpy()[:m])
-    put(schema.thrust_command(n), streams["thrust_command"][rotor].to_numpy()[:m])
-    put(schema.nmpc_command(n), streams["nmpc_command"][rotor].to_numpy()[hold])
-    for names, src in ((schema.REFERENCE_POSITION, _cols("pos", "m")),
-                       (schema.REFERENCE_VELOCITY, _cols("vel", "mps"))):
-        put(names, np.column_stack([np.interp(t, t_o, ref[c]) for c in src]))
-    put(schema.ANGULAR_ACCELERATION_LOGGED,
-        streams["angular_acceleration"][_cols("omega_dot", "radps2")].to_numpy()[:m])
-    table = pd.DataFrame(cols)
-    table.attrs["spinid"] = {"source": "spinid simulator", "trajectory": traj.name}
-    return table
+
+    def block(key, names):
+        return schema.column_block(streams[key], names)
+
+    return _columns({schema.TIME: t, schema.SEGMENT: np.zeros(m, dtype=np.int64)}, [
+        (schema.POSITION, pos),
+        (schema.VELOCITY, v_w),
+        (schema.QUATERNION, q),
+        (schema.ANGULAR_RATE, block("imu", _cols("gyro", "radps"))[:m]),
+        (schema.SPECIFIC_FORCE, block("imu", _cols("accel", "mps2"))[:m]),
+        (schema.rotor_speed(n), block("rotor_speeds", rotor)[:m]),
+        (schema.thrust_command(n), block("thrust_command", rotor)[:m]),
+        (schema.nmpc_command(n), block("nmpc_command", rotor)[hold]),
+        *((names, np.column_stack([np.interp(t, t_o, ref[c]) for c in src]))
+          for names, src in ((schema.REFERENCE_POSITION, _cols("pos", "m")),
+                             (schema.REFERENCE_VELOCITY, _cols("vel", "mps")))),
+        (schema.ANGULAR_ACCELERATION_LOGGED,
+         block("angular_acceleration", _cols("omega_dot", "radps2"))[:m]),
+    ])
 
 
-def _truth(t, tout, tin, lo, li, n, traj, w_des) -> pd.DataFrame:
+def _truth(t, tout, tin, lo, li, n, traj, w_des) -> dict[str, np.ndarray]:
     """True state, inputs and the INDI's desired angular acceleration per inner-loop tick."""
     s = tout[:, lo["state"]]
     rotor = range(1, n + 1)
-    cols = {schema.TIME: t}
-    blocks = [
+    return _columns({schema.TIME: t}, [
         (_cols("pos", "m"), s[:, S.P]), (["quat_w", "quat_x", "quat_y", "quat_z"], s[:, S.Q]),
         (_cols("vel", "mps"), s[:, S.V]), (_cols("omega", "radps"), s[:, S.W]),
         ([f"thrust_{i}_n" for i in rotor], s[:, S.F(n)]),
@@ -436,8 +467,5 @@ def _truth(t, tout, tin, lo, li, n, traj, w_des) -> pd.DataFrame:
         ([f"efficiency_{i}" for i in rotor], tin[:, li["efficiency"]]),
         (_cols("omega_dot_des", "radps2"), w_des),
         (schema.REFERENCE_POSITION, traj.sample(t).position),
-    ]
-    for names, arr in blocks:
-        cols.update(dict(zip(names, np.asarray(arr).T, strict=True)))
-    return pd.DataFrame(cols)
+    ])
 
