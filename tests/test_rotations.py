@@ -29,3 +29,6 @@ def test_hamilton_product_composes_like_scipy():
     got = quat_to_rotvec(quat_multiply(quat_from_rotvec(a), quat_from_rotvec(b)))
     want = (Rotation.from_rotvec(a) * Rotation.from_rotvec(b)).as_rotvec()
     np.testing.assert_allclose(got, want, atol=1e-12)
+    qa, qb = quat_from_rotvec(a), quat_from_rotvec(b)
+    single = np.array([quat_multiply(x, y) for x, y in zip(qa, qb, strict=True)])
+    np.testing.assert_array_equal(single, quat_multiply(qa, qb))   # one product = batched

@@ -44,6 +44,8 @@ def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product ``a ⊗ b`` (row-wise, broadcasting)."""
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
+    if a.ndim == b.ndim == 1:       # one product (the simulator's loop): plain floats
+        return np.array(hamilton(a.tolist(), b.tolist()))
     return np.stack(hamilton(np.moveaxis(a, -1, 0), np.moveaxis(b, -1, 0)), axis=-1)
 
 
