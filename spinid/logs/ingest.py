@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -10,6 +9,7 @@ import numpy as np
 import pandas as pd
 
 from spinid import __version__
+from spinid.digest import file_sha256
 from spinid.errors import LogError
 from spinid.limits import check_memory
 from spinid.logs import schema
@@ -39,14 +39,8 @@ def log_parameters(src: Source) -> dict[str, float]:
 def sha256_of(path: Path) -> list[dict]:
     """``[{path, bytes, sha256}]`` of a file, or of every file in a bag directory."""
     files = sorted(p for p in path.iterdir() if p.is_file()) if path.is_dir() else [path]
-    out = []
-    for f in files:
-        h = hashlib.sha256()
-        with f.open("rb") as fh:
-            for block in iter(lambda fh=fh: fh.read(1 << 22), b""):
-                h.update(block)
-        out.append({"path": str(f.resolve()), "bytes": f.stat().st_size, "sha256": h.hexdigest()})
-    return out
+    return [{"path": str(f.resolve()), "bytes": f.stat().st_size, "sha256": file_sha256(f)}
+            for f in files]
 
 
 def _label(src: Source, choice) -> str:

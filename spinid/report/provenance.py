@@ -13,6 +13,7 @@ from importlib import metadata
 from pathlib import Path
 
 from spinid import __version__
+from spinid.digest import file_sha256
 from spinid.errors import SpinidError
 
 #: Packages whose versions decide the numbers in a report.
@@ -108,24 +109,16 @@ class InputFile:
         """
         p = Path(path)
         if p.is_file():
-            return cls(str(p), "file", p.stat().st_size, _sha256_file(p))
+            return cls(str(p), "file", p.stat().st_size, file_sha256(p))
         if p.is_dir():
             files = sorted(f for f in p.rglob("*") if f.is_file())
             digest = hashlib.sha256()
             for f in files:
                 digest.update(f.relative_to(p).as_posix().encode() + b"\0")
-                digest.update(_sha256_file(f).encode() + b"\n")
+                digest.update(file_sha256(f).encode() + b"\n")
             size = sum(f.stat().st_size for f in files)
             return cls(str(p), f"directory, {len(files)} files", size, digest.hexdigest())
         raise SpinidError(f"{p}: report input does not exist")
-
-
-def _sha256_file(path: Path) -> str:
-    digest = hashlib.sha256()
-    with path.open("rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
 
 
 def human_size(n_bytes: int) -> str:

@@ -36,6 +36,8 @@ from collections.abc import Callable, Sequence
 from importlib.resources import files
 from pathlib import Path
 
+from spinid.digest import file_sha256
+
 NATIVE_FLAG = "-march=native"
 GENERATING_PACKAGES = ("model", "sim")
 """spinid subpackages whose sources generate the simulator's C code (the recipe's digest)."""
@@ -68,11 +70,6 @@ def _host_signature() -> str:
     return "\n".join(sorted(set(keep))) or platform.platform()
 
 
-def _digest(path: Path) -> tuple[int, str]:
-    data = path.read_bytes()
-    return len(data), hashlib.sha256(data).hexdigest()
-
-
 def is_valid(library: Path) -> bool:
     """True when ``library`` and its manifest exist and its size and SHA-256 match."""
     try:
@@ -82,7 +79,7 @@ def is_valid(library: Path) -> bool:
         return False
     if not isinstance(meta, dict) or size != meta.get("bytes"):
         return False
-    return _digest(library) == (meta["bytes"], meta.get("sha256"))
+    return file_sha256(library) == meta.get("sha256")
 
 
 def _atomic_write(path: Path, data: bytes) -> None:

@@ -33,8 +33,8 @@ count, horizon and sub-step count. The C is compiled with ``gcc -O2 -march=nativ
 CPU; validated on every load, rebuilt when broken; concurrent processes compile it once),
 found there by its recipe (sizes, casadi version, the generating sources' digest), so a
 cached start-up neither builds the casadi graph nor generates C: the evaluators read their
-argument shapes from the library itself. Without a working C compiler casadi evaluates the same functions in its
-virtual machine, with a warning.
+argument shapes from the library itself. Without a working C compiler casadi evaluates the
+same functions in its virtual machine, with a warning.
 """
 
 from __future__ import annotations
