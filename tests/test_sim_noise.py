@@ -1,4 +1,4 @@
-"""Gauss-Markov noise: the AR(1) loop and banded solve equal the recursion; the process has its law."""
+"""Gauss-Markov noise: the AR(1) loop and banded solve equal the recursion; its law holds."""
 
 import math
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.signal import butter, lfilter
 
-from spinid.sim.indi import filter_coefficients
 from spinid.model.recursion import ar1
+from spinid.sim.indi import filter_coefficients
 from spinid.sim.noise import gauss_markov
 
 
