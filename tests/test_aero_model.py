@@ -31,6 +31,7 @@ from spinid.identify.features import (
 from spinid.model import dynamics as dyn
 from spinid.model import rotor_aero as ra
 from spinid.model.airframe import airframe_from_dict
+from spinid.model.allocation import allocation_matrix
 from spinid.model.rotations import rotate_body_to_world
 
 ARM = 0.0919
@@ -95,9 +96,8 @@ def flights(af, truth, seeds=(1, 2), duration_s=30.0, rate_hz=200.0):
                 f_aero = f_aero + truth[c] * ra.stacked(f)
                 t_aero = t_aero + truth[c + "_m"] * np.cross(r, ra.stacked(f))
             t_aero = t_aero + truth["k_f"] * ra.stacked(ra.hub_moment(rs[:, i], v_i))
-        M = np.vstack([np.ones(4), pos[:, 1], -pos[:, 0],
-                       -af.rotor_spin_directions * af.torque_coefficient_m])
-        terms = dyn.numeric_terms(mass_kg=af.mass_kg, inertia=af.inertia_kg_m2, allocation=M)
+        terms = dyn.numeric_terms(mass_kg=af.mass_kg, inertia=af.inertia_kg_m2,
+                                  allocation=allocation_matrix(af))
         acc_w, wd, _ = dyn.rates(terms, q, rotate_body_to_world(q, v_b), omega,
                                  af.thrust_coefficient_n_s2 * rs**2,
                                  resisting=(-f_aero / af.mass_kg, -t_aero))

@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from test_identify_synth import PAPER_II, paper_quad_flights, simulate
+from test_identify_synth import PAPER_II, paper_quad_flights, random_aero, simulate
 
 from spinid.errors import IdentificationError
 from spinid.identify import FitOptions, fit_logs
@@ -37,8 +37,11 @@ def test_full_allocation_recovered_from_flight_without_geometry():
 
 
 def test_thrust_coefficient_only_keeps_the_geometry():
-    (tab,) = simulate(PAPER_II, seeds=[51], duration_s=20.0, speed_mps=3.0)
-    guess = dataclasses.replace(PAPER_II, thrust_coefficient_n_s2=None, aero=AeroCoefficients())
+    """A yaw-stable truth (the bundled II coefficients have B_omega,zz < 0: this controller's
+    flight would spin up without bound and kappa_tau would be a draw of a tumbling flight)."""
+    truth = PAPER_II.with_aero(random_aero(np.random.default_rng(51), PAPER_II))
+    (tab,) = simulate(truth, seeds=[51], duration_s=20.0, speed_mps=3.0)
+    guess = dataclasses.replace(truth, thrust_coefficient_n_s2=None, aero=AeroCoefficients())
     rep = fit_logs([tab], guess, FitOptions(allocation="thrust"))
     assert rep.allocation.thrust_coefficient == pytest.approx(1.5e-6, rel=0.01)
     from spinid.model.allocation import allocation_matrix
@@ -49,7 +52,7 @@ def test_thrust_coefficient_only_keeps_the_geometry():
     assert kappa.determined and abs(kappa.value - guess.torque_coefficient_m) < 4 * kappa.stderr
     np.testing.assert_allclose(rep.allocation.matrix[3], M[3] / M[3, 1] * kappa.value)
     assert rep.allocation.source == "airframe geometry, identified k_t, kappa_tau"
-    np.testing.assert_allclose(np.diag(rep.drag.value), np.diag(PAPER_II.aero.drag_over_mass),
+    np.testing.assert_allclose(np.diag(rep.drag.value), np.diag(truth.aero.drag_over_mass),
                                rtol=0.05)
     with pytest.raises(IdentificationError, match="thrust_coefficient_n_s2 .* is unknown"):
         fit_logs([tab], guess, FitOptions(allocation="airframe"))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_identify_synth import PAPER_II, simulate
+from test_identify_synth import PAPER_II, random_aero, simulate
 
 from spinid.errors import IdentificationError, LogError
 from spinid.identify import MotorLagEstimator, fit_bench, read_bench_csv
@@ -62,11 +62,13 @@ def test_bench_needs_distinct_speeds(tmp_path):
 
 
 def test_motor_time_constant_from_command_vs_rotor_speed():
-    """Commands logged at the rate they are sent (200 Hz); tau_m = 0.02 s in the truth."""
-    (tab,) = simulate(PAPER_II, seeds=[41], duration_s=15.0, speed_mps=4.0, rate_hz=200.0)
+    """Commands logged at the rate they are sent (200 Hz); tau_m = 0.02 s in the truth (a
+    yaw-stable one), recovered within 4 of its own standard errors."""
+    truth = PAPER_II.with_aero(random_aero(np.random.default_rng(41), PAPER_II))
+    (tab,) = simulate(truth, seeds=[41], duration_s=15.0, speed_mps=4.0, rate_hz=200.0)
     est = MotorLagEstimator(PAPER_II).fit(tab)
     assert est.result_.motor_time_constant_s == pytest.approx(
-        PAPER_II.motor_time_constant_s, rel=0.02)
+        PAPER_II.motor_time_constant_s, abs=4 * est.result_.stderr_s)
     assert est.result_.thrust_scale == pytest.approx(1.0, abs=0.01)
     assert est.score(tab) > 0.99
     with pytest.raises(LogError, match="lacks thrust_cmd"):

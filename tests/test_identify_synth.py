@@ -1,9 +1,13 @@
 """Synthetic canonical flight tables from known parameters (test helper + its own checks).
 
-:func:`simulate` flies a batch of airframes in closed loop (position PD, tilt PD, optional yaw-
-rate loop for N >= 4 rotors; the tricopter spins passively) through the model of
-:mod:`spinid.model.rhs`: eqs. (5)-(8) with first-order motor lag (eq. 11), rotor inertia,
-Ornstein-Uhlenbeck gust forces/moments as process noise. The logged signals get realistic
+:func:`simulate` flies a batch of airframes in closed loop through the truth plant's own
+integration step (:func:`spinid.sim.plant.rk4_expr` of the model's eqs. (5)-(8) with motor lag,
+eq. 11, and rotor inertia) under a test-stand controller (position PD, tilt PD, a yaw-rate loop
+for N >= 4 rotors; the tricopter spins passively), with first-order Gauss-Markov gust
+forces/moments (:func:`spinid.sim.noise.gauss_markov`) as process noise. Not the NMPC
+scenario runner: that flies tricopters with the calibrated yaw-damping law in place of the yaw
+row of eq. (8), while these flights need any airframe (quads with yaw control) and any
+eq. (8), yaw row included. The logged signals get realistic
 sensor noise (position, velocity, attitude, gyro, rotor speeds) and the derivatives are
 computed from the NOISY logged signals by the ingester's own centred Savitzky-Golay
 differentiator (:mod:`spinid.logs.derivatives`, default window and order). Batched over
@@ -16,6 +20,7 @@ import dataclasses
 import functools
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 import pandas as pd
 
@@ -25,9 +30,11 @@ from spinid.model import dynamics as dyn
 from spinid.model import state as X
 from spinid.model.airframe import AeroCoefficients, Airframe, load_airframe
 from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix
-from spinid.model.rhs import motor_lag_response, rotor_speed_from_thrust
-from spinid.model.rotations import E3, quat_multiply, quat_normalize, quat_to_rotmat
-from spinid.sim.plant import model_parameters, rhs_function
+from spinid.model.rhs import rotor_speed_from_thrust
+from spinid.model.rotations import E3, quat_multiply, quat_to_rotmat
+from spinid.model.state import hover_state, state_size
+from spinid.sim.noise import gauss_markov
+from spinid.sim.plant import model_parameters, n_params, rhs_function, rk4_expr
 
 PAPER_II = load_airframe("II")
 
@@ -77,9 +84,16 @@ def random_aero(rng: np.random.Generator, af: Airframe, spin_radps: float = 7.0,
                             residual_rate=B)
 
 
-def _qstep(q, w, dt):
-    """``q ⊗ exp(w dt / 2)`` (eq. 6 for constant w), renormalised."""
-    return quat_normalize(dyn.quaternion_step(q, w, dt))
+def _plant_step(n_rotors: int, batch: int) -> ca.Function:
+    """The truth plant's own RK4 step (:func:`spinid.sim.plant.rk4_expr`, the model's
+    right-hand side with the exact layout the simulator integrates), over ``batch`` flights."""
+    n = n_rotors
+    x, u, h = ca.SX.sym("x", state_size(n)), ca.SX.sym("u", n), ca.SX.sym("h")
+    dist = (ca.SX.sym("wind_w", 3), ca.SX.sym("force_w", 3), ca.SX.sym("moment_b", 3),
+            ca.SX.sym("efficiency", n))
+    p = ca.SX.sym("p", n_params(n))
+    return ca.Function("plant_step", [x, u, *dist, p, h],
+                       [rk4_expr(x, u, dist, p, n, h)]).map(batch)
 
 
 def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 100.0,
@@ -105,7 +119,6 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
     Jd = np.diag(J)
     M = allocation_matrix(af)
     Minv = np.linalg.pinv(M if N >= 4 else M[:3])
-    kt = af.thrust_coefficient_n_s2
     g = GRAVITY_MPS2
 
     # reference trajectory parameters per seed
@@ -130,37 +143,27 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
                       -z_amp * w_z**2 * np.sin(w_z * t)], axis=1)
         return p, v, a
 
-    p, v, _ = reference(0.0)
-    q = np.tile([1.0, 0.0, 0.0, 0.0], (B, 1))
-    w = np.tile([0.0, 0.0, yaw_rate_radps if spin0_radps is None else spin0_radps], (B, 1))
-    f = np.tile(np.linalg.lstsq(M[:3], [m * g, 0, 0], rcond=None)[0], (B, 1))
-    gust_f = np.zeros((B, 3))
-    gust_m = np.zeros((B, 3))
+    f0 = np.linalg.lstsq(M[:3], [m * g, 0, 0], rcond=None)[0]
+    spin0 = yaw_rate_radps if spin0_radps is None else spin0_radps
+    x = np.tile(hover_state(np.zeros(3), f0, spin0), (B, 1))
+    x[:, X.P] = reference(0.0)[0]
     kp, kd = 4.0, 3.0
     wn, zeta = 22.0, 0.8
 
-    rhs = rhs_function(N).map(B)
+    step, rhs = _plant_step(N, B), rhs_function(N).map(B)
     params = np.column_stack([model_parameters(af.with_aero(a)).vector() for a in aeros])
     no_wind, full_efficiency = np.zeros((3, B)), np.ones((N, B))
-
-    def plant(p, q, v, w, f, u, gust_f, gust_m):
-        """The model's eqs. (5)-(8), (11) per seed: ``v_dot``, ``omega_dot``, the specific
-        force in B and the rotor speeds."""
-        x = np.column_stack([p, q, v, w, f]).T
-        xd, sf = (np.asarray(a) for a in rhs(x, u.T, no_wind, gust_f.T, gust_m.T,
-                                              full_efficiency, params))
-        return xd[X.V].T, xd[X.W].T, sf.T, rotor_speed_from_thrust(f, kt)
-
     steps = int(round((duration_s + settle_s) / dt_s))
-    # process noise drawn per seed up front, so a flight does not depend on its batch mates
-    shocks = np.stack([np.random.default_rng([s, 1]).standard_normal((steps, 6))
-                       for s in seeds], axis=1)
-    a_ou = np.exp(-dt_s / noise.gust_tau_s)
-    b_ou = np.sqrt(1.0 - a_ou * a_ou)
+    # gusts (process noise) drawn per seed up front, so a flight does not depend on its
+    # batch mates: first-order Gauss-Markov forces [N] and moments [N m], starting at zero
+    gusts = np.stack([gauss_markov(np.random.default_rng([s, 1]), steps, 6, 1.0,
+                                   noise.gust_tau_s, dt_s, stationary=False) for s in seeds],
+                     axis=1) * np.repeat([noise.gust_force_n, noise.gust_moment_n_m], 3)
     every = int(round(1.0 / (rate_hz * dt_s)))
-    rec = {k: [] for k in ("t", "p", "v", "q", "w", "rs", "u", "sf")}
+    rec = {k: [] for k in ("t", "x", "u", "sf")}
     for k in range(steps):
         t = k * dt_s
+        p, q, v, w = x[:, X.P], x[:, X.Q], x[:, X.V], x[:, X.W]
         pr, vr, ar = reference(t)
         a_des = ar + kp * (pr - p) + kd * (vr - v) + g * E3
         R = quat_to_rotmat(q)
@@ -176,36 +179,21 @@ def simulate(af: Airframe, *, seeds, duration_s: float = 30.0, rate_hz: float = 
         else:
             u = np.column_stack([F_des, tau_des[:, :2]]) @ Minv.T
         u = np.clip(u, af.thrust_min_n, af.thrust_max_n)
-        # explicit midpoint (RK2) step of the plant with u and gusts held over the step;
-        # the first-order motor lag (eq. 11) is integrated exactly
-        v_dot, w_dot, sf, rs = plant(p, q, v, w, f, u, gust_f, gust_m)
+        dist = (no_wind, gusts[k, :, :3].T, gusts[k, :, 3:].T, full_efficiency, params)
         if k % every == 0 and t >= settle_s - 1e-9:
             rec["t"].append(t - settle_s)
-            rec["p"].append(p.copy())
-            rec["v"].append(v.copy())
-            rec["q"].append(q.copy())
-            rec["w"].append(w.copy())
-            rec["rs"].append(rs.copy())
+            rec["x"].append(x.copy())
             rec["u"].append(u.copy())
-            rec["sf"].append(sf)
-        h = 0.5 * dt_s
-        f_mid, _ = motor_lag_response(f, u, h, af.motor_time_constant_s, np)
-        v_mid, w_mid = v + h * v_dot, w + h * w_dot
-        v_dot2, w_dot2, _, _ = plant(p, _qstep(q, w, h), v_mid, w_mid, f_mid, u, gust_f,
-                                     gust_m)
-        p = p + dt_s * v_mid
-        v = v + dt_s * v_dot2
-        q = _qstep(q, w_mid, dt_s)
-        w = w + dt_s * w_dot2
-        f, _ = motor_lag_response(f, u, dt_s, af.motor_time_constant_s, np)
-        gust_f = a_ou * gust_f + b_ou * noise.gust_force_n * shocks[k, :, :3]
-        gust_m = a_ou * gust_m + b_ou * noise.gust_moment_n_m * shocks[k, :, 3:]
+            rec["sf"].append(np.asarray(rhs(x.T, u.T, *dist)[1]).T)
+        # inputs and gusts held over the step
+        x = np.asarray(step(x.T, u.T, *dist, dt_s)).T
 
     arr = {k: np.stack(val, axis=1) if k != "t" else np.asarray(val) for k, val in rec.items()}
-    tables = []
-    for b, rng in enumerate(rngs):
-        tables.append(_log_table(arr, b, rng, noise, N, log_thrust_command, seeds[b]))
-    return tables
+    s = arr.pop("x")
+    arr.update(p=s[..., X.P], q=s[..., X.Q], v=s[..., X.V], w=s[..., X.W],
+               rs=rotor_speed_from_thrust(s[..., X.F(N)], af.thrust_coefficient_n_s2))
+    return [_log_table(arr, b, rng, noise, N, log_thrust_command, seeds[b])
+            for b, rng in enumerate(rngs)]
 
 
 def _log_table(arr, b, rng, noise: Noise, N: int, log_cmd: bool, seed) -> pd.DataFrame:
