@@ -385,23 +385,21 @@ class TorqueCoefficientEstimator(Estimator):
     def _alloc(self) -> AllocationModel:
         return self.allocation or AllocationModel.from_airframe(self.airframe)
 
-    def _derivative_terms(self, data: FlightData) -> np.ndarray:
-        """``(J omega_dot - tau_ip,spin-up)_z`` [N m]: the part of :meth:`target` the
-        differentiator has filtered."""
-        J, diff = self.airframe.inertia_kg_m2, self.differentiator
+    def _yaw_moment(self, data: FlightData) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`target` and its part the differentiator filtered, ``(J omega_dot -
+        tau_ip,spin-up)_z`` [N m]."""
+        diff, alloc = self.differentiator, self._alloc()
         wd, ra = diff.per_segment(data.omega, data.t, data.segment), rotor_accel(data, diff)
-        spin_up = self._alloc().tau_ip(np.zeros_like(data.omega), data.rotor_speed, ra)
-        return (wd @ J.T - spin_up)[:, 2]
+        y = -dyn.rotational_residual(alloc.terms(self.airframe), data.omega, wd,
+                                     np.zeros((data.n, self.airframe.n_rotors)),
+                                     data.rotor_speed, ra)[:, 2]
+        spin_up = alloc.tau_ip(np.zeros_like(data.omega), data.rotor_speed, ra)
+        return y, (wd @ self.airframe.inertia_kg_m2.T - spin_up)[:, 2]
 
     def target(self, data) -> np.ndarray:
         """The yaw row of eq. (10) without the rotor moment, ``(J omega_dot + omega x J omega
         - tau_ip)_z`` [N m] (n,), ``omega_dot`` and ``varpi_dot`` by the differentiator."""
-        data = self._data(data)
-        diff = self.differentiator
-        wd = diff.per_segment(data.omega, data.t, data.segment)
-        return -dyn.rotational_residual(self._alloc().terms(self.airframe), data.omega, wd,
-                                        np.zeros((data.n, self.airframe.n_rotors)),
-                                        data.rotor_speed, rotor_accel(data, diff))[:, 2]
+        return self._yaw_moment(self._data(data))[0]
 
     def _regressors(self, data: FlightData) -> np.ndarray:
         """``[sum_i -d_i f_i, 1, omega, v_B]`` (``v_B`` only when logged)."""
@@ -424,8 +422,7 @@ class TorqueCoefficientEstimator(Estimator):
         data = self._data(data)
         af = self.airframe
         kept = f"kappa_tau = {af.torque_coefficient_m:g} m kept from the airframe"
-        y = smooth_except(self.target(data), self._derivative_terms(data), data,
-                          self.differentiator)
+        y = smooth_except(*self._yaw_moment(data), data, self.differentiator)
         X = self.differentiator.per_segment(self._regressors(data), data.t, data.segment,
                                             deriv=0)
         ok = (np.ones(data.n, bool) if mask is None else mask) & np.isfinite(y) \

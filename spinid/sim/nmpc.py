@@ -183,10 +183,6 @@ class NMPC:
         self._rollout()
         return self._rollout.outputs[0].copy()
 
-    def reference_thrusts(self) -> np.ndarray:
-        """``(N, N_rotors)`` flatness thrust references ``u_ref`` of the last step [N]."""
-        return self._u_ref.copy()
-
 
 def _shift_matrix(horizon: int, shift_nodes: float) -> np.ndarray:
     """``S`` with ``U_new = S U_old``: piecewise-linear resampling of the node sequence at
