@@ -3,7 +3,7 @@ PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: install test test-all test-slow lint bench clean datasets dataset-files datasets-check datasets-sums reproduce \
+.PHONY: install test test-all test-slow lint bench bench-hour clean datasets dataset-files datasets-check datasets-sums reproduce \
   calibrated-profile
 
 install: $(BIN)/spinid
@@ -27,8 +27,15 @@ test-slow: install
 lint: install
 	$(BIN)/ruff check spinid tests benchmarks
 
+# Every benchmark but the hour of flight (about 3 min and 2 GB of memory): `make bench-hour`.
+BENCH_HOUR = benchmarks/bench_fit_hour.py
+
 bench: install
-	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+	@for b in $(filter-out $(BENCH_HOUR),$(wildcard benchmarks/bench_*.py)); do \
+	  echo "== $$b"; $(BIN)/python $$b || exit 1; done
+
+bench-hour: install
+	$(BIN)/python $(BENCH_HOUR)
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

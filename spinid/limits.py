@@ -15,6 +15,7 @@ they are refusals of the absurd (a 20 GiB simulation), not an accounting of ever
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 
@@ -87,3 +88,29 @@ def check_count(value: float, name: str, low: float, high: float) -> None:
     """Refuse a count or size outside ``[low, high]`` (or not finite) before allocating."""
     if not (math.isfinite(value) and low <= value <= high):
         raise ResourceError(f"{name} must lie in [{low:g}, {high:g}] (got {value:g})")
+
+
+def release_free_memory() -> None:
+    """Give the heap's free pages back to the operating system (glibc ``malloc_trim``;
+    a no-op elsewhere).
+
+    Arrays below glibc's (self-raising) mmap threshold live on the heap, and their pages
+    stay resident after they are freed until the heap is trimmed; a long log's raw decoded
+    fields and streams would otherwise still count in the process's memory while the table
+    that replaces them is filled in. Called between the stages of ingest and fit.
+    """
+    libc = _libc()
+    if libc is not None:
+        libc.malloc_trim(0)
+
+
+@functools.cache
+def _libc():
+    """The process's C library when it has ``malloc_trim`` (glibc), else ``None``."""
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL(None)
+    except OSError:
+        return None
+    return libc if hasattr(libc, "malloc_trim") else None

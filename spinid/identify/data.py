@@ -4,10 +4,11 @@
 :mod:`spinid.logs.schema`), keeps segments of different logs apart (their ids are made
 unique) and exposes the signals of eqs. (5)-(10) as arrays: attitude ``q``, world and body
 velocity, body rate ``omega``, world acceleration ``p_ddot``, ``omega_dot`` and the rotor
-speeds/accelerations/commands. Missing columns raise one-line :class:`LogError` s that name
-the log and the columns. A log without velocity (and without a position to differentiate on
-ingest) gives NaN velocities: :attr:`FlightData.has_velocity` is false and the groups that
-need ``v_B`` say so.
+speeds/accelerations/commands. The arrays are read-only; from a single table they are views
+of the table's columns (no copy of a long log is made), from several they are concatenated.
+Missing columns raise one-line :class:`LogError` s that name the log and the columns. A log
+without velocity (and without a position to differentiate on ingest) gives NaN velocities:
+:attr:`FlightData.has_velocity` is false and the groups that need ``v_B`` say so.
 """
 
 from __future__ import annotations
@@ -39,12 +40,18 @@ def table_source(table: pd.DataFrame, index: int = 0) -> str:
     return f"<table {index}>"
 
 
-def _block(table: pd.DataFrame, cols: list[str], src: str, what: str | None) -> np.ndarray | None:
+def _missing(table: pd.DataFrame, cols: list[str], src: str, what: str | None) -> bool:
+    """Whether a column of ``cols`` is missing; a :class:`LogError` when ``what`` needs them."""
     missing = [c for c in cols if c not in table.columns]
-    if missing:
-        if what is None:
-            return None
+    if missing and what is not None:
         raise LogError(f"{src}: missing column(s) {', '.join(missing)} (needed for {what})")
+    return bool(missing)
+
+
+def _block(table: pd.DataFrame, cols: list[str], src: str, what: str | None) -> np.ndarray | None:
+    """``(n, len(cols))`` float array of the columns (a view when pandas can give one)."""
+    if _missing(table, cols, src, what):
+        return None
     return table[cols].to_numpy(dtype=float)
 
 
@@ -127,21 +134,37 @@ class FlightData:
             if any(v is None for v in vals):
                 merged[name] = None
             else:
-                merged[name] = np.concatenate(vals)
+                merged[name] = _read_only(vals[0] if len(vals) == 1 else np.concatenate(vals))
         return cls(source=", ".join(p["source"] for p in parts), **merged)
 
+    @classmethod
+    def check_tables(cls, tables: pd.DataFrame | Sequence[pd.DataFrame], n_rotors: int,
+                     *, need_rotors: bool = True) -> None:
+        """Raise the errors :meth:`from_tables` would raise, without building the arrays."""
+        if isinstance(tables, pd.DataFrame):
+            tables = [tables]
+        if not tables:
+            raise LogError("no flight log given")
+        for k, tab in enumerate(tables):
+            _check_table(tab, table_source(tab, k), n_rotors, need_rotors)
 
-def _one_table(tab: pd.DataFrame, src: str, k: int, n_rotors: int, need_rotors: bool) -> dict:
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    """``a`` as a read-only array (a view of it when it is writeable)."""
+    if a.flags.writeable:
+        a = a.view()
+        a.flags.writeable = False
+    return a
+
+
+def _check_table(tab: pd.DataFrame, src: str, n_rotors: int, need_rotors: bool
+                 ) -> tuple[int, int, int]:
+    """The column checks of one table; returns its rotor-speed, motor-command and PWM
+    column counts."""
     if S.TIME not in tab.columns:
         raise LogError(f"{src}: missing column {S.TIME}")
-    t = tab[S.TIME].to_numpy(dtype=float)
-    seg = (tab[S.SEGMENT].to_numpy(dtype=np.int64) if S.SEGMENT in tab.columns
-           else np.zeros(t.size, dtype=np.int64)) + k * SEGMENT_STRIDE
-    q = _block(tab, S.QUATERNION, src, "the attitude R")
-    v_w = _block(tab, S.VELOCITY, src, None)
-    if v_w is None:
-        v_w = np.full((t.size, 3), np.nan)
-    omega = _block(tab, S.ANGULAR_RATE, src, "the body rate omega")
+    _missing(tab, S.QUATERNION, src, "the attitude R")
+    _missing(tab, S.ANGULAR_RATE, src, "the body rate omega")
     have = S.count_rotors(tab.columns)
     n_cmd = S.count_rotors(tab.columns, "motor_cmd_")
     n_pwm = S.count_rotors(tab.columns, "motor_pwm_")
@@ -154,6 +177,19 @@ def _one_table(tab: pd.DataFrame, src: str, k: int, n_rotors: int, need_rotors: 
         if 0 < k < n_rotors or (k > n_rotors and what != "motor-command"):
             raise LogError(f"{src}: has {k} {what} columns but the airframe has {n_rotors} "
                            "rotors (wrong airframe for this log?)")
+    return have, n_cmd, n_pwm
+
+
+def _one_table(tab: pd.DataFrame, src: str, k: int, n_rotors: int, need_rotors: bool) -> dict:
+    have, n_cmd, n_pwm = _check_table(tab, src, n_rotors, need_rotors)
+    t = tab[S.TIME].to_numpy(dtype=float)
+    seg = (tab[S.SEGMENT].to_numpy(dtype=np.int64) if S.SEGMENT in tab.columns
+           else np.zeros(t.size, dtype=np.int64)) + k * SEGMENT_STRIDE
+    q = _block(tab, S.QUATERNION, src, "the attitude R")
+    v_w = _block(tab, S.VELOCITY, src, None)
+    if v_w is None:
+        v_w = np.full((t.size, 3), np.nan)
+    omega = _block(tab, S.ANGULAR_RATE, src, "the body rate omega")
     rs = _block(tab, S.rotor_speed(n_rotors), src, None) if have >= n_rotors else None
     ra = _block(tab, S.rotor_accel(n_rotors), src, None)
     cmd = _block(tab, S.thrust_command(n_rotors), src, None)

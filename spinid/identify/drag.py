@@ -11,6 +11,8 @@ bootstrap (:mod:`spinid.identify.regression`).
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 
 from spinid.identify.allocation import AllocationModel
@@ -21,6 +23,7 @@ from spinid.identify.regression import fit_linear
 from spinid.logs import schema as S
 from spinid.model import dynamics as dyn
 from spinid.model.airframe import Airframe
+from spinid.model.rowblocks import map_rows
 
 AXES = "xyz"
 
@@ -68,7 +71,7 @@ class DragEstimator(Estimator):
         acc = data.require("acc_world", "eta_D of eq. (9)")
         alloc = self._alloc()
         F, _ = alloc.wrench(alloc.rotor_thrusts(data))
-        return dyn.drag_residual(alloc.terms(self.airframe), data.q, acc, F)
+        return map_rows(partial(dyn.drag_residual, alloc.terms(self.airframe)), data.q, acc, F)
 
     def predict(self, data) -> np.ndarray:
         """``(D/m) v_B`` [m/s^2] (zeros for an unidentified ``D/m``)."""

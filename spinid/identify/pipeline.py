@@ -39,6 +39,7 @@ from spinid.identify.regression import fit_linear
 from spinid.identify.residual import RotationalResidualEstimator
 from spinid.identify.spin import SpinRateResult, estimate_spin_rate
 from spinid.identify.timing import TimeOffset, align_tables
+from spinid.limits import release_free_memory
 from spinid.logs import schema as S
 from spinid.model.airframe import AeroCoefficients, Airframe
 
@@ -324,9 +325,11 @@ def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
     library = (None if options.regressors == "paper"
                else resolve_library(options.regressors, options.drag_structure,
                                    airframe.n_rotors))
-    FlightData.from_tables(tables, airframe.n_rotors, need_rotors=True)  # input errors first
+    FlightData.check_tables(tables, airframe.n_rotors, need_rotors=True)  # input errors first
     aligned, offset = align_tables(tables, options.time_offset)
     data = FlightData.from_tables(aligned, airframe.n_rotors, need_rotors=True)
+    del aligned                # its advanced columns are copied into ``data``: freed here
+    release_free_memory()
     data.require("omega_dot", "eta_omega of eq. (10)")
     commands = data.rotor_speed is None        # thrust from motor commands
     if commands and library is not None:

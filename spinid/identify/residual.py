@@ -24,6 +24,8 @@ standard errors off).
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 
 from spinid.identify.allocation import AllocationModel
@@ -34,6 +36,7 @@ from spinid.identify.smoothing import matched_smoothing, omega_dot
 from spinid.logs.derivatives import Differentiator
 from spinid.model import dynamics as dyn
 from spinid.model.airframe import Airframe
+from spinid.model.rowblocks import map_rows
 
 GROUPS = {"c": (0,), "A_v": (1, 2, 3), "B_omega": (4, 5, 6)}
 
@@ -83,9 +86,9 @@ class RotationalResidualEstimator(Estimator):
         data = self._data(data)
         wd = omega_dot(data, self.differentiator, "eta_omega of eq. (10)")
         alloc = self._alloc()
-        return dyn.rotational_residual(alloc.terms(self.airframe), data.omega, wd,
-                                       alloc.rotor_thrusts(data), data.rotor_speed,
-                                       data.rotor_accel)
+        return map_rows(partial(dyn.rotational_residual, alloc.terms(self.airframe)),
+                        data.omega, wd, alloc.rotor_thrusts(data), data.rotor_speed,
+                        data.rotor_accel)
 
     def coefficients(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(c, A_v, B_omega)`` with unidentified groups as zeros (for prediction)."""
@@ -112,10 +115,11 @@ class RotationalResidualEstimator(Estimator):
             X[:, list(GROUPS["A_v"])] = 0.0
         if self.differentiator is not None:
             eta, X = matched_smoothing(eta, X, data, self.differentiator,
-                                       self.airframe.inertia_kg_m2)
+                                       self.airframe.inertia_kg_m2, overwrite=True)
         ok = np.ones(data.n, bool) if mask is None else mask.copy()
         ok &= np.all(np.isfinite(eta), 1) & np.all(np.isfinite(X), 1)
         X, Y, seg = X[ok], eta[ok], data.segment[ok]
+        del eta
         self.fit_ = None
         if X.shape[0] < 20:
             why = f"only {X.shape[0]} usable samples"

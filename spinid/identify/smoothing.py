@@ -30,19 +30,25 @@ def rotor_accel(data, differentiator: Differentiator) -> np.ndarray | None:
 
 
 def smooth_except(x: np.ndarray, derivative_part: np.ndarray, data,
-                  differentiator: Differentiator) -> np.ndarray:
+                  differentiator: Differentiator, *, overwrite: bool = False) -> np.ndarray:
     """``x`` with every term but ``derivative_part`` (the terms already filtered by
-    ``differentiator``) passed through its matched smoother."""
-    smooth = differentiator.per_segment(x - derivative_part, data.t, data.segment, deriv=0)
-    return smooth + derivative_part
+    ``differentiator``) passed through its matched smoother. ``overwrite``: ``x`` is the
+    caller's to give up (a writeable float array) and is filtered in place."""
+    smooth = differentiator.per_segment(
+        np.subtract(x, derivative_part, out=x if overwrite else None), data.t, data.segment,
+        deriv=0, overwrite=True)
+    smooth += derivative_part
+    return smooth
 
 
 def matched_smoothing(eta_omega: np.ndarray, regressors: np.ndarray, data,
-                      differentiator: Differentiator, inertia: np.ndarray
-                      ) -> tuple[np.ndarray, np.ndarray]:
+                      differentiator: Differentiator, inertia: np.ndarray, *,
+                      overwrite: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """``eta_omega`` of eq. (10) with every term but ``J omega_dot`` (already filtered by the
     differentiator), and the regressors, passed through ``differentiator``'s matched
-    smoother."""
+    smoother. ``overwrite``: both arrays are the caller's to give up (writeable floats) and
+    are filtered in place, so a long log's are not held twice."""
     J_wd = omega_dot(data, differentiator, "") @ np.asarray(inertia).T
-    return (smooth_except(eta_omega, -J_wd, data, differentiator),
-            differentiator.per_segment(regressors, data.t, data.segment, deriv=0))
+    return (smooth_except(eta_omega, -J_wd, data, differentiator, overwrite=overwrite),
+            differentiator.per_segment(regressors, data.t, data.segment, deriv=0,
+                                       overwrite=overwrite))

@@ -33,6 +33,7 @@ from spinid.identify.regression import segment_slices
 from spinid.logs import schema as S
 from spinid.model.airframe import Airframe
 from spinid.model.rotations import quat_to_rotmat
+from spinid.model.rowblocks import map_rows
 
 
 @dataclass(frozen=True)
@@ -115,7 +116,8 @@ def estimate_spin_rate(table: pd.DataFrame, window: tuple[float, float] | None =
     v = _need(table, S.VELOCITY, src, "steady-hover detection (speed)")
     q = _need(table, S.QUATERNION, src, "steady-hover detection (tilt)")
     speed_ok = np.linalg.norm(v, axis=1) <= max_speed_mps
-    tilt = np.degrees(np.arccos(np.clip(quat_to_rotmat(q)[:, 2, 2], -1.0, 1.0)))
+    r_zz = map_rows(lambda qb: quat_to_rotmat(qb)[:, 2, 2], q)      # (n,) R[2, 2]
+    tilt = np.degrees(np.arccos(np.clip(r_zz, -1.0, 1.0)))
     level_ok = tilt <= max_tilt_deg
     flying = np.isfinite(wz)
     n_rot = S.count_rotors(table.columns)

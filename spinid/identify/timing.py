@@ -329,8 +329,8 @@ def advance_columns(table: pd.DataFrame, columns: Sequence[str], offset_s: float
             if ok.sum() >= 2 and inside.any():
                 inner = inside & (tq >= ts[ok][0]) & (tq <= ts[ok][-1])
                 q_new[sl][inner] = slerp(ts[ok], q[ok], tq[inner])
-    for c in plain:
-        out[c] = new[c].astype(table[c].dtype, copy=False)
+    for c in plain:              # pandas copies what it is given: each array freed after
+        out[c] = new.pop(c).astype(table[c].dtype, copy=False)
     for j, c in enumerate(S.QUATERNION):
         if c in quat:
             out[c] = q_new[:, j].astype(table[c].dtype, copy=False)

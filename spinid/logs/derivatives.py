@@ -59,11 +59,12 @@ class Differentiator(ABC):
                 "deriv": deriv, "group_delay_s": 0.0}
 
     def per_segment(self, x: np.ndarray, t: np.ndarray, segment: np.ndarray,
-                    deriv: int = 1) -> np.ndarray:
+                    deriv: int = 1, *, overwrite: bool = False) -> np.ndarray:
         """:meth:`apply` along the first axis within each run of finite rows of a segment,
         at the run's median sample rate. Runs not longer than :meth:`window` stay raw
-        (smoother) or NaN (derivative)."""
-        out = np.array(x, dtype=float, copy=True)
+        (smoother) or NaN (derivative). ``overwrite``: filter ``x`` (a writeable float
+        array the caller gives up) in place instead of a copy of it."""
+        out = x if overwrite else np.array(x, dtype=float, copy=True)
         finite = np.all(np.isfinite(out.reshape(out.shape[0], -1)), axis=1)
         runs = np.where(finite, segment, -1)
         edges = np.flatnonzero(np.diff(runs)) + 1

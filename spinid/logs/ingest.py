@@ -11,7 +11,7 @@ import pandas as pd
 from spinid import __version__
 from spinid.digest import file_sha256
 from spinid.errors import LogError
-from spinid.limits import check_memory
+from spinid.limits import check_memory, release_free_memory
 from spinid.logs import schema
 from spinid.logs.canonical import SIGNALS
 from spinid.logs.derivatives import make_differentiator
@@ -49,12 +49,15 @@ def _label(src: Source, choice) -> str:
 
 
 def load_streams(src: Source, plan: Plan, *, progress: bool = False, vectorised: bool = True,
-                 extra_topics: Iterable[str] = ()
+                 extra_topics: Iterable[str] = (), release: bool = False
                  ) -> tuple[dict[str, Stream], list[str], dict[str, TopicData]]:
     """Read and clean every chosen signal; returns ``(streams, warnings, raw topic data)``.
 
     Optional signals that turn out empty are dropped with a warning; required ones raise.
     ``extra_topics`` are read too (receive times only), for :func:`spinid.logs.inspect_log`.
+    ``release`` drops each topic's decoded fields as soon as the last signal read from it is
+    built (the raw topic data returned then has empty ``fields``), so a long log's raw
+    fields and its streams are not all held at once.
     """
     requests: dict[str, list[str]] = {t: [] for t in extra_topics}
     for ch in plan.chosen.values():
@@ -62,6 +65,7 @@ def load_streams(src: Source, plan: Plan, *, progress: bool = False, vectorised:
         requests[ch.topic] = list(dict.fromkeys(requests[ch.topic] + ch.paths))
     data = src.read(requests, progress=progress, vectorised=vectorised)
     warns = list(src.warnings)
+    last_use = {ch.topic: sig for sig, ch in plan.chosen.items()}
     built: dict[str, Stream] = {}
     for sig, ch in plan.chosen.items():
         try:
@@ -69,6 +73,9 @@ def load_streams(src: Source, plan: Plan, *, progress: bool = False, vectorised:
                                       _label(src, ch))
         except EmptySignal as exc:
             _drop_optional(ch, exc, warns)
+        finally:
+            if release and last_use[ch.topic] == sig:
+                data[ch.topic].fields = {}
     firsts = [int(s.t_ns[0]) for s in built.values() if s.t_ns.size]
     ref = min(firsts) if firsts else 0
     streams: dict[str, Stream] = {}
@@ -168,8 +175,8 @@ def build_table(src: Source, plan: Plan, *, rate_hz: float | None = None,
     """
     opts = plan.profile.options
     if loaded is None:
-        streams, warns = load_streams(src, plan, progress=progress,   # raw data freed here
-                                      vectorised=vectorised)[:2]
+        streams, warns = load_streams(src, plan, progress=progress, vectorised=vectorised,
+                                      release=True)[:2]
     else:
         streams, warns = loaded
     if not streams:
@@ -205,13 +212,21 @@ def build_table(src: Source, plan: Plan, *, rate_hz: float | None = None,
     names = [schema.TIME] + [c for _, cols in layout for c in cols] + \
         [c for d in diffs.values() for c in d[1]]
     where = {c: i for i, c in enumerate(names)}
+    signals = {k: _signal_meta(plan, k, s) for k, s in streams.items()}
+    n_rotors = max((streams[k].values.shape[1] for k in streams
+                    if SIGNALS[k].size is None and k != "motor_pwm"), default=0)
+    position_topic = streams["position"].topic if "position" in streams else None
+    release_free_memory()            # the raw decoded fields are gone: before the table
     mat = np.empty((len(names), t.size))
     mat[0] = t
-    for k, cols in layout:
+    for k, cols in layout:           # each stream is freed once it is on the grid
         kind = SIGNALS[k]
-        vals = INTERPOLATORS[kind.interpolation](rel[k], streams[k].values, t)
+        stream, t_src = streams.pop(k), rel.pop(k)
+        vals = INTERPOLATORS[kind.interpolation](t_src, stream.values, t)
+        del stream, t_src
         mat[where[cols[0]]:where[cols[-1]] + 1] = vals.T
         del vals
+    release_free_memory()
     derivs = {}
     for name, (_sig, out_cols, order, in_cols) in diffs.items():
         x = mat[where[in_cols[0]]:where[in_cols[-1]] + 1]           # (columns, time) rows
@@ -225,13 +240,11 @@ def build_table(src: Source, plan: Plan, *, rate_hz: float | None = None,
     df.insert(1, schema.SEGMENT, seg)
     segments = [{"id": int(i), "start_s": float(part[0]), "end_s": float(part[-1]),
                  "rows": int(part.size)} for i, part in enumerate(np.split(t, bounds))]
-    n_rotors = max((streams[k].values.shape[1] for k in streams
-                    if SIGNALS[k].size is None and k != "motor_pwm"), default=0)
     notes = []
     if "vel_w" in derivs:
         d = derivs["vel_w"]
         notes.append(f"no velocity logged: {', '.join(schema.VELOCITY)} differentiated from "
-                     f"the position ({streams['position'].topic or 'columns'}) by the ingest "
+                     f"the position ({position_topic or 'columns'}) by the ingest "
                      f"Savitzky-Golay differentiator ({d['window_samples']} samples = "
                      f"{d['window_s']:.3f} s, order {d['polyorder']}, bandwidth "
                      f"{d['bandwidth_hz']:g} Hz)")
@@ -246,7 +259,7 @@ def build_table(src: Source, plan: Plan, *, rate_hz: float | None = None,
         "start_time_ns": t0,
         "rate_hz": rate,
         "rows": len(df),
-        "signals": {k: _signal_meta(plan, k, s) for k, s in streams.items()},
+        "signals": signals,
         "unavailable": dict(plan.unavailable),
         "gaps": gaps,
         "segments": segments,

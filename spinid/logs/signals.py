@@ -104,7 +104,7 @@ def build_stream(spec: SignalSpec, topic: str, mode: str, data: TopicData,
     kind = SIGNALS[spec.signal]
     if not all(data.fields[p].shape[0] for p in spec.fields):
         raise EmptySignal(f"{label}: no messages")
-    values = np.hstack([data.fields[p] for p in spec.fields]).astype(np.float64)
+    values = np.hstack([data.fields[p] for p in spec.fields]).astype(np.float64, copy=False)
     t_ns, time_source = _stamps(spec, mode, data, label)
     notes: list[str] = []
     warns: list[str] = []

@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from spinid.model.rowblocks import map_rows
+
 E3 = np.array([0.0, 0.0, 1.0])
 
 
@@ -91,14 +93,24 @@ def rotmat_to_quat(R: np.ndarray) -> np.ndarray:
     return out.reshape(R.shape[:-2] + (4,))
 
 
+def _rotate(q: np.ndarray, v: np.ndarray, subscripts: str) -> np.ndarray:
+    """``einsum(subscripts, R(q), v)``; equally long stacks of rows a block at a time
+    (:func:`spinid.model.rowblocks.map_rows`: a long log's ``(n, 3, 3)`` matrices are never
+    all held at once)."""
+    q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+    if q.ndim != 2 or v.ndim != 2 or len(q) != len(v):
+        return np.einsum(subscripts, quat_to_rotmat(q), v)
+    return map_rows(lambda qb, vb: np.einsum(subscripts, quat_to_rotmat(qb), vb), q, v)
+
+
 def rotate_body_to_world(q: np.ndarray, v_body: np.ndarray) -> np.ndarray:
     """``R(q) v_B`` row-wise."""
-    return np.einsum("...ij,...j->...i", quat_to_rotmat(q), v_body)
+    return _rotate(q, v_body, "...ij,...j->...i")
 
 
 def rotate_world_to_body(q: np.ndarray, v_world: np.ndarray) -> np.ndarray:
     """``R(q)^T v_W`` row-wise (e.g. body-frame velocity ``v_B = R^T v``, eq. 9)."""
-    return np.einsum("...ji,...j->...i", quat_to_rotmat(q), v_world)
+    return _rotate(q, v_world, "...ji,...j->...i")
 
 
 def quat_from_axis_angle(axis: np.ndarray, angle_rad: np.ndarray) -> np.ndarray:

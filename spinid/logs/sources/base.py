@@ -147,7 +147,8 @@ class RosMessageSource(Source):
         apply to this file."""
         from spinid.logs.sources.mcapchunks import NotApplicable, read_chunked
 
-        decoders = {t: self.decoder(t, paths, True) for t, paths in requests.items()}
+        decoders = {t: self.decoder(t, paths, True, capacity=self.topics[t].count)
+                    for t, paths in requests.items()}
         total = sum(self.topics[t].count for t in requests)
         with tqdm(total=total, unit="msg", unit_scale=True, desc=self.path.name, leave=False,
                   disable=not self.show_progress(progress)) as bar:
@@ -165,19 +166,29 @@ class RosMessageSource(Source):
         return lambda raw: (self.store.deserialize_ros1 if ros1 else
                             self.store.deserialize_cdr)(raw, msgtype)
 
-    def decoder(self, topic: str, paths: list[str], vectorised: bool) -> TopicDecoder:
-        """A batch decoder for ``paths`` of ``topic`` (vectorised, or the library's)."""
+    def decoder(self, topic: str, paths: list[str], vectorised: bool,
+                capacity: int | None = None) -> TopicDecoder:
+        """A batch decoder for ``paths`` of ``topic`` (vectorised, or the library's);
+        ``capacity``: the topic's message count, when the log states it exactly."""
         meta = self.topics[topic]
         walker = Walker(self.fielddefs, ros1=self.ros1) if vectorised else None
-        return TopicDecoder(self, topic, meta.type, paths, walker, self.deserializer(topic))
+        return TopicDecoder(self, topic, meta.type, paths, walker, self.deserializer(topic),
+                            capacity)
 
 
 class TopicDecoder:
     """Collects one topic's raw messages and decodes them in batches of :data:`CHUNK`;
-    :meth:`finish` returns them in receive-time order (as rosbags' readers yield them)."""
+    :meth:`finish` returns them in receive-time order (as rosbags' readers yield them).
+
+    With a known message count (``capacity``) every decoded batch is written straight into
+    arrays of that length, so a long log's fields are held once instead of as batches and
+    then their concatenation; a batch that does not fit (more messages, or a longer sequence
+    than the first batch had) turns the filled rows into an ordinary batch.
+    """
 
     def __init__(self, source: Source, topic: str, msgtype: str, paths: list[str],
-                 walker: Walker | None, deserialize: Callable[[bytes], object]) -> None:
+                 walker: Walker | None, deserialize: Callable[[bytes], object],
+                 capacity: int | None = None) -> None:
         self.source, self.topic, self.msgtype = source, topic, msgtype
         self.requests = {p: parse_path(p) for p in paths}
         self.walker = walker
@@ -186,6 +197,34 @@ class TopicDecoder:
         self.times: list[int] = []
         self._parts: list[dict[str, np.ndarray]] = []
         self._time_parts: list[np.ndarray] = []
+        self._capacity = capacity
+        self._filled: tuple[dict[str, np.ndarray], np.ndarray] | None = None
+        self._rows = 0                  # rows of ``_filled`` written
+
+    def _keep(self, values: dict[str, np.ndarray], log_ns: np.ndarray) -> None:
+        """Store one decoded batch (into the preallocated arrays when it fits)."""
+        a, b = self._rows, self._rows + log_ns.size
+        if self._capacity is not None and b <= self._capacity:
+            if self._filled is None:
+                self._filled = ({k: np.empty((self._capacity, v.shape[1]))
+                                 for k, v in values.items()},
+                                np.empty(self._capacity, dtype=np.int64))
+            fields, times = self._filled
+            if all(v.shape[1] <= fields[k].shape[1] for k, v in values.items()):
+                for k, v in values.items():
+                    fields[k][a:b, :v.shape[1]] = v
+                    fields[k][a:b, v.shape[1]:] = np.nan
+                times[a:b] = log_ns
+                self._rows = b
+                return
+        if self._filled is not None:          # does not fit: the rows so far become a batch
+            fields, times = self._filled
+            self._parts.append({k: f[:a] for k, f in fields.items()})
+            self._time_parts.append(times[:a])
+            self._filled = None
+        self._capacity = None
+        self._parts.append(values)
+        self._time_parts.append(log_ns)
 
     def add(self, raw, log_ns: int) -> None:
         """Queue one message (decoded when the batch is full)."""
@@ -219,8 +258,7 @@ class TopicDecoder:
             self.times = log_ns.tolist()
             self.flush()
             return
-        self._parts.append(values)
-        self._time_parts.append(np.asarray(log_ns, dtype=np.int64))
+        self._keep(values, np.asarray(log_ns, dtype=np.int64))
 
     def flush(self) -> None:
         """Decode the queued messages."""
@@ -233,25 +271,31 @@ class TopicDecoder:
             except Exception as exc:  # library decode errors share no base class
                 raise self.source.fail(f"topic {self.topic}: cannot decode {self.msgtype} "
                                        f"({type(exc).__name__}: {exc})") from None
-        self._parts.append(values)
-        self._time_parts.append(np.asarray(self.times, dtype=np.int64))
+        self._keep(values, np.asarray(self.times, dtype=np.int64))
         self.raws, self.times = [], []
 
     def finish(self) -> TopicData:
         """All decoded fields, concatenated (NaN-padded where array lengths differ)."""
         self.flush()
-        log_ns = (np.concatenate(self._time_parts) if self._time_parts
+        if self._filled is not None:
+            fields, times = self._filled
+            self._parts = [{k: f[:self._rows] for k, f in fields.items()}]
+            self._time_parts = [times[:self._rows]]
+            self._filled = None
+        log_ns = (self._time_parts[0] if len(self._time_parts) == 1 else
+                  np.concatenate(self._time_parts) if self._time_parts
                   else np.zeros(0, dtype=np.int64))
         order = None if (np.diff(log_ns) >= 0).all() else np.argsort(log_ns, kind="stable")
         fields = {}
         for key in self.requests:
             parts = [p[key] for p in self._parts]
             k = max((p.shape[1] for p in parts), default=0)
-            fields[key] = np.concatenate(
-                [p if p.shape[1] == k else np.pad(p, ((0, 0), (0, k - p.shape[1])),
-                                                  constant_values=np.nan) for p in parts]
-            ) if parts else np.zeros((0, 0))
+            padded = [p if p.shape[1] == k else np.pad(p, ((0, 0), (0, k - p.shape[1])),
+                                                       constant_values=np.nan) for p in parts]
+            fields[key] = (padded[0] if len(padded) == 1 else np.concatenate(padded)
+                           if padded else np.zeros((0, 0)))
             if order is not None:
                 fields[key] = fields[key][order]
         self._parts.clear()
+        self._time_parts.clear()
         return TopicData(log_ns if order is None else log_ns[order], fields)
