@@ -117,3 +117,17 @@ def test_in_place_smoothing_equals_smoothing_a_copy():
         same = sg.per_segment(own, t, seg, deriv, overwrite=True)
         assert same is own
         assert np.array_equal(same, copy, equal_nan=True)
+
+
+def test_table_written_in_row_groups_reads_back_whole(tmp_path, monkeypatch):
+    import pyarrow.parquet as pq
+
+    import spinid.logs.table as table_io
+
+    tab = read_log(sim_bag(tmp_path))
+    monkeypatch.setattr(table_io, "WRITE_ROWS", 1000)
+    path = table_io.write_table(tab, tmp_path / "t.parquet")
+    assert pq.ParquetFile(path).num_row_groups == -(-len(tab) // 1000) > 1
+    back = table_io.read_table(path)
+    assert back.equals(tab) and list(back.dtypes) == list(tab.dtypes)
+    assert back.attrs["spinid"] == tab.attrs["spinid"]

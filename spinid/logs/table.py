@@ -14,6 +14,10 @@ from spinid.errors import LogError
 from spinid.logs import schema
 
 META_KEY = b"spinid"   #: Parquet key-value metadata entry holding ``df.attrs["spinid"]``
+#: rows converted to Arrow and written at a time: pyarrow's default row-group size, so the
+#: file is laid out as one ``pq.write_table`` would write it, without an Arrow copy of a
+#: long table in full
+WRITE_ROWS = 1 << 20
 
 
 class TableMeta(dict):
@@ -32,19 +36,22 @@ class TableMeta(dict):
 
 
 def write_table(df: pd.DataFrame, path: str | Path) -> Path:
-    """Write ``df`` (a canonical table) to Parquet atomically, with ``df.attrs["spinid"]``."""
+    """Write ``df`` (a canonical table) to Parquet atomically, with ``df.attrs["spinid"]``
+    (:data:`WRITE_ROWS` rows at a time)."""
     path = Path(path)
     if schema.TIME not in df.columns or schema.SEGMENT not in df.columns:
         raise LogError(f"{path}: refusing to write a table without {schema.TIME!r} and "
                        f"{schema.SEGMENT!r} columns")
-    table = pa.Table.from_pandas(df, preserve_index=False)
-    meta = dict(table.schema.metadata or {})
+    arrow_schema = pa.Schema.from_pandas(df.iloc[:0], preserve_index=False)
+    meta = dict(arrow_schema.metadata or {})
     meta.pop(b"pandas", None)
     meta[META_KEY] = json.dumps(df.attrs.get("spinid", {})).encode()
-    table = table.replace_schema_metadata(meta)
+    arrow_schema = arrow_schema.with_metadata(meta)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_output(path) as tmp:
-        pq.write_table(table, tmp)
+    with atomic_output(path) as tmp, pq.ParquetWriter(tmp, arrow_schema) as writer:
+        for a in range(0, len(df), WRITE_ROWS) or [0]:
+            writer.write_table(pa.Table.from_pandas(df.iloc[a:a + WRITE_ROWS], schema=arrow_schema,
+                                                    preserve_index=False))
     return path
 
 
