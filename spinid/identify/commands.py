@@ -38,11 +38,10 @@ import numpy as np
 from spinid.errors import IdentificationError
 from spinid.identify.base import Estimator, r_squared
 from spinid.identify.data import FlightData
-from spinid.identify.motor import minimise_time_constant
-from spinid.identify.regression import fit_linear, lowpass, segment_slices
+from spinid.identify.motor import lag_per_segment, minimise_time_constant
+from spinid.identify.regression import fit_linear, lowpass
 from spinid.model.airframe import Airframe
 from spinid.model.dynamics import measured_specific_force
-from spinid.model.rhs import motor_lag_filter
 from spinid.model.thrust_curve import command_thrusts, normalise_pwm, thrust_curve
 
 #: pre-filter cut-off of the force balance: this fraction of the command's logging rate ...
@@ -134,19 +133,6 @@ class CommandThrustModel:
             if doc.get(k) is not None:
                 doc[k] = tuple(doc[k])
         return cls(**doc)
-
-
-def lag_per_segment(f: np.ndarray, data: FlightData, tau_s: float) -> np.ndarray:
-    """First-order lag of eq. (11) applied to ``f`` (n, N) within each segment, started at
-    the segment's first value."""
-    out = np.array(f, dtype=float, copy=True)
-    for sl in segment_slices(data.segment, data.n):
-        if sl.stop - sl.start < 2:
-            continue
-        dt = float(np.median(np.diff(data.t[sl])))
-        x = np.nan_to_num(out[sl])
-        out[sl] = motor_lag_filter(x, x[0], tau_s, dt)
-    return out
 
 
 def _commands(data: FlightData, signal: str, channels, pwm_min, pwm_max) -> np.ndarray:

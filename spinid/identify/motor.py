@@ -42,6 +42,22 @@ class MotorLagResult:
         return dict(self.__dict__)
 
 
+def lag_per_segment(commands: np.ndarray, data, tau_s: float,
+                    start: np.ndarray | None = None) -> np.ndarray:
+    """Eq. (11) applied to ``commands`` (n, N) within each segment of ``data`` (NaN commands
+    as zero), started at the segment's first row of ``start`` (default: the commands);
+    segments shorter than two samples keep ``start``."""
+    first = commands if start is None else start
+    out = np.array(first, dtype=float, copy=True)
+    for sl in segment_slices(data.segment, data.n):
+        if sl.stop - sl.start < 2:
+            continue
+        dt = float(np.median(np.diff(data.t[sl])))
+        x = np.nan_to_num(np.asarray(commands[sl], dtype=float))
+        out[sl] = motor_lag_filter(x, x[0] if start is None else start[sl][0], tau_s, dt)
+    return out
+
+
 def minimise_time_constant(cost, bounds_s: tuple[float, float], xatol: float) -> float:
     """The time constant [s] minimising ``cost(log tau)``: a 25-point grid in ``log tau``
     over ``bounds_s``, refined by a bounded scalar search around the best grid point."""
@@ -76,15 +92,7 @@ class MotorLagEstimator(Estimator):
 
     def _simulate(self, data, tau: float) -> np.ndarray:
         u = data.require("thrust_cmd", "tau_m from commanded vs measured rotor response")
-        f = self.target(data)
-        out = np.empty_like(f)
-        for sl in segment_slices(data.segment, data.n):
-            if sl.stop - sl.start < 2:
-                out[sl] = f[sl]
-                continue
-            dt = float(np.median(np.diff(data.t[sl])))
-            out[sl] = motor_lag_filter(u[sl], f[sl][0], tau, dt)
-        return out
+        return lag_per_segment(u, data, tau, start=self.target(data))
 
     def predict(self, data) -> np.ndarray:
         """``s * lag(u)`` [N] with the fitted ``tau_m`` and scale."""
