@@ -119,15 +119,18 @@ def test_in_place_smoothing_equals_smoothing_a_copy():
         assert np.array_equal(same, copy, equal_nan=True)
 
 
-def test_table_written_in_row_groups_reads_back_whole(tmp_path, monkeypatch):
+def test_table_written_in_row_groups_and_read_by_column_is_unchanged(tmp_path, monkeypatch):
     import pyarrow.parquet as pq
 
     import spinid.logs.table as table_io
 
     tab = read_log(sim_bag(tmp_path))
+    tab.loc[5:9, "pos_w_x_m"] = np.nan                    # missing values survive
     monkeypatch.setattr(table_io, "WRITE_ROWS", 1000)
     path = table_io.write_table(tab, tmp_path / "t.parquet")
     assert pq.ParquetFile(path).num_row_groups == -(-len(tab) // 1000) > 1
-    back = table_io.read_table(path)
+    back = table_io.read_table(path)        # read column by column into one float block
     assert back.equals(tab) and list(back.dtypes) == list(tab.dtypes)
+    assert back.equals(pq.read_table(path).to_pandas())
+    assert np.isnan(back["pos_w_x_m"].to_numpy()[5:10]).all()
     assert back.attrs["spinid"] == tab.attrs["spinid"]

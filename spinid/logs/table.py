@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -56,20 +57,42 @@ def write_table(df: pd.DataFrame, path: str | Path) -> Path:
 
 
 def read_table(path: str | Path) -> pd.DataFrame:
-    """Read a table written by :func:`write_table` (``attrs["spinid"]`` restored)."""
+    """Read a table written by :func:`write_table` (``attrs["spinid"]`` restored).
+
+    The float64 columns are read one at a time into one float matrix that becomes the
+    DataFrame's single block, as :func:`spinid.logs.ingest.build_table` lays a table out: a
+    long table is not held as Arrow buffers and pandas blocks at once.
+    """
     path = Path(path)
     try:
-        table = pq.read_table(path)
+        pf = pq.ParquetFile(path)
+        meta = pf.schema_arrow.metadata or {}
+        if META_KEY not in meta:
+            raise LogError(f"{path}: Parquet file is not a spinid flight table (no spinid "
+                           "metadata); create it with `spinid ingest`")
+        df = _frame(pf)
     except FileNotFoundError:
         raise LogError(f"{path}: no such file") from None
-    except (pa.ArrowInvalid, OSError) as exc:
+    except (pa.ArrowException, OSError) as exc:
         raise LogError(f"{path}: not a Parquet file ({exc})") from None
-    meta = table.schema.metadata or {}
-    if META_KEY not in meta:
-        raise LogError(f"{path}: Parquet file is not a spinid flight table (no spinid "
-                       "metadata); create it with `spinid ingest`")
-    df = table.to_pandas()
     df.attrs["spinid"] = TableMeta(json.loads(meta[META_KEY]))
+    return df
+
+
+def _frame(pf: pq.ParquetFile) -> pd.DataFrame:
+    """The file's columns in order: float64 ones in one matrix, the others as Arrow
+    converts them."""
+    names = pf.schema_arrow.names
+    floats = [n for n in names if pf.schema_arrow.field(n).type == pa.float64()]
+    mat = np.empty((len(floats), pf.metadata.num_rows))
+    for i, name in enumerate(floats):
+        mat[i] = pf.read(columns=[name]).column(0).to_numpy()
+    df = pd.DataFrame(mat.T, columns=floats, copy=False)
+    others = [n for n in names if n not in set(floats)]
+    if others:
+        rest = pf.read(columns=others).to_pandas()
+        for name in others:                       # at its place in the file's order
+            df.insert(names.index(name), name, rest[name])
     return df
 
 
