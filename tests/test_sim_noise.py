@@ -23,8 +23,10 @@ def test_ar1_equals_scipy_lfilter_recursion_with_and_without_start():
 
 
 @pytest.mark.parametrize("shape", [(7,), (300, 3), (20_000, 2)])
-def test_ar1_loop_and_banded_solve_are_bit_identical(shape, monkeypatch):
-    """Short inputs run as a loop, long ones through LAPACK: the same numbers either way."""
+def test_ar1_loop_equals_the_banded_solve(shape, monkeypatch):
+    """Short inputs run as a loop, long ones through LAPACK: the same numbers either way (to
+    the last bit here; a LAPACK whose kernels fuse the multiply-add rounds once instead of
+    twice, about 1 ulp per step, so the comparison allows rounding)."""
     from spinid.model import recursion
 
     rng = np.random.default_rng(11)
@@ -33,7 +35,7 @@ def test_ar1_loop_and_banded_solve_are_bit_identical(shape, monkeypatch):
     monkeypatch.setattr(recursion, "LOOP_MAX_SAMPLES", drive.size)
     looped = ar1(drive, phi, start)
     monkeypatch.setattr(recursion, "LOOP_MAX_SAMPLES", 0)
-    np.testing.assert_array_equal(ar1(drive, phi, start), looped)
+    np.testing.assert_allclose(ar1(drive, phi, start), looped, rtol=1e-12, atol=1e-12)
 
 
 def test_stationary_gauss_markov_has_its_variance_and_correlation_time():

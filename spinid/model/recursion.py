@@ -5,8 +5,10 @@ The recursion is the lower-bidiagonal system :math:`(I - \\varphi S)\\, y = x + 
 solver in :math:`O(n)`; short ones (up to :data:`LOOP_MAX_SAMPLES` values, e.g. the
 simulator's Gauss-Markov noise, 9000 values in a 30 s flight) by the plain loop, which
 spares simulator start-up the 0.4 s import of ``scipy.linalg``. Both perform the same
-floating-point operations, ``y_k = x_k + phi y_{k-1}`` (bit-identical to each other and to
-``scipy.signal.lfilter([1], [1, -phi])``). Serves the discretised motor lag of eq. (11)
+floating-point operations, ``y_k = x_k + phi y_{k-1}``, as does
+``scipy.signal.lfilter([1], [1, -phi])``: the same numbers, to the last bit unless the LAPACK
+build fuses the multiply-add (one rounding instead of two). Serves the discretised motor lag
+of eq. (11)
 (:func:`spinid.model.rhs.motor_lag_filter`) and the simulator's Gauss-Markov noise
 (:mod:`spinid.sim.noise`).
 """
