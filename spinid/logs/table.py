@@ -88,7 +88,8 @@ def _frame(pf: pq.ParquetFile) -> pd.DataFrame:
     for i, name in enumerate(floats):
         mat[i] = pf.read(columns=[name]).column(0).to_numpy()
     df = pd.DataFrame(mat.T, columns=floats, copy=False)
-    others = [n for n in names if n not in set(floats)]
+    float_names = set(floats)
+    others = [n for n in names if n not in float_names]
     if others:
         rest = pf.read(columns=others).to_pandas()
         for name in others:                       # at its place in the file's order
