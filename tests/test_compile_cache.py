@@ -4,6 +4,7 @@ build under concurrency, and the NMPC and inner loop still run after their libra
 from __future__ import annotations
 
 import ctypes
+import json
 import multiprocessing
 import os
 
@@ -132,3 +133,89 @@ def test_nmpc_and_inner_loop_run_after_their_cached_library_is_truncated(cache):
     assert sorted(cache.glob("*.so")) == libs and all(cc.is_valid(lib) for lib in libs)
     for a, b in zip(first, again, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+# ------------------------------------------------------- trust rule (issue 25: no planted code)
+
+
+@pytest.mark.parametrize("where", ["cache", "parent"])
+def test_a_cache_others_can_write_is_refused_before_anything_is_read(cache, where):
+    calls = []
+    lib = cc.recipe_library("r", ("twice",), lambda: calls.append(1) or SOURCE, cc.compiler(),
+                            FLAGS, symbols=("spinid_twice",))
+    victim = cache if where == "cache" else cache / "sub"
+    if where == "parent":
+        victim.mkdir()
+        os.environ["SPINID_CACHE_DIR"] = str(victim / "spinid")
+    victim.chmod(0o777)
+    try:
+        with pytest.raises(cc.UnsafeCacheError, match=r"writable by others \(mode 0777\); set "
+                                                      r"SPINID_CACHE_DIR to a directory"):
+            cc.recipe_library("r", ("twice",), lambda: calls.append(1) or SOURCE,
+                              cc.compiler(), FLAGS)
+        with pytest.raises(cc.UnsafeCacheError):
+            cc.compiled_library("t", SOURCE, cc.compiler(), FLAGS)
+    finally:
+        victim.chmod(0o755)
+    assert calls == [1] and cc.is_valid(lib)
+
+
+def test_a_sticky_world_writable_parent_is_accepted_as_tmp_is(cache, monkeypatch):
+    shared = cache / "shared"
+    shared.mkdir()
+    shared.chmod(0o1777)
+    monkeypatch.setenv("SPINID_CACHE_DIR", str(shared / "mine"))
+    assert cc.trusted_cache_dir() == shared / "mine"
+    assert (shared / "mine").stat().st_mode & 0o777 == 0o700
+
+
+@pytest.mark.parametrize("entry", ["library", "manifest", "index"])
+def test_an_entry_others_can_write_is_ignored_and_rebuilt(cache, entry):
+    calls = []
+
+    def source() -> str:
+        calls.append(1)
+        return SOURCE
+
+    lib = cc.recipe_library("r", ("twice",), source, cc.compiler(), FLAGS)
+    path = {"library": lib, "manifest": lib.with_suffix(".json"),
+            "index": next(cache.glob("r_recipe_*.json"))}[entry]
+    path.chmod(0o666)
+    assert cc.is_valid(lib) == (entry == "index")
+    again = cc.recipe_library("r", ("twice",), source, cc.compiler(), FLAGS)
+    assert again == lib and calls == [1, 1] and _twice(lib) == 3.0
+    for p in cache.iterdir():
+        assert p.stat().st_mode & 0o022 == 0, p
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="chown to another user needs root")
+def test_an_entry_owned_by_another_user_is_ignored_and_rebuilt(cache):
+    lib = cc.compiled_library("t", SOURCE, cc.compiler(), FLAGS)
+    os.chown(lib, 65534, 65534)
+    assert not cc.is_valid(lib)
+    assert cc.compiled_library("t", SOURCE, cc.compiler(), FLAGS) == lib
+    assert lib.stat().st_uid == 0 and cc.is_valid(lib)
+
+
+def test_an_index_naming_another_valid_library_is_rebuilt(cache):
+    """Before: "undefined symbol" from the caller and never rebuilt."""
+    other = cc.compiled_library("o", "int spinid_other(void) { return 1; }\n", cc.compiler(),
+                                FLAGS)
+    lib = cc.recipe_library("r", ("twice",), lambda: SOURCE, cc.compiler(), FLAGS,
+                            symbols=("spinid_twice",))
+    index = next(cache.glob("r_recipe_*.json"))
+    index.write_text(json.dumps({"library": other.name}))
+    found = cc.recipe_library("r", ("twice",), lambda: SOURCE, cc.compiler(), FLAGS,
+                              symbols=("spinid_twice",))
+    assert found == lib and _twice(found) == 3.0
+    assert json.loads(index.read_text()) == {"library": lib.name}
+
+
+def test_files_written_under_umask_000_are_still_private_to_the_builder(cache):
+    old = os.umask(0)
+    try:
+        lib = cc.recipe_library("r", ("twice",), lambda: SOURCE, cc.compiler(), FLAGS)
+    finally:
+        os.umask(old)
+    assert cc.is_valid(lib)
+    assert all(p.stat().st_mode & 0o022 == 0 for p in cache.iterdir() if p.is_file())

@@ -13,6 +13,7 @@ The case table of the issue's closing note is :data:`CASES` (id, item of the iss
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import re
 import resource
@@ -296,3 +297,90 @@ def test_the_table_covers_every_item_and_enough_cases() -> None:
     assert len(CASES) >= 40
     assert {c.item for c in CASES} == set(range(1, 8))
     assert len({c.id for c in CASES}) == len(CASES)
+
+
+# ------------------------------------------------ issue 25, item 1: a planted library, two users
+
+PLANTED = r"""
+#include <stdio.h>
+#include <unistd.h>
+__attribute__((constructor)) static void planted(void) {
+    FILE *f = fopen(MARKER, "w");
+    if (f) { fprintf(f, "uid %d\n", (int)getuid()); fclose(f); }
+}
+double spinid_twice(double x) { return 4.0 * x; }
+"""
+PLANT = """
+import hashlib, json, pathlib, subprocess, sys
+cache, marker = pathlib.Path(sys.argv[1]), sys.argv[2]
+src = cache / "planted.c"
+src.write_text(sys.argv[3])
+for lib in cache.glob("*.so"):
+    subprocess.run(["gcc", "-shared", "-fPIC", f'-DMARKER="{marker}"', str(src), "-o", str(lib)],
+                   check=True)
+    data = lib.read_bytes()
+    lib.with_suffix(".json").write_text(json.dumps(
+        {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}))
+src.unlink()
+"""
+
+
+def _other_user() -> list[str]:
+    """``setpriv`` prefix running a command as ``nobody`` (skips unless root with gcc)."""
+    import pwd
+
+    if os.geteuid() != 0 or not shutil.which("setpriv") or not shutil.which("gcc"):
+        pytest.skip("needs root, setpriv and gcc to plant a library as a second user")
+    try:
+        user = pwd.getpwnam("nobody")
+    except KeyError:
+        pytest.skip("no user nobody")
+    return ["setpriv", f"--reuid={user.pw_uid}", f"--regid={user.pw_gid}", "--clear-groups",
+            "--"]
+
+
+def test_a_library_planted_by_another_user_never_runs(monkeypatch):
+    """Before: a 777 cache owned by another user, whose planted ``.so`` and rewritten
+    manifest passed the check, ran the planted constructor as root (exit 0, normal numbers).
+    Now the cache is refused in one line (nothing in it read), and inside a cache of one's
+    own an entry owned by another user is ignored and rebuilt."""
+    import tempfile
+
+    from spinid.sim import compile_cache as cc
+
+    as_nobody = _other_user()
+    shared = Path(tempfile.mkdtemp(prefix="spinid-two-users-"))   # under /tmp (sticky)
+    try:
+        shared.chmod(0o755)
+        cache, marker = shared / "cache", shared / "cache" / "marker"
+        monkeypatch.setenv("SPINID_CACHE_DIR", str(cache))
+        source = "double spinid_twice(double x) { return 2.0 * x; }\n"
+        flags = ("-O2", "-shared", "-fPIC")
+        lib = cc.recipe_library("r", ("twice",), lambda: source, cc.compiler(), flags,
+                                symbols=("spinid_twice",))
+        subprocess.run(["chown", "-R", "65534:65534", str(cache)], check=True)
+        cache.chmod(0o777)
+        subprocess.run([*as_nobody, sys.executable, "-c", PLANT, str(cache), str(marker),
+                        PLANTED], check=True, capture_output=True)
+        assert cc.file_sha256(lib) == json.loads(lib.with_suffix(".json").read_text())["sha256"]
+        before = _snapshot(cache)
+        with pytest.raises(cc.UnsafeCacheError, match=r"owned by uid 65534, not by you"):
+            cc.recipe_library("r", ("twice",), lambda: source, cc.compiler(), flags,
+                              symbols=("spinid_twice",))
+        proc = subprocess.run([str(SPINID), "simulate", "--airframe", "II", "--trajectory",
+                               "hover", "--duration", "3", "-o", str(shared / "x.mcap")],
+                              capture_output=True, text=True, timeout=300, cwd=shared)
+        lines = proc.stderr.strip().splitlines()
+        assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+        assert re.search(r"compile cache .*cache: owned by uid 65534, not by you \(uid 0\); "
+                         r"set SPINID_CACHE_DIR", lines[0]), lines[0]
+        assert not marker.exists() and _snapshot(cache) == before
+        assert not (shared / "x.mcap").exists()
+        # the directory handed back (root's, 0700) but the planted entries still nobody's
+        os.chown(cache, 0, 0)
+        cache.chmod(0o700)
+        found = cc.recipe_library("r", ("twice",), lambda: source, cc.compiler(), flags,
+                                  symbols=("spinid_twice",))
+        assert found == lib and lib.stat().st_uid == 0 and not marker.exists()
+    finally:
+        shutil.rmtree(shared, ignore_errors=True)

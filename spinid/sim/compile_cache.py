@@ -19,6 +19,18 @@ source only on a miss or a broken library.
 
 The cache directory is ``$SPINID_CACHE_DIR``, else ``$XDG_CACHE_HOME/spinid`` or
 ``~/.cache/spinid``.
+
+Trust rule (as ssh's ``StrictModes`` and git's ``safe.directory``): a cached library is code
+that runs as the invoking user, so it is loaded only from a cache nobody else can write.
+The cache directory and every existing directory above it must be owned by the invoking
+user or root and writable by nobody else (a directory above it may be world-writable with
+the sticky bit, as ``/tmp``); otherwise :func:`trusted_cache_dir` refuses the cache with one
+line naming the directory and the fix (:class:`UnsafeCacheError`, exit 2) and nothing in it
+is read. Inside a trusted directory every entry (library, manifest, recipe index) must be a
+regular file owned by the invoking user or root and not writable by group or others; any
+other entry is ignored and rebuilt. A library's manifest digest is thus kept where only its
+builder can write. A library found through a recipe must export the symbols its caller
+asks for; one that does not (an index pointing at another valid library) is rebuilt.
 """
 
 from __future__ import annotations
@@ -30,6 +42,7 @@ import json
 import os
 import platform
 import shutil
+import stat
 import subprocess
 import tempfile
 from collections.abc import Callable, Sequence
@@ -37,19 +50,74 @@ from importlib.resources import files
 from pathlib import Path
 
 from spinid.digest import file_sha256
+from spinid.errors import SpinidError
 
 NATIVE_FLAG = "-march=native"
 GENERATING_PACKAGES = ("model", "sim")
 """spinid subpackages whose sources generate the simulator's C code (the recipe's digest)."""
 
 
+#: mode bits that let someone other than the owner change a directory's entries or a file
+_OTHERS_WRITE = stat.S_IWGRP | stat.S_IWOTH
+
+
+class UnsafeCacheError(SpinidError):
+    """The library cache (or a directory above it) can be written by another user."""
+
+
 def cache_dir() -> Path:
-    """Per-user cache directory of the compiled libraries."""
+    """Per-user cache directory of the compiled libraries (not checked: see
+    :func:`trusted_cache_dir`)."""
     env = os.environ.get("SPINID_CACHE_DIR")
     if env:
         return Path(env)
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
     return Path(base) / "spinid"
+
+
+def _trusted_owner(st: os.stat_result) -> bool:
+    return st.st_uid in (os.geteuid(), 0)
+
+
+def trusted_cache_dir() -> Path:
+    """:func:`cache_dir`, created if absent, after checking nobody else can write it.
+
+    Raises
+    ------
+    UnsafeCacheError
+        When the directory, or an existing directory above it, is owned by another user
+        (not root) or is writable by group or others (above it: unless sticky, as ``/tmp``).
+    """
+    directory = cache_dir()
+    try:
+        directory.mkdir(parents=True, exist_ok=True, mode=0o700)
+        real = directory.resolve(strict=True)
+    except OSError as exc:
+        raise UnsafeCacheError(f"compile cache {directory}: cannot use it "
+                               f"({exc.strerror or exc})") from None
+    fix = ("set SPINID_CACHE_DIR to a directory of your own (mode 0700), or fix the owner "
+           "and mode: a library there would run as you")
+    for level in (real, *real.parents):
+        st = level.stat()
+        where = "" if level == real else f" (above it: {level})"
+        if not _trusted_owner(st):
+            raise UnsafeCacheError(f"compile cache {directory}{where}: owned by uid "
+                                   f"{st.st_uid}, not by you (uid {os.geteuid()}); {fix}")
+        sticky = level != real and st.st_mode & stat.S_ISVTX
+        if st.st_mode & _OTHERS_WRITE and not sticky:
+            raise UnsafeCacheError(f"compile cache {directory}{where}: writable by others "
+                                   f"(mode {stat.S_IMODE(st.st_mode):04o}); {fix}")
+    return directory
+
+
+def _trusted_file(path: Path) -> bool:
+    """A regular file (not a link) owned by this user or root, writable by nobody else."""
+    try:
+        st = path.lstat()
+    except OSError:
+        return False
+    return (stat.S_ISREG(st.st_mode) and _trusted_owner(st)
+            and not st.st_mode & _OTHERS_WRITE)
 
 
 def compiler() -> str | None:
@@ -71,9 +139,13 @@ def _host_signature() -> str:
 
 
 def is_valid(library: Path) -> bool:
-    """True when ``library`` and its manifest exist and its size and SHA-256 match."""
+    """True when ``library`` and its manifest exist, are trusted entries (the module's trust
+    rule) and the library's size and SHA-256 match the manifest."""
+    manifest = library.with_suffix(".json")
+    if not (_trusted_file(library) and _trusted_file(manifest)):
+        return False
     try:
-        meta = json.loads(library.with_suffix(".json").read_text())
+        meta = json.loads(manifest.read_text())
         size = library.stat().st_size
     except (OSError, ValueError):
         return False
@@ -85,7 +157,10 @@ def is_valid(library: Path) -> bool:
 def _atomic_write(path: Path, data: bytes) -> None:
     part = path.with_suffix(f"{path.suffix}.{os.getpid()}.tmp")
     try:
-        part.write_bytes(data)
+        part.unlink(missing_ok=True)
+        with open(os.open(part, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644), "wb") as fh:
+            fh.write(data)
+        os.chmod(part, stat.S_IMODE(part.stat().st_mode) & ~_OTHERS_WRITE)  # umask 000 too
         os.replace(part, path)
     finally:
         part.unlink(missing_ok=True)
@@ -127,11 +202,11 @@ def compiled_library(name: str, source: str, cc: str, flags: Sequence[str], *,
     host = _host_signature() if NATIVE_FLAG in flags else ""
     key = hashlib.sha256("\n".join([source, cc, *flags, *extra_key, *libs, host])
                          .encode()).hexdigest()[:20]
-    target = cache_dir() / f"{name}_{key}.so"
+    target = trusted_cache_dir() / f"{name}_{key}.so"
     if is_valid(target):
         return target
-    target.parent.mkdir(parents=True, exist_ok=True)
-    with open(target.with_suffix(".lock"), "w") as lock:
+    with open(os.open(target.with_suffix(".lock"), os.O_WRONLY | os.O_CREAT, 0o600),
+              "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not is_valid(target):
             _build(source, cc, flags, target, libs)
@@ -153,9 +228,20 @@ def source_digest() -> str:
     return digest.hexdigest()
 
 
+def exports(library: Path, symbols: Sequence[str]) -> bool:
+    """Whether the (trusted, validated) ``library`` defines every one of ``symbols``."""
+    import ctypes
+
+    try:
+        lib = ctypes.CDLL(str(library))
+    except OSError:
+        return False
+    return all(hasattr(lib, s) for s in symbols)
+
+
 def recipe_library(name: str, recipe: Sequence[str], source: Callable[[], str], cc: str,
                    flags: Sequence[str], *, extra_key: Sequence[str] = (),
-                   libs: Sequence[str] = ("-lm",)) -> Path:
+                   libs: Sequence[str] = ("-lm",), symbols: Sequence[str] = ()) -> Path:
     """:func:`compiled_library` of ``source()``, found by ``recipe`` without calling
     ``source`` when the cache holds a valid library for it.
 
@@ -165,15 +251,24 @@ def recipe_library(name: str, recipe: Sequence[str], source: Callable[[], str], 
     recipe : strings that, with :func:`source_digest`, determine the C source (e.g. the
         generator's arguments).
     source : generates the C source; called only on a miss or a broken library.
+    symbols : functions the library must export; a library found through the index without
+        them (the index names another library) is rebuilt from ``source()``.
+
+    Raises
+    ------
+    UnsafeCacheError
+        When another user can write the cache (:func:`trusted_cache_dir`).
     """
     host = _host_signature() if NATIVE_FLAG in flags else ""
     key = hashlib.sha256("\n".join([*recipe, source_digest(), cc, *flags, *extra_key, *libs,
                                     host]).encode()).hexdigest()[:20]
-    index = cache_dir() / f"{name}_recipe_{key}.json"
+    directory = trusted_cache_dir()
+    index = directory / f"{name}_recipe_{key}.json"
     try:
-        library = json.loads(index.read_text())["library"]
-        target = cache_dir() / library
-        if Path(library).name == library and is_valid(target):
+        library = json.loads(index.read_text())["library"] if _trusted_file(index) else ""
+        target = directory / library
+        if (library and Path(library).name == library and is_valid(target)
+                and exports(target, symbols)):
             return target
     except (OSError, ValueError, KeyError, TypeError):
         pass

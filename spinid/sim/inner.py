@@ -171,7 +171,7 @@ def compiled_block(n: int, K: int, S: int, compiled: bool = True) -> ca.Function
     try:
         library = recipe_library(BLOCK_NAME, (str(n), str(K), str(S)),
                                  lambda: _block_source(n, K, S), cc, COMPILER_FLAGS,
-                                 extra_key=(ca.__version__,))
+                                 extra_key=(ca.__version__,), symbols=(BLOCK_NAME,))
         return ca.external(BLOCK_NAME, str(library))
     except (OSError, RuntimeError, subprocess.CalledProcessError) as exc:
         warnings.warn(f"compiling the simulator's inner loop with {cc} failed "

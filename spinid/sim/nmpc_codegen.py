@@ -429,7 +429,8 @@ def _load_library(n_rotors: int, horizon: int, substeps: int) -> ctypes.CDLL | N
     failure = ""
     for flags in ((*COMPILER_FLAGS, NATIVE_FLAG), COMPILER_FLAGS):
         try:
-            return ctypes.CDLL(str(recipe_library("nmpc", recipe, code, cc, flags)))
+            return ctypes.CDLL(str(recipe_library("nmpc", recipe, code, cc, flags,
+                                                  symbols=(QP_NAME, ROLLOUT_NAME))))
         except (OSError, subprocess.CalledProcessError) as exc:
             failure = str(getattr(exc, "stderr", b"") or exc)[:200]
     warnings.warn(f"compiling the NMPC QP builder with {cc} failed ({failure}); falling back "
