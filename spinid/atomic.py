@@ -1,7 +1,9 @@
 """Atomic file output: write a temporary sibling, fsync, then ``os.replace`` it into place.
 
 Every command's outputs (tables, params, logs, reports, CSVs) go through here, so a failure
-never leaves a half-written file and an existing file is only ever replaced whole. An OS
+never leaves a half-written file and an existing file is only ever replaced whole, keeping
+its permission bits (a 0600 file stays 0600); a new file gets ``0666`` less the umask, as
+``open`` would create it (umask 077: 0600). An OS
 error while writing (read-only directory, full disk, file-size limit, name too long) becomes
 one :class:`~spinid.errors.OutputError` line naming the destination and the cause.
 """
@@ -10,6 +12,7 @@ from __future__ import annotations
 
 import os
 import re
+import stat
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -42,12 +45,27 @@ def write_error(dest: str | os.PathLike, exc: OSError) -> OutputError:
     return OutputError(f"{dest}: cannot write ({os.strerror(code) if code else exc})")
 
 
+def _umask() -> int:
+    mask = os.umask(0o077)
+    os.umask(mask)
+    return mask
+
+
+def output_mode(dest: Path) -> int:
+    """Permission bits for a file about to replace ``dest``: those of the existing file, else
+    ``0o666`` less the process umask."""
+    try:
+        return stat.S_IMODE(dest.stat().st_mode)
+    except OSError:
+        return 0o666 & ~_umask()
+
+
 @contextmanager
 def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success it replaces ``path`` atomically.
 
     The caller writes the complete file to the yielded path (with any library). On leaving
-    the block the file is fsynced, made an ordinary 0644 file (``mkstemp`` creates 0600) and
+    the block the file is fsynced, given :func:`output_mode` (``mkstemp`` creates 0600) and
     renamed over ``path`` with :func:`os.replace`. On any failure the temporary file is
     removed and an existing ``path`` is left untouched.
 
@@ -71,7 +89,7 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
         yield tmp
         with tmp.open("rb+") as fh:
             os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
+        os.chmod(tmp, output_mode(dest))
         os.replace(tmp, dest)
     except BaseException as exc:
         tmp.unlink(missing_ok=True)

@@ -35,6 +35,7 @@ from spinid.model.airframe import PROTOTYPE_DIR
 ROOT = Path(__file__).resolve().parents[1]
 DATASETS = ROOT / "datasets"
 UNCERTAINTY = ROOT / "spinid" / "data" / "uncertainty" / "prototypes_I_II_III.toml"
+PAPER_TABLE = ROOT / "spinid" / "data" / "reference" / "prototype_selection_paper.csv"
 SPINID = Path(sys.executable).with_name("spinid")
 LONG = "x" * 300 + ".parquet"
 PARAMS = """[aero]
@@ -57,10 +58,15 @@ class Case:
     message: str                 #: regex the single stderr line must match
     run: str = "inproc"          #: inproc, subprocess, closed-stdout, full-stdout, fsize,
     rc: int = 2                  #: SIGTERM, SIGINT
+    issue: int = 12              #: the issue whose item it is (12, or 25 "Trust no input")
 
 
 def C(id_: str, item: int, argv: str, message: str, **kw) -> Case:
     return Case(id_, item, tuple(argv.split()), message, **kw)
+
+
+def C25(id_: str, item: int, argv: str, message: str, **kw) -> Case:
+    return C(id_, item, argv, message, issue=25, **kw)
 
 
 SWEEP = "sweep-alpha --alpha 0.5,0.65 --speeds 2 --jobs 2 -o s.csv --no-gates --no-progress"
@@ -167,6 +173,21 @@ CASES = [
       r"--disturbance-at must be a finite time >= 0 s \(got nan\)"),
     C("bench-dev-null", 7, "fit bench /dev/null", r"/dev/null: not a regular file"),
     C("bench-empty-file", 7, "fit bench empty.csv", r"empty\.csv: empty file"),
+    # issue 25 item 2: inputs outside the guard (a regressor library, NAME=PATH airframes)
+    C25("fit-o-over-regressors", 2, "fit logs a.mcap --airframe II --regressors R.toml -o R.toml",
+        r"-o R\.toml: would overwrite the input --regressors R\.toml"),
+    C25("fit-report-over-regressors", 2, "fit logs a.mcap --airframe II --regressors R.toml "
+        "-o q.toml --report R.toml", r"--report R\.toml: would overwrite the input --regressors"),
+    C25("validate-o-over-regressors", 2, "validate held-out h.mcap --airframe II --params p.toml "
+        "--regressors R.toml -o R.toml", r"-o R\.toml: would overwrite the input --regressors"),
+    C25("calibrate-o-over-airframe-file", 2, "calibrate-uncertainty --measured m.csv --prototype "
+        "II --airframe-file II=af.toml -o af.toml",
+        r"-o af\.toml: would overwrite the input --airframe-file af\.toml"),
+    C25("calibrate-history-over-airframe-file", 2, "calibrate-uncertainty --measured m.csv "
+        "--prototype II --airframe-file II=af.toml -o c.toml --history-csv af.toml",
+        r"--history-csv af\.toml: would overwrite the input --airframe-file af\.toml"),
+    C25("calibrate-o-over-measured", 2, "calibrate-uncertainty --measured m.csv --prototype II "
+        "-o m.csv", r"-o m\.csv: would overwrite the input --measured m\.csv"),
     # 3. signals: every worker ended, no traceback, 128 + signal
     C("sigterm-sweep-jobs-2", 3, SWEEP, r"spinid: stopped by SIGTERM", run="SIGTERM", rc=143),
     C("sigint-sweep-jobs-2", 3, SWEEP, r"spinid: stopped by SIGINT", run="SIGINT", rc=130),
@@ -191,6 +212,8 @@ def _prepare(root: Path) -> None:
     (root / "nan.toml").write_text(PARAMS.replace("-0.023,", "nan,"))
     shutil.copy(UNCERTAINTY, root / "prof.toml")
     (root / "topics.toml").write_text("[topics]\n")
+    (root / "R.toml").write_text('base = "paper"\n[[terms]]\nname = "k_x"\nforce = "-speed * v"\n')
+    shutil.copy(PAPER_TABLE, root / "m.csv")
     (root / "t.csv").write_text("t_s,qw,qx,qy,qz\n")
     (root / "run.ply").write_text("ply\n")
     (root / "empty.csv").write_bytes(b"")
@@ -295,7 +318,8 @@ def test_hostile(case: Case, workdir: Path, capsys) -> None:
 
 def test_the_table_covers_every_item_and_enough_cases() -> None:
     assert len(CASES) >= 40
-    assert {c.item for c in CASES} == set(range(1, 8))
+    assert {c.item for c in CASES if c.issue == 12} == set(range(1, 8))
+    assert {c.item for c in CASES if c.issue == 25} >= {2}
     assert len({c.id for c in CASES}) == len(CASES)
 
 

@@ -101,3 +101,25 @@ def test_render_failure_writes_nothing(tmp_path):
     with pytest.raises(ValueError, match="summary"):
         rep.write(tmp_path / "r.html")
     assert _listing(tmp_path) == []
+
+
+def test_an_existing_file_keeps_its_mode_and_a_new_one_honours_the_umask(tmp_path):
+    """Issue 25: every output used to be forced to 0644 (a 0600 file became world-readable)."""
+    private = tmp_path / "private.toml"
+    private.write_text("old")
+    private.chmod(0o600)
+    atomic.atomic_write_text(private, "new")
+    assert private.read_text() == "new" and private.stat().st_mode & 0o777 == 0o600
+    old = os.umask(0o077)
+    try:
+        atomic.atomic_write_text(tmp_path / "new.csv", "x")
+        _report("r").write(tmp_path / "r.html")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "new.csv").stat().st_mode & 0o777 == 0o600
+    assert (tmp_path / "r.html").stat().st_mode & 0o777 == 0o600
+    os.umask(0o022)
+    try:
+        assert atomic.output_mode(tmp_path / "absent") == 0o644
+    finally:
+        os.umask(old)

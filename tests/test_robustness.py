@@ -51,11 +51,28 @@ def _commands(group, prefix=()):
             yield " ".join((*prefix, name)), cmd
 
 
+#: options whose help mentions files or logs but that take no path
+NOT_FILES = {"fmt", "compress", "keep_diverged", "readings", "metric_start", "spin_window",
+             "spin_calibration", "max_evaluations", "note", "rate", "window", "allocation",
+             "fix", "append"}
+#: how a file-taking option is recognised: a Path annotation, or its help naming a file
+FILE_HELP = re.compile(r"TOML|CSV|\.csv|\bfile|FILE|\.parquet|\blogs?\b|profile", re.I)
+
+
+def _file_options(cmd) -> set[str]:
+    import inspect
+
+    annotations = {k: str(v.annotation)
+                   for k, v in inspect.signature(cmd.callback).parameters.items()}
+    return {p.name for p in cmd.params if p.name not in NOT_FILES
+            and ("Path" in annotations.get(p.name, "") or FILE_HELP.search(p.help or ""))}
+
+
 def test_every_command_that_writes_is_guarded_on_all_its_file_options():
+    """Every option that takes a file (``--regressors R.toml``, ``--airframe-file P=A.toml``
+    included) of a command that writes is a declared input or output of the guard."""
     outputs = {"output", "report", "grid_csv", "history_csv"}
-    files = {"logs", "log", "runs", "csv", "airframe", "params", "trajectory", "topics",
-             "profile", "msg_dir", "reference", "measured"}
-    writers = 0
+    writers, seen = 0, set()
     for name, cmd in _commands(typer.main.get_command(app)):
         params = {p.name for p in cmd.params}
         if not params & outputs:
@@ -64,13 +81,12 @@ def test_every_command_that_writes_is_guarded_on_all_its_file_options():
         spec = getattr(cmd.callback, "spinid_guard", None)
         assert spec is not None, f"spinid {name} writes files but is not @guarded"
         assert params & outputs <= set(spec["outputs"]), name
-        named = {"airframe", "params", "profile", "logs", "log", "runs", "csv"}
-        read = {p.name for p in cmd.params if p.name in files
-                and (type(getattr(p, "type", None)).__name__ == "Path" or p.name in named)}
-        assert read <= set(spec["inputs"]), name
-        if name == "sweep-alpha":                # --uncertainty: a name or a profile TOML
-            assert "uncertainty" in spec["inputs"]
+        files = _file_options(cmd)
+        seen |= files
+        undeclared = files - set(spec["inputs"]) - set(spec["outputs"])
+        assert not undeclared, f"spinid {name}: file options {undeclared} not guarded"
     assert writers >= 9
+    assert {"regressors", "airframe_file", "uncertainty", "measured", "reference"} <= seen
 
 
 def test_guard_follows_symlinks_hard_links_and_bag_directories(tmp_path):

@@ -107,7 +107,7 @@ def _fmt(value, stderr) -> str:
 
 
 @fit_app.command("logs")
-@guarded(inputs=_LOG_INPUTS, outputs=("output", "report"), distinct=("logs",))
+@guarded(inputs=(*_LOG_INPUTS, "regressors"), outputs=("output", "report"), distinct=("logs",))
 def fit_logs_cmd(
     logs: Logs,
     airframe: AirframeOpt,
@@ -273,7 +273,8 @@ def fit_motor_cmd(logs: Logs, airframe: AirframeOpt, profile: Profile = None,
 
 
 @validate_app.command("held-out")
-@guarded(inputs=(*_LOG_INPUTS, "params"), outputs=("output", "report"), distinct=("logs",))
+@guarded(inputs=(*_LOG_INPUTS, "params", "regressors"), outputs=("output", "report"),
+         distinct=("logs",))
 def held_out_cmd(
     logs: Logs,
     airframe: AirframeOpt,

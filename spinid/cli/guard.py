@@ -18,8 +18,10 @@ which are outputs; :func:`guarded` checks them before the command body runs:
   past in a pipeline such as ``make reproduce``; dropping the repeat is a one-word fix.
 
 Use it on a new command (``inputs``/``outputs``/``distinct`` are parameter names; values may be
-None, a path or string, or a list of them; strings that are not existing files, such as
-the prototype names ``II`` or a profile name, are skipped)::
+None, a path or string, or a list of them; an input string ``NAME=PATH`` that is not itself
+a file, as ``--airframe-file II=A.toml``, stands for ``PATH``; input strings that are not
+existing files, such as the prototype names ``II`` or a profile name, are skipped). Every
+option of a command that takes a file must be named (a test walks every command)::
 
     @app.command("metrics")
     @guarded(inputs=("logs", "airframe"), outputs=("output", "report"), distinct=("logs",))
@@ -62,6 +64,15 @@ def _paths(value: Any) -> list[Path]:
     if isinstance(value, Iterable):
         return [p for v in value for p in _paths(v)]
     return []
+
+
+def _input_paths(value: Any) -> list[Path]:
+    """:func:`_paths` of an input, ``NAME=PATH`` strings that are no file read as ``PATH``."""
+    out = []
+    for p in _paths(value):
+        name, eq, rest = str(p).partition("=")
+        out.append(Path(rest) if eq and name and rest and not p.exists() else p)
+    return out
 
 
 def _same(a: Path, b: Path) -> bool:
@@ -119,7 +130,7 @@ def check_files(inputs: Mapping[str, Any], outputs: Mapping[str, Any],
     OverwriteError
         One line naming the option, the output and the input it would replace.
     """
-    ins = [(label(k), p) for k, v in inputs.items() for p in _paths(v) if p.exists()]
+    ins = [(label(k), p) for k, v in inputs.items() for p in _input_paths(v) if p.exists()]
     seen_out: list[tuple[str, Path]] = []
     for key, value in outputs.items():
         for out in _paths(value):

@@ -130,7 +130,8 @@ def _fixed_value(name: str, text: str):
         raise DesignError(f"--fix: {name}={text!r} is not a number or true/false") from None
 
 
-@guarded(inputs=("airframe", "measured"), outputs=("output", "history_csv", "report"))
+@guarded(inputs=("airframe", "measured", "airframe_file"),
+         outputs=("output", "history_csv", "report"))
 def calibrate_uncertainty(
     prototype: str = typer.Option(None, "--prototype", help="Comma-separated prototypes of the "
                                   "measured table whose rows are fitted at once (e.g. "

@@ -40,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
+from spinid.atomic import output_mode
 from spinid.errors import SpinidError
 from spinid.logs.schema import column_block
 from spinid.logs.typestore import make_typestore
@@ -160,6 +161,7 @@ def write_log(result: SimResult, path: str | Path, *, fmt: str = "mcap",
                 write_mcap(fh, streams, compress=compress)
         else:
             out = _write_with_rosbags(Path(tmp), streams, store, ros1=ros1, compress=compress)
+        os.chmod(out, output_mode(target))
         os.replace(out, target)
 
 
