@@ -408,3 +408,32 @@ def test_a_library_planted_by_another_user_never_runs(monkeypatch):
         assert found == lib and lib.stat().st_uid == 0 and not marker.exists()
     finally:
         shutil.rmtree(shared, ignore_errors=True)
+
+
+# --- issue 25 item 4 (profile fields) and item 5 (--fix): every profile value bounded by its
+# registered mechanism (spinid.sim.mechanisms) at load and at --fix; its own block so that
+# other additions to CASES rebase cleanly.
+PROFILE_CASES = [
+    C("fix-unknown-mechanism", 5, "calibrate-uncertainty --prototype II --fix bogus=1 "
+      "-o out.toml", r"--fix: unknown mechanism 'bogus' \(known: estimator_latency_s, "),
+    C("fix-command-delay-1e6", 4, "calibrate-uncertainty --prototype II "
+      "--fix command_delay_s=1e6 -o out.toml",
+      r"--fix: command_delay_s = 1e\+06 s is outside its physical bounds \[0, 0\.02\] s"),
+    C("profile-command-delay-1e6", 4, "sweep-alpha --alpha 0.5 --speeds 2 --jobs 1 "
+      "--uncertainty delay.toml -o s.csv --no-gates --no-progress",
+      r"delay\.toml: \[uncertainty\] .*command_delay_s = 1e\+06 s is outside its physical "
+      r"bounds"),
+    C("profile-turbulence-negative", 4, "sweep-alpha --alpha 0.5 --speeds 2 --jobs 1 "
+      "--uncertainty gusty.toml -o s.csv --no-gates --no-progress",
+      r"gusty\.toml: \[uncertainty\] .*turbulence_mps = -1 m/s is outside"),
+]
+
+
+@pytest.mark.parametrize("case", PROFILE_CASES, ids=[c.id for c in PROFILE_CASES])
+def test_hostile_profile_values(case: Case, workdir: Path, capsys) -> None:
+    text = (workdir / "prof.toml").read_text()
+    (workdir / "delay.toml").write_text(text.replace("[uncertainty]\n",
+                                                     "[uncertainty]\ncommand_delay_s = 1e6\n"))
+    (workdir / "gusty.toml").write_text(text.replace("turbulence_mps = 0.0",
+                                                     "turbulence_mps = -1.0"))
+    test_hostile(case, workdir, capsys)

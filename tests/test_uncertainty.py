@@ -124,7 +124,7 @@ def test_optional_fields_at_their_defaults_change_nothing(tmp_path):
     u = apply_uncertainty(s, p)
     assert u.sensors.odom_latency_s == 0.03 and u.attitude_latency_s == 0.004
     assert u.rotor_thrust_noise == 0.08
-    assert "attitude 4 ms" in p.describe() and "8 %" in p.describe()
+    assert "attitude latency 4 ms" in p.describe() and "8 %" in p.describe()
     back = load_profile(save_profile(p, tmp_path / "p.toml"))
     assert back == p
     with pytest.raises(SpinidError, match="rotor_thrust_noise"):
@@ -195,9 +195,9 @@ def test_spin_dependent_mechanisms_reach_the_truth_and_the_odometry(tmp_path):
     assert np.allclose(first[:2], first[0]) and not np.allclose(first[2], first[0])
     back = load_profile(save_profile(prof, tmp_path / "p.toml"))
     assert back.values == prof.values and back.lever_arm_compensated is False
-    with pytest.raises(SpinidError, match="NMPC period"):
+    with pytest.raises(SpinidError, match="inner-loop period"):
         run_scenario(dataclasses.replace(out, command_delay_s=0.015))
-    with pytest.raises(SpinidError, match="indefinite"):
+    with pytest.raises(SpinidError, match="physical bounds"):
         apply_uncertainty(spec, UncertaintyProfile(inertia_xz_kg_m2=1e-2))
     with pytest.raises(SpinidError, match="true or false"):
         UncertaintyProfile(lever_arm_compensated=1.0)

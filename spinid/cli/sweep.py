@@ -122,12 +122,18 @@ def _assignments(items: list[str] | None, option: str) -> dict[str, str]:
 
 
 def _fixed_value(name: str, text: str):
+    """``--fix NAME=VALUE``: a registered mechanism's value, checked against its bounds."""
+    from spinid.sim.mechanisms import lookup
+
+    m = lookup(name, "--fix")
     if text.lower() in ("true", "false"):
-        return text.lower() == "true"
-    try:
-        return float(text)
-    except ValueError:
-        raise DesignError(f"--fix: {name}={text!r} is not a number or true/false") from None
+        value = text.lower() == "true"
+    else:
+        try:
+            value = float(text)
+        except ValueError:
+            raise DesignError(f"--fix: {name}={text!r} is not a number or true/false") from None
+    return m.validate(value, "--fix")
 
 
 @guarded(inputs=("airframe", "measured", "airframe_file"),

@@ -61,6 +61,8 @@ from spinid.errors import DesignError, SpinidError
 from spinid.model.airframe import PROTOTYPES, Airframe, load_airframe
 from spinid.model.allocation import residual_yaw_torque
 from spinid.model.yaw_damping import YawDampingLaw, compare_laws, fit_yaw_damping
+from spinid.sim import mechanisms
+from spinid.sim.mechanisms import Mechanism
 from spinid.sim.uncertainty import UncertaintyProfile
 
 #: model-error scale of one quantity in log space (a 25 % miss costs one unit)
@@ -93,28 +95,18 @@ class Parameter:
         v = min(max(value, self.lower), self.upper)
         return round(round(v / self.quantum) * self.quantum, 12)
 
+    @classmethod
+    def of(cls, m: Mechanism) -> Parameter:
+        """The searched parameter of a registered mechanism (:mod:`spinid.sim.mechanisms`):
+        its physical bounds, prior, step, grid and source."""
+        return cls(m.name, *m.bounds, *m.prior, m.step, m.quantum, m.source)
 
-#: the default search: what each mechanism is, bounded and with a prior from physics or a
-#: datasheet, never from Table II
-SEARCH = (
-    Parameter("estimator_latency_s", 0.004, 0.040, 0.015, 0.010, 0.008, 0.002,
-              "LiDAR-inertial scan processing: 10-50 ms behind (FAST-LIVO2 on an onboard "
-              "computer), position and velocity only"),
-    Parameter("drag_ratio", 1.0, 4.0, 2.0, 1.0, 0.5, 0.05,
-              "unmodelled translational aerodynamics: the identified drag leaves 2.71 m/s^2 "
-              "RMS of acceleration unexplained (paper Table III)"),
-    Parameter("rotor_thrust_noise", 0.0, 0.20, 0.05, 0.05, 0.04, 0.01,
-              "unsteady rotor thrust in recirculating indoor air, a few to 10 % of thrust"),
-    Parameter("inertia_xz_kg_m2", -1.0e-3, 1.0e-3, -5.0e-4, 3.0e-4, 4.0e-4, 5.0e-5,
-              "LiDAR (265 g, 3 cm forward, 6 cm up) off the body axes: J_xz = -m x z"),
-    Parameter("imu_lever_arm_x_m", -0.08, 0.08, 0.03, 0.03, 0.03, 0.005,
-              "the estimator's IMU inside the forward-mounted LiDAR, centimetres from the "
-              "centre of mass; measurable with a ruler"),
-    Parameter("command_delay_s", 0.0, 0.02, 0.0, 0.01, 0.01, 0.01,
-              "companion computer -> flight controller link (serial/DDS): 0-20 ms"),
-)
-#: settings held fixed unless the user sets them (not calibrated)
-FIXED = {"attitude_latency_s": 0.004, "turbulence_mps": 0.0, "lever_arm_compensated": False}
+
+#: the default search, built from the mechanism registry (each mechanism bounded and with a
+#: prior from physics or a datasheet, never from Table II)
+SEARCH = tuple(Parameter.of(m) for m in mechanisms.searched())
+#: settings held fixed unless the user sets them (not calibrated), from the registry
+FIXED = mechanisms.calibration_fixed()
 
 
 @dataclass(frozen=True)

@@ -190,13 +190,15 @@ class InnerLoop:
     tick_inputs : (n_ticks, n_in) C-contiguous array, the whole run's per-tick inputs.
     tick_outputs : (n_ticks, n_out) C-contiguous array the block writes into.
     compiled : use the compiled library (default) or casadi's virtual machine.
+    ticks_per_call : inner-loop ticks per :meth:`advance` (default: one NMPC period); 1 lets
+        the runner change the command between ticks (a command delay off the NMPC grid).
     """
 
     def __init__(self, n: int, rates: LoopRates, p_truth: np.ndarray, p_nominal: np.ndarray,
                  p_ctrl: np.ndarray, tick_inputs: np.ndarray, tick_outputs: np.ndarray, *,
-                 compiled: bool = True) -> None:
-        self.n, self.K = n, rates.indi_per_nmpc
-        fn = compiled_block(n, rates.indi_per_nmpc, rates.plant_per_indi, compiled)
+                 compiled: bool = True, ticks_per_call: int | None = None) -> None:
+        self.n, self.K = n, ticks_per_call or rates.indi_per_nmpc
+        fn = compiled_block(n, self.K, rates.plant_per_indi, compiled)
         self._fn = fn
         self._buf, self._eval = fn.buffer()
         nx, nf = state.state_size(n), n_filter_states(n)
@@ -217,8 +219,9 @@ class InnerLoop:
             self._buf.set_res(i, memoryview(arr))
 
     def advance(self, k: int) -> None:
-        """Run NMPC period ``k`` (ticks ``k K .. k K + K - 1``) from :attr:`x` and :attr:`fs`
-        with the command in :attr:`u_nmpc` computed from :attr:`x_ctrl`; updates both."""
+        """Run call ``k`` (ticks ``k K .. k K + K - 1``; an NMPC period by default) from
+        :attr:`x` and :attr:`fs` with the command in :attr:`u_nmpc` computed from
+        :attr:`x_ctrl`; updates both."""
         K = self.K
         self._buf.set_arg(4, memoryview(self._tin[k * K:(k + 1) * K]))
         self._buf.set_res(3, memoryview(self._tout[k * K:(k + 1) * K]))

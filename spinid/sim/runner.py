@@ -51,7 +51,7 @@ from spinid.sim.indi import (
 from spinid.sim.inner import InnerLoop, LoopRates, tick_input_layout, tick_output_layout
 from spinid.sim.models import nominal_airframe, passive_rate
 from spinid.sim.nmpc import NMPC, NMPCConfig
-from spinid.sim.noise import gauss_markov
+from spinid.sim.noise import gauss_markov, named_stream
 from spinid.sim.plant import model_parameters, truth_parameters
 from spinid.sim.sensors import (
     SensorConfig,
@@ -110,9 +110,15 @@ class ScenarioSpec:
         the body spins at ``Omega_z`` the estimate circles the centre with radius ``|r_xy|``
         and its velocity is off by ``Omega_z |r_xy|``.
     lever_arm_compensated : the estimator transforms its estimate to the centre of mass.
-    command_delay_s : NMPC -> flight-controller command delay [s], a multiple of the NMPC
-        period: the flight controller's INDI receives (and logs) the command and the state
-        it was computed from this much later; until the first arrives it holds hover thrust.
+    command_delay_s : NMPC -> flight-controller command delay [s], a multiple of the
+        inner-loop period: the flight controller's INDI receives (and logs) the command and
+        the state it was computed from this much later, at the inner-loop tick it arrives
+        (within an NMPC period when the delay is not a multiple of it); until the first
+        arrives it holds hover thrust.
+    estimator_errors : ``(mechanism, value)`` pairs of estimator-side mechanisms
+        (:mod:`spinid.sim.mechanisms`): each one's :meth:`odometry_hook` is built once per run
+        with its own named random stream and corrupts the controller's state at every NMPC
+        tick (the loop's one estimator hook); the truth never sees them.
     truth_rotor_aero : ``(name, coefficient)`` pairs of rotor-level terms the truth plant flies
         besides ``airframe.aero`` (:func:`spinid.sim.plant.rotor_aero_vector`: ``k_d, k_z,
         k_h, c_b, k_d_m, k_z_m, k_h_m, k_f, dk_t_i``), e.g. a model identified from real flights
@@ -140,6 +146,7 @@ class ScenarioSpec:
     lever_arm_compensated: bool = True
     command_delay_s: float = 0.0
     truth_rotor_aero: tuple[tuple[str, float], ...] = ()
+    estimator_errors: tuple = ()
 
     def resolved_yaw_law(self) -> YawDampingLaw:
         """The truth's yaw damping law."""
@@ -219,16 +226,22 @@ def _check(spec: ScenarioSpec) -> None:
     if not (spec.rotor_thrust_noise >= 0 and spec.rotor_thrust_noise_time_s > 0):
         raise SpinidError("rotor_thrust_noise must be >= 0 and rotor_thrust_noise_time_s > 0 "
                           f"(got {spec.rotor_thrust_noise}, {spec.rotor_thrust_noise_time_s})")
-    command_delay_periods(spec.command_delay_s, spec.rates.nmpc_hz)
+    command_delay_ticks(spec.command_delay_s, spec.rates.indi_hz)
 
 
-def command_delay_periods(delay_s: float, nmpc_hz: float) -> int:
-    """A command delay [s] as a whole number of NMPC periods (error off that grid)."""
-    periods = delay_s * nmpc_hz
-    if not (math.isfinite(delay_s) and delay_s >= 0 and abs(periods - round(periods)) < 1e-6):
-        raise SpinidError(f"command delay {delay_s} s must be a non-negative multiple of the "
-                          f"NMPC period {1e3 / nmpc_hz:g} ms")
-    return int(round(periods))
+#: the longest command delay the runner accepts [s] (the registry's bound is tighter)
+MAX_COMMAND_DELAY_S = 1.0
+
+
+def command_delay_ticks(delay_s: float, indi_hz: float) -> int:
+    """A command delay [s] as a whole number of inner-loop ticks (error off that grid or
+    beyond :data:`MAX_COMMAND_DELAY_S`)."""
+    ticks = delay_s * indi_hz
+    if not (math.isfinite(delay_s) and 0 <= delay_s <= MAX_COMMAND_DELAY_S
+            and abs(ticks - round(ticks)) < 1e-6):
+        raise SpinidError(f"command delay {delay_s} s must be a multiple of the inner-loop "
+                          f"period {1e3 / indi_hz:g} ms in [0, {MAX_COMMAND_DELAY_S:g}] s")
+    return int(round(ticks))
 
 
 def run_scenario(spec: ScenarioSpec) -> SimResult:
@@ -272,7 +285,7 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
     for key, val in dist.items():
         tin[:, li[key]] = val
     if spec.rotor_thrust_noise > 0:
-        rng_thrust = np.random.default_rng(np.random.SeedSequence(spec.seed).spawn(6)[5])
+        rng_thrust = named_stream(spec.seed, "rotor_thrust")
         tin[:, li["efficiency"]] *= 1.0 + gauss_markov(
             rng_thrust, n_ticks, n, spec.rotor_thrust_noise,
             spec.rotor_thrust_noise_time_s, 1.0 / rates.indi_hz)
@@ -281,8 +294,11 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
 
     p_ctrl = control_parameters(nominal, spec.indi, rates.indi_hz, spec.use_indi)
     p_truth = truth_parameters(truth_af, law, dict(spec.truth_rotor_aero))
+    delay_ticks = command_delay_ticks(spec.command_delay_s, rates.indi_hz)
+    # a delay off the NMPC grid switches the command within a period: one tick per call
+    per_tick = delay_ticks % K != 0
     loop = InnerLoop(n, rates, p_truth.vector(), model_parameters(nominal).vector(), p_ctrl, tin,
-                     tout)
+                     tout, ticks_per_call=1 if per_tick else None)
     f0 = hover_thrusts(truth_af)
     spin0 = (passive_rate(truth_af, law) if spec.initial_spin_radps is None
              else float(spec.initial_spin_radps))
@@ -304,8 +320,12 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
     f_meas = f0.copy()
     lever = np.asarray(spec.imu_lever_arm_m, dtype=float)
     off_centre = not spec.lever_arm_compensated and bool(np.any(lever))
-    delay = command_delay_periods(spec.command_delay_s, rates.nmpc_hz)
+    delay = 0 if per_tick else delay_ticks // K
     in_flight: deque = deque()
+    sent: list = []
+    hooks = [m.odometry_hook(v, spec, n_k, 1.0 / rates.nmpc_hz,
+                             named_stream(spec.seed, m.stream) if m.stream else None)
+             for m, v in spec.estimator_errors]
     done = n_k
     for k in range(n_k):
         src, att = (_delayed(k * K - d, k * K, x0, loop.x, tout, sl_state)
@@ -317,22 +337,35 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
         if off_centre:
             x_c[S.P], x_c[S.V] = body_point_kinematics(x_c[S.P], src[S.Q], x_c[S.V],
                                                        src[S.W], lever)
+        for hook in hooks:
+            hook(k, x_c, src)
         if k:
             f_meas = k_t_nom * np.square(tout[k * K - 1, sl_speed])
         x_c[S.N_RIGID:] = f_meas
         odo[k] = x_c[S.RIGID]
         u = np.clip(controller.step(x_c.copy(), P_ref[k], V_ref[k], A_ref[k]), u_lo, u_hi)
-        if delay:
-            if k == 0:
-                in_flight.extend((x_c.copy(), f0.copy()) for _ in range(delay))
-            in_flight.append((x_c.copy(), u))
-            x_fc, u = in_flight.popleft()
+        if per_tick:
+            sent.append((x_c.copy(), u))
+            hold = (sent[0][0], f0)
+            for i in range(k * K, (k + 1) * K):
+                x_fc, u_fc = sent[(i - delay_ticks) // K] if i >= delay_ticks else hold
+                if i == k * K:
+                    u_nmpc[k] = u_fc
+                loop.x_ctrl[:] = x_fc
+                loop.u_nmpc[:] = u_fc
+                loop.advance(i)
         else:
-            x_fc = x_c
-        u_nmpc[k] = u
-        loop.x_ctrl[:] = x_fc
-        loop.u_nmpc[:] = u
-        loop.advance(k)
+            if delay:
+                if k == 0:
+                    in_flight.extend((x_c.copy(), f0.copy()) for _ in range(delay))
+                in_flight.append((x_c.copy(), u))
+                x_fc, u = in_flight.popleft()
+            else:
+                x_fc = x_c
+            u_nmpc[k] = u
+            loop.x_ctrl[:] = x_fc
+            loop.u_nmpc[:] = u
+            loop.advance(k)
         w_des[k] = loop.w_dot_des
         if not (np.all(np.isfinite(loop.x))
                 and np.linalg.norm(loop.x[S.P] - P_ref[k, 0]) < DIVERGENCE_M):

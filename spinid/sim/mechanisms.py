@@ -1,0 +1,417 @@
+"""The mechanism registry: every imperfection of the truth world as one small object.
+
+A *mechanism* is one physical imperfection that separates the real vehicle from the
+simulator's benign defaults (an estimator latency, an unmodelled drag, a product of inertia,
+...). Each is one subclass of :class:`Mechanism` registered in :data:`REGISTRY` by
+:func:`register`; it states
+
+* ``name`` (the profile key), ``unit`` and a one-line ``label``;
+* ``default``: the value that leaves the simulator untouched;
+* ``bounds``: the physical range, enforced when a profile is built, loaded or ``--fix``-ed
+  and spanned by the screen (:mod:`spinid.design.screen`); ``prior`` (mean, standard
+  deviation) and ``source``: where bounds and prior come from (a datasheet, a measurement
+  a user can make, the paper), never from the measured table the calibration fits;
+* ``step`` and ``quantum``: the calibration's coordinate step and grid;
+* ``side``: ``truth`` (the plant), ``controller`` (the flight controller's settings) or
+  ``estimator`` (what the controller is told; the physics stays the truth's);
+* ``stream``: the name of its own random stream (:func:`spinid.sim.noise.named_stream`),
+  ``None`` when it draws nothing;
+* ``omega_scaling``: how its effect scales with the spin rate ``Omega_z`` (the docstring
+  says why; a test checks it).
+
+and three methods: :meth:`Mechanism.validate` (a value in bounds, else a one-line error),
+:meth:`Mechanism.describe` (value with unit) and :meth:`Mechanism.apply` (a
+:class:`~spinid.sim.runner.ScenarioSpec` with the imperfection). Estimator-side mechanisms
+act through the loop's one hook: :meth:`Mechanism.apply` appends ``(mechanism, value)`` to
+``ScenarioSpec.estimator_errors`` and the runner calls :meth:`Mechanism.odometry_hook` once
+per run, then the returned function once per NMPC tick on the controller's state.
+
+Adding a mechanism = one subclass, decorated with :func:`register`, and its test. The
+profile (:class:`spinid.sim.uncertainty.UncertaintyProfile`) is a mapping over the registry;
+its TOML, ``describe``, the calibration's search space and the screen are built from it.
+
+API for the calibration and the screen
+--------------------------------------
+``REGISTRY[name]`` / :func:`mechanisms` (registration order) give the objects;
+``m.bounds``, ``m.prior``, ``m.step``, ``m.quantum``, ``m.source``, ``m.default``;
+``m.searched`` (in the default calibration search), ``m.calibration_fixed`` (the value the
+calibration holds fixed when not searched, or :data:`NOT_FIXED`); :func:`searched` and
+:func:`calibration_fixed` collect them. ``m.validate(value)`` returns the checked value.
+A profile is ``UncertaintyProfile(**{name: value})`` (``profile[name]`` reads one).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Iterator
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+
+from spinid.errors import SpinidError
+
+if TYPE_CHECKING:
+    from spinid.sim.runner import ScenarioSpec
+
+#: the sides a mechanism can act on
+SIDES = ("truth", "controller", "estimator")
+#: marker of a mechanism the calibration does not hold fixed
+NOT_FIXED = object()
+#: mechanisms by name, in registration order
+REGISTRY: dict[str, Mechanism] = {}
+
+
+class Mechanism:
+    """One imperfection (module docstring). Subclasses set the class attributes and
+    override :meth:`apply` (and, estimator-side, :meth:`odometry_hook`)."""
+
+    name: ClassVar[str]
+    unit: ClassVar[str] = ""
+    label: ClassVar[str]
+    default: ClassVar[object] = 0.0
+    bounds: ClassVar[tuple[float, float]]
+    prior: ClassVar[tuple[float, float]]
+    step: ClassVar[float]
+    quantum: ClassVar[float]
+    source: ClassVar[str]
+    side: ClassVar[str] = "truth"
+    stream: ClassVar[str | None] = None
+    omega_scaling: ClassVar[str] = "none"
+    #: always written to a profile file (the original three-number profile)
+    required: ClassVar[bool] = False
+    #: ``None`` is a valid value (meaning stated in the docstring)
+    optional: ClassVar[bool] = False
+    #: the value is a flag (true/false), not a number
+    flag: ClassVar[bool] = False
+    #: shown as ``value * display_scale`` ``display_unit`` by :meth:`describe`
+    display_scale: ClassVar[float] = 1.0
+    display_unit: ClassVar[str | None] = None
+    searched: ClassVar[bool] = False
+    calibration_fixed: ClassVar[object] = NOT_FIXED
+
+    def __eq__(self, other) -> bool:
+        return type(self) is type(other)
+
+    def __hash__(self) -> int:
+        return hash((type(self).__module__, type(self).__qualname__))
+
+    def __repr__(self) -> str:
+        return f"<mechanism {self.name}>"
+
+    def validate(self, value, where: str = "uncertainty profile"):
+        """``value`` checked (a finite number within :attr:`bounds`, a flag, or ``None`` when
+        :attr:`optional`); a one-line :class:`~spinid.errors.SpinidError` otherwise."""
+        if self.flag:
+            if not isinstance(value, bool):
+                raise SpinidError(f"{where}: {self.name} must be true or false (got {value!r})")
+            return value
+        if value is None and self.optional:
+            return None
+        if isinstance(value, bool) or not (isinstance(value, int | float)
+                                           and math.isfinite(value)):
+            raise SpinidError(f"{where}: {self.name} must be a finite number (got {value!r})")
+        lo, hi = self.bounds
+        if not lo <= value <= hi:
+            raise SpinidError(f"{where}: {self.name} = {value:g} {self.unit} is outside its "
+                              f"physical bounds [{lo:g}, {hi:g}] {self.unit} ({self.source})")
+        return float(value)
+
+    def describe(self, value) -> str:
+        """``label value unit`` (display units)."""
+        if self.flag:
+            return f"{self.label} {'yes' if value else 'no'}"
+        if value is None:
+            return f"{self.label} as the position"
+        unit = self.unit if self.display_unit is None else self.display_unit
+        return f"{self.label} {value * self.display_scale:.4g}{' ' + unit if unit else ''}"
+
+    def apply(self, spec: ScenarioSpec, value) -> ScenarioSpec:
+        """``spec`` with this imperfection at ``value`` (never called with :attr:`default`
+        unless :attr:`required`)."""
+        raise NotImplementedError
+
+    def odometry_hook(self, value, spec: ScenarioSpec, n_k: int, dt_s: float,
+                      rng: np.random.Generator | None
+                      ) -> Callable[[int, np.ndarray, np.ndarray], None]:
+        """Estimator side: a function ``hook(k, x_c, truth)`` the runner calls at NMPC tick
+        ``k`` to corrupt the controller's state ``x_c`` (``[p, q, v, omega, f]``, in place)
+        given the delayed truth ``truth``; ``rng`` is the mechanism's own stream."""
+        raise NotImplementedError
+
+
+def register(cls: type[Mechanism]) -> type[Mechanism]:
+    """Class decorator: add one instance of ``cls`` to :data:`REGISTRY` (checked)."""
+    m = cls()
+    if m.side not in SIDES:
+        raise ValueError(f"mechanism {m.name}: side must be one of {SIDES}")
+    if not m.flag:
+        lo, hi = m.bounds
+        mean, sd = m.prior
+        if not (lo < hi and lo <= mean <= hi and sd > 0 and m.step > 0 and m.quantum > 0):
+            raise ValueError(f"mechanism {m.name}: needs lower < upper, prior mean within the "
+                             "bounds and positive prior sd, step and quantum")
+        if m.default is not None:
+            m.validate(m.default, f"mechanism {m.name} default")
+    REGISTRY[m.name] = m
+    return cls
+
+
+def unregister(name: str) -> None:
+    """Remove a mechanism (tests that register their own)."""
+    REGISTRY.pop(name, None)
+
+
+def mechanisms() -> Iterator[Mechanism]:
+    """The registered mechanisms, in registration order."""
+    return iter(tuple(REGISTRY.values()))
+
+
+def searched() -> tuple[Mechanism, ...]:
+    """The mechanisms of the default calibration search."""
+    return tuple(m for m in mechanisms() if m.searched)
+
+
+def calibration_fixed() -> dict[str, object]:
+    """The values the calibration holds fixed by default."""
+    return {m.name: m.calibration_fixed for m in mechanisms()
+            if m.calibration_fixed is not NOT_FIXED}
+
+
+def lookup(name: str, where: str) -> Mechanism:
+    """``REGISTRY[name]``, or a one-line error listing the known names."""
+    try:
+        return REGISTRY[name]
+    except KeyError:
+        raise SpinidError(f"{where}: unknown mechanism {name!r} (known: "
+                          f"{', '.join(REGISTRY)})") from None
+
+
+# --------------------------------------------------------------------------- the mechanisms
+# Imports of the simulator happen inside ``apply`` so this module stays importable by the
+# runner's layer (the runner never imports it: it calls the hooks it is handed).
+
+
+@register
+class EstimatorLatency(Mechanism):
+    """LiDAR-inertial estimator latency: the odometry the NMPC sees is the truth delayed by
+    this much (FAST-LIO / FAST-LIVO2 publish one scan-processing step, 10-50 ms, behind).
+    While the body spins the estimated yaw lags by ``Omega_z * latency``, so the NMPC's
+    body-frame plan is rotated by that angle: the effect grows with ``Omega_z``. A multiple
+    of the inner-loop period (2 ms; the runner checks the grid)."""
+
+    name, unit, label = "estimator_latency_s", "s", "estimator latency"
+    default = 0.004
+    bounds, prior, step, quantum = (0.0, 0.050), (0.015, 0.010), 0.008, 0.002
+    source = ("LiDAR-inertial scan processing: 10-50 ms behind (FAST-LIVO2 on an onboard "
+              "computer), position and velocity only")
+    side, omega_scaling, required, searched = "estimator", "Omega", True, True
+    display_scale, display_unit = 1e3, "ms"
+
+    def apply(self, spec, value):
+        return dataclasses.replace(spec, sensors=dataclasses.replace(spec.sensors,
+                                                                     odom_latency_s=value))
+
+
+@register
+class Turbulence(Mechanism):
+    """Wind turbulence intensity: first-order Gauss-Markov wind per world axis (standard
+    deviation ``value``, correlation time :data:`TURBULENCE_TIME_S`, a Dryden-like 2.5 m
+    scale passed at 5 m/s), acting through the drag on the air-relative velocity (eq. 5).
+    Same at every spin rate; a weakly damped (slow) spinner turns its yaw-torque noise into
+    a larger ``sigma(Omega_z)``."""
+
+    name, unit, label = "turbulence_mps", "m/s", "turbulence"
+    bounds, prior, step, quantum = (0.0, 1.5), (0.1, 0.2), 0.1, 0.05
+    source = ("indoor arena with rotor-downwash recirculation: 0.1-0.5 m/s RMS, outdoor "
+              "low-altitude light air up to 1.5 m/s")
+    required, calibration_fixed = True, 0.0
+
+    def apply(self, spec, value):
+        from spinid.sim.disturbances import Gust
+
+        return dataclasses.replace(spec, disturbances=spec.disturbances + (
+            Gust(start_s=0.0, duration_s=1.0, peak_mps=(0.0, 0.0, 0.0), turbulence_mps=value,
+                 turbulence_time_s=TURBULENCE_TIME_S),))
+
+    def describe(self, value) -> str:
+        return f"turbulence {value:g} m/s (tau {TURBULENCE_TIME_S:g} s)"
+
+
+#: correlation time of the turbulence [s] (fixed, not calibrated)
+TURBULENCE_TIME_S = 0.5
+
+
+@register
+class DragRatio(Mechanism):
+    """Unmodelled translational aerodynamics: the truth's ``D/m`` (eq. 5) is ``value`` times
+    the identified one the NMPC uses (rotor-wake interaction, blade flapping, quadratic
+    parasitic drag the linear fit lacks). INDI corrects moments only, so the extra force goes
+    into the position error roughly in proportion to the speed; the same at every alpha and
+    spin rate."""
+
+    name, unit, label = "drag_ratio", "", "truth drag"
+    default = 1.0
+    bounds, prior, step, quantum = (0.5, 4.0), (2.0, 1.0), 0.5, 0.05
+    source = ("unmodelled translational aerodynamics: the identified drag leaves 2.71 m/s^2 "
+              "RMS of acceleration unexplained (paper Table III)")
+    required, searched = True, True
+
+    def apply(self, spec, value):
+        truth = spec.airframe
+        drag = value * truth.aero.drag_or_zero()
+        return dataclasses.replace(spec, airframe=truth.with_aero(
+            dataclasses.replace(truth.aero, drag_over_mass=drag)))
+
+    def describe(self, value) -> str:
+        return f"truth drag {value:g} x the controller's"
+
+
+@register
+class AttitudeLatency(Mechanism):
+    """IMU-propagated attitude: a LiDAR-inertial EKF propagates attitude and body rate with
+    the gyro at IMU rate, so only position and velocity carry the scan-processing delay.
+    ``None`` delays the attitude as much as the position. The yaw lag ``Omega_z * latency``
+    grows with the spin."""
+
+    name, unit, label = "attitude_latency_s", "s", "attitude latency"
+    default, optional = None, True
+    bounds, prior, step, quantum = (0.0, 0.050), (0.004, 0.004), 0.002, 0.002
+    source = "EKF attitude propagated with the gyro at IMU rate: one IMU sample, 2-5 ms"
+    side, omega_scaling, calibration_fixed = "estimator", "Omega", 0.004
+    display_scale, display_unit = 1e3, "ms"
+
+    def apply(self, spec, value):
+        return dataclasses.replace(spec, attitude_latency_s=value)
+
+
+@register
+class RotorThrustNoise(Mechanism):
+    """Unsteady rotor thrust: relative standard deviation of each rotor's delivered thrust
+    and drag torque at a given speed (wake recirculation, blade flapping, inflow
+    turbulence), Gauss-Markov with correlation time 0.2 s. INDI corrects its roll/pitch
+    moments (``Delta f``); its ``kappa_tau`` torques jitter the uncontrolled spin. Same at
+    every spin rate."""
+
+    name, unit, label = "rotor_thrust_noise", "", "rotor thrust fluctuation"
+    bounds, prior, step, quantum = (0.0, 0.20), (0.05, 0.05), 0.04, 0.01
+    source = "unsteady rotor thrust in recirculating indoor air, a few to 10 % of thrust"
+    stream, searched = "rotor_thrust", True
+    display_scale, display_unit = 100.0, "%"
+
+    def apply(self, spec, value):
+        return dataclasses.replace(spec, rotor_thrust_noise=value)
+
+
+class _ProductOfInertia(Mechanism):
+    """Truth product of inertia ``J_ab`` (tensor element), unknown to the controller whose
+    model stays diagonal: at spin ``Omega_z`` the gyroscopic term ``omega x J omega`` of
+    eq. (7) carries a roll/pitch moment ``~ J_xz Omega_z^2`` rotating with the body, which
+    INDI must cancel: the effect grows with the square of the spin. The tensor must stay
+    positive definite."""
+
+    unit = "kg m^2"
+    bounds, prior, step, quantum = (-1.0e-3, 1.0e-3), (0.0, 3.0e-4), 4.0e-4, 5.0e-5
+    source = "a payload (265 g LiDAR) centimetres off the body axes: J_ab = -sum m a b"
+    omega_scaling = "Omega^2"
+    index: ClassVar[tuple[int, int]]
+
+    def apply(self, spec, value):
+        J = np.array(spec.airframe.inertia_kg_m2, dtype=float)
+        i, j = self.index
+        J[i, j] = J[j, i] = value
+        if np.min(np.linalg.eigvalsh(J)) <= 0:
+            raise SpinidError(f"uncertainty profile: {self.name} = {value:g} kg m^2 makes the "
+                              "inertia tensor indefinite")
+        return dataclasses.replace(spec, airframe=dataclasses.replace(spec.airframe,
+                                                                      inertia_kg_m2=J))
+
+
+@register
+class InertiaXY(_ProductOfInertia):
+    __doc__ = _ProductOfInertia.__doc__
+    name, label, index = "inertia_xy_kg_m2", "truth J_xy", (0, 1)
+
+
+@register
+class InertiaXZ(_ProductOfInertia):
+    __doc__ = _ProductOfInertia.__doc__
+    name, label, index = "inertia_xz_kg_m2", "truth J_xz", (0, 2)
+    prior, searched = (-5.0e-4, 3.0e-4), True
+    source = "LiDAR (265 g, 3 cm forward, 6 cm up) off the body axes: J_xz = -m x z"
+
+
+@register
+class InertiaYZ(_ProductOfInertia):
+    __doc__ = _ProductOfInertia.__doc__
+    name, label, index = "inertia_yz_kg_m2", "truth J_yz", (1, 2)
+
+
+class _LeverArm(Mechanism):
+    """Where the estimator's IMU sits relative to the centre of mass [m, body FLU]; unless
+    ``lever_arm_compensated`` the odometry reports that point, which circles the centre at
+    the spin rate with its velocity off by ``Omega_z |r_xy|``: the effect grows with
+    ``Omega_z``."""
+
+    unit = "m"
+    bounds, prior, step, quantum = (-0.08, 0.08), (0.0, 0.03), 0.03, 0.005
+    source = ("the estimator's IMU inside the forward-mounted LiDAR, centimetres from the "
+              "centre of mass; measurable with a ruler")
+    side, omega_scaling = "estimator", "Omega"
+    display_scale, display_unit = 100.0, "cm"
+    axis: ClassVar[int]
+
+    def apply(self, spec, value):
+        arm = list(spec.imu_lever_arm_m)
+        arm[self.axis] = value
+        return dataclasses.replace(spec, imu_lever_arm_m=tuple(arm))
+
+
+@register
+class LeverArmX(_LeverArm):
+    __doc__ = _LeverArm.__doc__
+    name, label, axis = "imu_lever_arm_x_m", "IMU lever arm x", 0
+    prior, searched = (0.03, 0.03), True
+
+
+@register
+class LeverArmY(_LeverArm):
+    __doc__ = _LeverArm.__doc__
+    name, label, axis = "imu_lever_arm_y_m", "IMU lever arm y", 1
+
+
+@register
+class LeverArmZ(_LeverArm):
+    __doc__ = _LeverArm.__doc__
+    name, label, axis = "imu_lever_arm_z_m", "IMU lever arm z", 2
+
+
+@register
+class LeverArmCompensated(Mechanism):
+    """Whether the estimator transforms its estimate to the centre of mass (``True``: the
+    lever arm has no effect)."""
+
+    name, label, flag, default = "lever_arm_compensated", "lever arm compensated", True, True
+    source = "estimator configuration (FAST-LIO's extrinsic_T with the IMU-to-body transform)"
+    side, calibration_fixed = "estimator", False
+
+    def apply(self, spec, value):
+        return dataclasses.replace(spec, lever_arm_compensated=value)
+
+
+@register
+class CommandDelay(Mechanism):
+    """NMPC -> flight-controller link: transport delay of the thrust command and the state
+    it was computed from (serial / DDS bridge), on the inner-loop grid (2 ms): a delay off
+    the NMPC period (10 ms) reaches the flight controller within an NMPC period. The yaw
+    turns by ``Omega_z x delay`` before the command acts: the effect grows with
+    ``Omega_z``."""
+
+    name, unit, label = "command_delay_s", "s", "command delay"
+    bounds, prior, step, quantum = (0.0, 0.020), (0.0, 0.010), 0.004, 0.002
+    source = "companion computer -> flight controller link (serial/DDS): 0-20 ms"
+    side, omega_scaling, searched = "controller", "Omega", True
+    display_scale, display_unit = 1e3, "ms"
+
+    def apply(self, spec, value):
+        return dataclasses.replace(spec, command_delay_s=value)
