@@ -25,6 +25,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import psutil
 import pytest
 
@@ -188,6 +189,44 @@ CASES = [
         r"--history-csv af\.toml: would overwrite the input --airframe-file af\.toml"),
     C25("calibrate-o-over-measured", 2, "calibrate-uncertainty --measured m.csv --prototype II "
         "-o m.csv", r"-o m\.csv: would overwrite the input --measured m\.csv"),
+    # issue 25 item 3: silently wrong data, now refused naming the file
+    C25("fit-log-and-its-own-table", 3, "fit logs a.mcap a.parquet --airframe II -o q.toml",
+        r"log a\.mcap is the source of the table a\.parquet \(its recorded SHA-256\)"),
+    C25("fit-two-tables-of-one-log", 3, "fit logs a.parquet a250.parquet --airframe II -o q.toml",
+        r"log a250\.parquet and a\.parquet hold the same flight \(.*lemniscate_2mps\.mcap, "
+        r"SHA-256"),
+    C25("validate-log-and-its-table", 3, "validate held-out a.parquet a.mcap --airframe II "
+        "--params p.toml", r"log a\.mcap is the source of the table a\.parquet"),
+    C25("fit-shuffled-table", 3, "fit logs h.mcap shuffled.parquet --airframe II -o q.toml",
+        r"shuffled\.parquet: 't_s' does not increase at row \d+ .* rows shuffled or "
+        r"time-reversed"),
+    C25("fit-time-reversed-table", 3, "fit logs h.mcap reversed.parquet --airframe II -o q.toml",
+        r"reversed\.parquet: 't_s' does not increase at row 1 \(5\.99 s then 5\.988 s\)"),
+    C25("fit-empty-table", 3, "fit logs h.mcap empty.parquet --airframe II -o q.toml",
+        r"empty\.parquet: has 0 row\(s\); a flight table needs at least 2 samples"),
+    C25("fit-one-row-table", 3, "fit logs h.mcap one.parquet --airframe II -o q.toml",
+        r"one\.parquet: has 1 row\(s\)"),
+    C25("fit-time-int64-ms", 3, "fit logs ms.parquet --airframe II -o q.toml",
+        r"ms\.parquet: 't_s' is stored as int64; the canonical time is float seconds"),
+    C25("fit-time-float-ms", 3, "fit logs msf.parquet --airframe II -o q.toml",
+        r"msf\.parquet: 't_s' steps by 2 \(median\) but the table's rate is 500 Hz "
+        r"\(0\.002 s\): 't_s' is not in seconds"),
+    C25("fit-table-without-usable-sample", 3, "fit logs h.mcap nanq.parquet --airframe II "
+        "-o q.toml", r"nanq\.parquet: no usable sample \(finite attitude"),
+    C25("validate-table-without-usable-sample", 3, "validate held-out h.mcap nanq.parquet "
+        "--airframe II --params p.toml", r"nanq\.parquet: no usable sample"),
+    C25("calibrate-duplicate-prototype-rows", 3, "calibrate-uncertainty --measured m_dup.csv "
+        "--prototype II -o c.toml", r"m_dup\.csv: prototype 'II' has 2 lemniscate rows; keep one"),
+    C25("calibrate-alpha-nan", 3, "calibrate-uncertainty --measured m_nan.csv --prototype II "
+        "-o c.toml", r"m_nan\.csv: row 'II', column 'alpha': must be a number in \(0, 1\) "
+        r"\(got nan\)"),
+    # issue 25 item 5: internal errors (exit 1) that are the input's fault
+    C25("calibrate-alpha-abc", 5, "calibrate-uncertainty --measured m_abc.csv --prototype II "
+        "-o c.toml", r"m_abc\.csv: row 'II', column 'alpha': 'abc' is not a number"),
+    C25("fit-table-column-of-strings", 5, "fit logs str.parquet --airframe II -o q.toml",
+        r"str\.parquet: column 'omega_b_x_radps' holds \w+ values, not numbers"),
+    C25("fit-table-metadata-not-json", 5, "fit logs badmeta.parquet --airframe II -o q.toml",
+        r"badmeta\.parquet: its spinid metadata is not valid JSON \(Expecting"),
     # 3. signals: every worker ended, no traceback, 128 + signal
     C("sigterm-sweep-jobs-2", 3, SWEEP, r"spinid: stopped by SIGTERM", run="SIGTERM", rc=143),
     C("sigint-sweep-jobs-2", 3, SWEEP, r"spinid: stopped by SIGINT", run="SIGINT", rc=130),
@@ -214,6 +253,11 @@ def _prepare(root: Path) -> None:
     (root / "topics.toml").write_text("[topics]\n")
     (root / "R.toml").write_text('base = "paper"\n[[terms]]\nname = "k_x"\nforce = "-speed * v"\n')
     shutil.copy(PAPER_TABLE, root / "m.csv")
+    paper = PAPER_TABLE.read_text()
+    row = "lemniscate,II,0.65,0.212,8.20,"
+    (root / "m_dup.csv").write_text(paper + row + "0.49,0.77,0.737,0.834,0.05,0.077,0.122,0.15\n")
+    (root / "m_nan.csv").write_text(paper.replace(row, "lemniscate,II,nan,0.212,8.20,"))
+    (root / "m_abc.csv").write_text(paper.replace(row, "lemniscate,II,abc,0.212,8.20,"))
     (root / "t.csv").write_text("t_s,qw,qx,qy,qz\n")
     (root / "run.ply").write_text("ply\n")
     (root / "empty.csv").write_bytes(b"")
@@ -284,13 +328,69 @@ def _run_subprocess(case: Case, argv: list[str], root: Path) -> tuple[int, str, 
     return proc.returncode, err.decode(), _alive(seen)
 
 
+def _edited(src: Path, dest: Path, edit) -> None:
+    """Write ``dest``: the canonical table ``src`` with ``edit(arrow_table) -> arrow_table``,
+    the spinid metadata kept (as a user editing a table with pyarrow would)."""
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(src)
+    pq.write_table(edit(table).replace_schema_metadata(table.schema.metadata), dest)
+
+
+@pytest.fixture(scope="module")
+def tables(tmp_path_factory) -> Path:
+    """Canonical tables of ``a.mcap`` (ingested once per module) and edited copies of it."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    d = tmp_path_factory.mktemp("tables")
+    log = DATASETS / "fit" / "II" / "lemniscate_2mps.mcap"
+    assert main(["ingest", str(log), "-o", str(d / "a.parquet")]) == 0
+    assert main(["ingest", str(log), "--rate", "250", "-o", str(d / "a250.parquet")]) == 0
+    src = d / "a.parquet"
+    n = pq_rows(src)
+    t_col = "t_s"
+
+    def with_column(name, values):
+        return lambda t: t.set_column(t.schema.get_field_index(name), name, values)
+
+    rng = np.random.default_rng(0)
+    _edited(src, d / "shuffled.parquet", lambda t: t.take(pa.array(rng.permutation(n))))
+    _edited(src, d / "reversed.parquet", lambda t: t.take(pa.array(np.arange(n)[::-1])))
+    _edited(src, d / "empty.parquet", lambda t: t.slice(0, 0))
+    _edited(src, d / "one.parquet", lambda t: t.slice(0, 1))
+    _edited(src, d / "ms.parquet", lambda t: with_column(t_col, pc.cast(pc.round(pc.multiply(
+        t[t_col], 1000.0)), pa.int64()))(t))
+    _edited(src, d / "msf.parquet", lambda t: with_column(t_col, pc.multiply(t[t_col],
+                                                                             1000.0))(t))
+    _edited(src, d / "str.parquet", lambda t: with_column(
+        "omega_b_x_radps", pc.cast(t["omega_b_x_radps"], pa.string()))(t))
+    _edited(src, d / "nanq.parquet", lambda t: with_column(
+        "quat_wb_w", pa.array(np.full(n, np.nan)))(t))
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(src)
+    meta = dict(table.schema.metadata)
+    meta[b"spinid"] = b"{not json"
+    pq.write_table(table.replace_schema_metadata(meta), d / "badmeta.parquet")
+    return d
+
+
+def pq_rows(path: Path) -> int:
+    import pyarrow.parquet as pq
+
+    return pq.ParquetFile(path).metadata.num_rows
+
+
 @pytest.fixture
-def workdir(tmp_path, monkeypatch):
+def workdir(tmp_path, monkeypatch, tables):
     monkeypatch.setenv(MEMORY_ENV, "8")                # --max-memory sets it: undo removes
     monkeypatch.delenv(MEMORY_ENV)
     root = tmp_path / "w"
     root.mkdir()
     _prepare(root)
+    for table in tables.iterdir():
+        shutil.copy(table, root / table.name)
     monkeypatch.chdir(root)
     yield root
     (root / "ro").chmod(0o755)
@@ -437,3 +537,18 @@ def test_hostile_profile_values(case: Case, workdir: Path, capsys) -> None:
     (workdir / "gusty.toml").write_text(text.replace("turbulence_mps = 0.0",
                                                      "turbulence_mps = -1.0"))
     test_hostile(case, workdir, capsys)
+
+
+def test_measured_cells_are_parsed_by_type(tmp_path):
+    """Before: an integer cell (``8``) dropped that quantity from the loss; numeric text in a
+    column that also holds text was dropped too."""
+    from spinid.design.calibration import measured_rows
+
+    paper = PAPER_TABLE.read_text()
+    table = tmp_path / "m_int.csv"
+    table.write_text(paper.replace("lemniscate,II,0.65,0.212,8.20,", "lemniscate,II,0.65,0.212,8,"))
+    (row,) = measured_rows(["II"], table)
+    assert row.values["omega_z_mean_radps"] == 8.0
+    assert row.airframe.alpha == pytest.approx(0.65, abs=1e-12)
+    assert set(row.values) == {"omega_z_mean_radps", "omega_z_std_radps", "T_s_s", "df_rms_5_n",
+                               "u95_5", "e_rmse_2_m", "e_rmse_3_m", "e_rmse_4_m", "e_rmse_5_m"}

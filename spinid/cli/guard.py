@@ -16,6 +16,9 @@ which are outputs; :func:`guarded` checks them before the command body runs:
   warning because a log counted twice doubles its samples and falsely narrows every
   standard error (D/m stderr 0.0039 -> 0.0027 on the bundled logs), and a warning scrolls
   past in a pipeline such as ``make reproduce``; dropping the repeat is a one-word fix.
+  Across formats too: a canonical ``.parquet`` table records the SHA-256 of the log(s) it
+  was ingested from, so a log given beside its own table, or two tables of one log, are
+  refused the same way.
 
 Use it on a new command (``inputs``/``outputs``/``distinct`` are parameter names; values may be
 None, a path or string, or a list of them; an input string ``NAME=PATH`` that is not itself
@@ -112,6 +115,39 @@ def _check_distinct(name: str, paths: list[Path]) -> None:
                                      f"(SHA-256 {digest[:12]}...): a log counted twice "
                                      "doubles its samples; give each once")
             seen[digest] = p
+    _check_recorded_sources(what, paths)
+
+
+def _check_recorded_sources(what: str, paths: list[Path]) -> None:
+    """Refuse a log beside a table ingested from it, or two tables holding one log (their
+    recorded source SHA-256; a log is hashed only when its size matches a source's)."""
+    tables = [p for p in paths if p.suffix == ".parquet" and p.is_file()]
+    if not tables:
+        return
+    from spinid.digest import file_sha256
+    from spinid.logs.table import recorded_sources
+
+    claimed: dict[str, Path] = {}
+    for table in tables:
+        for src in recorded_sources(table):
+            other = claimed.setdefault(src["sha256"], table)
+            if other != table:
+                raise OverwriteError(f"{what} {table} and {other} hold the same flight "
+                                     f"({src.get('path', '?')}, SHA-256 {src['sha256'][:12]}"
+                                     "...): a log counted twice doubles its samples; give "
+                                     "each once")
+    sizes = {s["bytes"] for t in tables for s in recorded_sources(t)}
+    for p in paths:
+        if p in tables:
+            continue
+        files = sorted(f for f in p.iterdir() if f.is_file()) if p.is_dir() else [p]
+        for f in files:
+            table = (claimed.get(file_sha256(f)) if f.is_file() and f.stat().st_size in sizes
+                     else None)
+            if table is not None:
+                raise OverwriteError(f"{what} {p} is the source of the table {table} (its "
+                                     "recorded SHA-256): a log counted twice doubles its "
+                                     "samples; give either the log or its table")
 
 
 def check_files(inputs: Mapping[str, Any], outputs: Mapping[str, Any],

@@ -189,7 +189,10 @@ def measured_rows(prototypes: Sequence[str], table: str | Path = PAPER_TABLE,
     """The lemniscate rows of ``prototypes`` from a measured table (paper Table II layout).
 
     Each row is flown on ``airframes[prototype]`` (a TOML path) when given, else the bundled
-    prototype file of that name (I, II, III), else ``base`` at the row's alpha.
+    prototype file of that name (I, II, III), else ``base`` at the row's alpha. Cells are
+    numbers (integers too) or numeric text; an empty quantity cell is a quantity not
+    measured. A prototype with several lemniscate rows, an alpha that is missing, NaN or
+    outside (0, 1), and a cell that is text or infinite are refused naming the table.
     """
     df = load_measured_table(table)
     airframes = dict(airframes or {})
@@ -204,20 +207,44 @@ def measured_rows(prototypes: Sequence[str], table: str | Path = PAPER_TABLE,
         if sel.empty:
             raise DesignError(f"--prototype: {name!r} has no lemniscate row in {table} "
                               f"(it has {', '.join(map(str, df['prototype'].unique()))})")
+        if len(sel) > 1:
+            raise DesignError(f"{table}: prototype {name!r} has {len(sel)} lemniscate rows; "
+                              "keep one")
         r = sel.iloc[0]
-        values = {k: float(r[k]) for k in r.index
-                  if k not in ("task", "prototype", "alpha", "tau_n")
-                  and pd.notna(r[k]) and isinstance(r[k], int | float | np.floating)}
+        cells = {k: _measured_cell(r[k], f"{table}: row {name!r}, column {k!r}")
+                 for k in r.index if k not in ("task", "prototype")}
+        alpha = cells.pop("alpha")
+        if alpha is None or not 0.0 < alpha < 1.0:
+            raise DesignError(f"{table}: row {name!r}, column 'alpha': must be a number in "
+                              f"(0, 1) (got {str(r['alpha']).strip() or 'an empty cell'})")
+        cells.pop("tau_n", None)
+        values = {k: v for k, v in cells.items() if v is not None}
         if "omega_z_mean_radps" not in values or not any(k.startswith("e_rmse_")
                                                          for k in values):
             raise DesignError(f"{table}: row {name!r} needs omega_z_mean_radps and at least "
                               "one e_rmse_<v>_m")
         src = airframes.get(name) or (name if name in PROTOTYPES else None)
         af = (load_airframe(src) if src is not None else load_airframe(base))
-        af = af.with_alpha(float(r["alpha"])) if abs(af.alpha - float(r["alpha"])) > 1e-9 \
-            else af
+        af = af.with_alpha(alpha) if abs(af.alpha - alpha) > 1e-9 else af
         rows.append(MeasuredRow(name, af, values))
     return rows
+
+
+def _measured_cell(cell, where: str) -> float | None:
+    """A measured-table cell as a finite float; None when empty (NaN)."""
+    if isinstance(cell, str):
+        try:
+            cell = float(cell.strip()) if cell.strip() else math.nan
+        except ValueError:
+            raise DesignError(f"{where}: {cell!r} is not a number") from None
+    if isinstance(cell, bool | np.bool_) or not isinstance(cell, int | float | np.number):
+        raise DesignError(f"{where}: {str(cell)!r} is not a number")
+    value = float(cell)
+    if math.isnan(value):
+        return None
+    if not math.isfinite(value):
+        raise DesignError(f"{where}: {value} is not finite")
+    return value
 
 
 @dataclass(frozen=True)

@@ -10,11 +10,13 @@ those samples cannot determine, instead of returning numbers.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from spinid.identify.data import SEGMENT_STRIDE, FlightData
+from spinid.errors import IdentificationError
+from spinid.identify.data import SEGMENT_STRIDE, FlightData, table_source
 from spinid.identify.regression import segment_slices
 
 
@@ -70,6 +72,23 @@ def usable_mask(data: FlightData, *, edge_s: float = 0.1,
             rows = log == k
             ok[rows] &= airborne(sq[rows], airborne_ratio)
     return ok
+
+
+def refuse_empty_logs(data: FlightData, usable: np.ndarray, tables: Sequence) -> None:
+    """Refuse, naming it, the first of ``tables`` (the logs ``data`` was built from, in
+    order) that contributes no usable sample: a log counted without a sample would be
+    reported as used.
+
+    Raises
+    ------
+    IdentificationError
+    """
+    counts = np.bincount((data.segment // SEGMENT_STRIDE)[usable], minlength=len(tables))
+    for k, tab in enumerate(tables):
+        if counts[k] == 0:
+            raise IdentificationError(
+                f"{table_source(tab, k)}: no usable sample (finite attitude, rate and "
+                "velocity, airborne, away from segment edges); leave this log out")
 
 
 def _windows(data: FlightData, mask: np.ndarray) -> tuple[tuple[float, float], ...]:

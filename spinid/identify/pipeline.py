@@ -32,7 +32,12 @@ from spinid.identify.base import GroupEstimate
 from spinid.identify.commands import CommandThrustEstimator
 from spinid.identify.data import FlightData, table_source
 from spinid.identify.drag import DragEstimator
-from spinid.identify.excitation import Selection, select_excited, usable_mask
+from spinid.identify.excitation import (
+    Selection,
+    refuse_empty_logs,
+    select_excited,
+    usable_mask,
+)
 from spinid.identify.features import resolve_library
 from spinid.identify.options import ALLOCATIONS, FitOptions, check_choice
 from spinid.identify.regression import fit_linear
@@ -344,6 +349,7 @@ def fit_logs(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
     # airborne threshold keeps take-off and landing out of the force balance
     usable = usable_mask(data, activity=activity,
                          airborne_ratio=COMMAND_AIRBORNE_RATIO if commands else 0.2)
+    refuse_empty_logs(data, usable, tables)
     dt = float(np.median(np.diff(data.t))) if data.n > 1 else 0.0
     if usable.sum() * dt < MIN_DURATION_S:
         raise IdentificationError(

@@ -56,8 +56,71 @@ def write_table(df: pd.DataFrame, path: str | Path) -> Path:
     return path
 
 
+def recorded_sources(path: str | Path) -> list[dict]:
+    """The ``sources`` (``{path, bytes, sha256, ...}``) a canonical Parquet table records
+    (its footer only, no data read); ``[]`` for any other file or unreadable metadata."""
+    try:
+        meta = json.loads((pq.read_schema(path).metadata or {})[META_KEY])
+        sources = meta.get("sources", [])
+    except (KeyError, ValueError, AttributeError, pa.ArrowException, OSError):
+        return []
+    return [s for s in sources if isinstance(s, dict) and isinstance(s.get("sha256"), str)
+            and isinstance(s.get("bytes"), int)] if isinstance(sources, list) else []
+
+
+def check_canonical(df: pd.DataFrame, meta: dict, path: Path) -> None:
+    """Refuse a table file that is not a canonical table any more (edited, truncated,
+    re-sorted): fewer than 2 rows, non-numeric columns, a time column that is not float
+    seconds strictly increasing within each segment (segments in order; a table of several
+    logs restarts its time at each log's first segment), or whose step disagrees with the
+    recorded rate.
+
+    Raises
+    ------
+    LogError
+        One line naming the file, the column and what is wrong.
+    """
+    if len(df) < 2:
+        raise LogError(f"{path}: has {len(df)} row(s); a flight table needs at least 2 "
+                       "samples (re-create it with `spinid ingest`)")
+    for name in (schema.TIME, schema.SEGMENT):
+        if name not in df.columns:
+            raise LogError(f"{path}: missing column {name!r}")
+    for name in df.columns:
+        kind = df[name].dtype.kind
+        if kind not in "fiu":
+            raise LogError(f"{path}: column {name!r} holds {df[name].dtype} values, not "
+                           "numbers; re-create the table with `spinid ingest`")
+    t = df[schema.TIME].to_numpy()
+    if t.dtype.kind != "f":
+        raise LogError(f"{path}: {schema.TIME!r} is stored as {t.dtype}; the canonical time is "
+                       "float seconds (integers are likely milliseconds or nanoseconds): "
+                       "re-create the table with `spinid ingest`")
+    bad = np.flatnonzero(~np.isfinite(t))
+    if bad.size:
+        raise LogError(f"{path}: {schema.TIME!r} is NaN or Inf at row {bad[0]}")
+    seg_step = np.diff(df[schema.SEGMENT].to_numpy())
+    step = np.diff(t)
+    bad = np.flatnonzero((seg_step < 0) | ((seg_step == 0) & (step <= 0)))
+    if bad.size:
+        i = int(bad[0])
+        raise LogError(f"{path}: {schema.TIME!r} does not increase at row {i + 1} "
+                       f"({t[i]:g} s then {t[i + 1]:g} s): rows shuffled or time-reversed; "
+                       "a canonical table is in time order")
+    rate = meta.get("rate_hz")
+    rate = rate[0] if isinstance(rate, list) and len(rate) == 1 else rate
+    within = step[seg_step == 0]
+    if isinstance(rate, int | float) and rate > 0 and within.size:
+        median = float(np.median(within))
+        if not 0.5 < median * rate < 2.0:
+            raise LogError(f"{path}: {schema.TIME!r} steps by {median:g} (median) but the "
+                           f"table's rate is {rate:g} Hz ({1 / rate:g} s): {schema.TIME!r} "
+                           "is not in seconds")
+
+
 def read_table(path: str | Path) -> pd.DataFrame:
-    """Read a table written by :func:`write_table` (``attrs["spinid"]`` restored).
+    """Read a table written by :func:`write_table` (``attrs["spinid"]`` restored), checked
+    by :func:`check_canonical`.
 
     The float64 columns are read one at a time into one float matrix that becomes the
     DataFrame's single block, as :func:`spinid.logs.ingest.build_table` lays a table out: a
@@ -74,9 +137,24 @@ def read_table(path: str | Path) -> pd.DataFrame:
     except FileNotFoundError:
         raise LogError(f"{path}: no such file") from None
     except (pa.ArrowException, OSError) as exc:
-        raise LogError(f"{path}: not a Parquet file ({exc})") from None
-    df.attrs["spinid"] = TableMeta(json.loads(meta[META_KEY]))
+        raise LogError(f"{path}: not a Parquet file ({_one_line(exc)})") from None
+    try:
+        attrs = json.loads(meta[META_KEY])
+    except ValueError as exc:
+        raise LogError(f"{path}: its spinid metadata is not valid JSON ({_one_line(exc)}); "
+                       "re-create the table with `spinid ingest`") from None
+    if not isinstance(attrs, dict):
+        raise LogError(f"{path}: its spinid metadata is not a JSON object; re-create the "
+                       "table with `spinid ingest`")
+    check_canonical(df, attrs, path)
+    df.attrs["spinid"] = TableMeta(attrs)
     return df
+
+
+def _one_line(exc: BaseException, limit: int = 160) -> str:
+    """An exception's message on one line, shortened (library messages span lines)."""
+    text = " ".join(str(exc).split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def _frame(pf: pq.ParquetFile) -> pd.DataFrame:

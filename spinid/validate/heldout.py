@@ -35,7 +35,7 @@ from spinid.errors import LogError
 from spinid.identify.aero_model import FittedAeroModel
 from spinid.identify.allocation import AllocationModel
 from spinid.identify.data import FlightData, table_source
-from spinid.identify.excitation import usable_mask
+from spinid.identify.excitation import refuse_empty_logs, usable_mask
 from spinid.identify.timing import align_tables
 from spinid.model import dynamics as dyn
 from spinid.model.airframe import Airframe
@@ -198,6 +198,7 @@ def held_out(tables: pd.DataFrame | Sequence[pd.DataFrame], airframe: Airframe,
                                                                -tau_lib))
 
     ok = usable_mask(data)
+    refuse_empty_logs(data, ok, tables)
     for arr in (a_meas, wd_meas, *a_pred.values(), *wd_pred.values()):
         ok &= np.all(np.isfinite(arr), axis=1)
     if ok.sum() < 10:
