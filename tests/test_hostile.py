@@ -221,6 +221,17 @@ CASES = [
         "-o c.toml", r"m_nan\.csv: row 'II', column 'alpha': must be a number in \(0, 1\) "
         r"\(got nan\)"),
     # issue 25 item 5: internal errors (exit 1) that are the input's fault
+    C25("metrics-spin-window-0", 5, "metrics h.mcap --airframe II --spin-window 0",
+        r"--spin-window must be a positive number of seconds \(got 0\)"),
+    C25("metrics-append-to-corrupt-table", 5, "metrics h.mcap --airframe II -o corrupt.csv "
+        "--append", r"corrupt\.csv: not a readable CSV table \(Error tokenizing data"),
+    C25("metrics-append-speed-nan-column", 5, "metrics h.mcap --airframe II -o m_speed.csv "
+        "--append", r"m_speed\.csv: column 'e_rmse_nan_m': the speed 'nan' in e_rmse_<v>_m "
+        r"must be a positive number of m/s"),
+    C25("calibrate-speed-nan-column", 5, "calibrate-uncertainty --measured m_speed.csv "
+        "--prototype II -o c.toml", r"m_speed\.csv: column 'e_rmse_nan_m': the speed 'nan'"),
+    C25("metrics-reference-text-cell", 5, "metrics h.mcap --airframe II --reference ref.csv",
+        r"ref\.csv: column x row 2: 'abc' is not a number"),
     C25("calibrate-alpha-abc", 5, "calibrate-uncertainty --measured m_abc.csv --prototype II "
         "-o c.toml", r"m_abc\.csv: row 'II', column 'alpha': 'abc' is not a number"),
     C25("fit-table-column-of-strings", 5, "fit logs str.parquet --airframe II -o q.toml",
@@ -257,6 +268,9 @@ def _prepare(root: Path) -> None:
     row = "lemniscate,II,0.65,0.212,8.20,"
     (root / "m_dup.csv").write_text(paper + row + "0.49,0.77,0.737,0.834,0.05,0.077,0.122,0.15\n")
     (root / "m_nan.csv").write_text(paper.replace(row, "lemniscate,II,nan,0.212,8.20,"))
+    (root / "m_speed.csv").write_text(paper.replace("e_rmse_2_m", "e_rmse_nan_m"))
+    (root / "corrupt.csv").write_bytes(b'task,prototype\n"a,b\n1,2,3,4\nx\x00\xff')
+    (root / "ref.csv").write_text("t_s,x,y,z\n0,0,0,0\n1,abc,0,0\n")
     (root / "m_abc.csv").write_text(paper.replace(row, "lemniscate,II,abc,0.212,8.20,"))
     (root / "t.csv").write_text("t_s,qw,qx,qy,qz\n")
     (root / "run.ply").write_text("ply\n")
@@ -552,3 +566,13 @@ def test_measured_cells_are_parsed_by_type(tmp_path):
     assert row.airframe.alpha == pytest.approx(0.65, abs=1e-12)
     assert set(row.values) == {"omega_z_mean_radps", "omega_z_std_radps", "T_s_s", "df_rms_5_n",
                                "u95_5", "e_rmse_2_m", "e_rmse_3_m", "e_rmse_4_m", "e_rmse_5_m"}
+
+
+def test_metrics_append_keeps_the_paper_tables_header(workdir, capsys):
+    """Before: ``--append`` rewrote the paper table without its ``#`` citation header."""
+    header = [ln for ln in PAPER_TABLE.read_text().splitlines() if ln.startswith("#")]
+    assert main(["metrics", "h.mcap", "--airframe", "II", "-o", "m.csv", "--append"]) == 0
+    lines = (workdir / "m.csv").read_text().splitlines()
+    assert len(header) == 4 and lines[:4] == header
+    rows = [ln for ln in lines if ln.startswith(("lemniscate,", "gates,"))]
+    assert sorted(r.split(",")[1] for r in rows) == ["I", "II", "II", "III"]

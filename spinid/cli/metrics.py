@@ -53,13 +53,14 @@ def metrics(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Position RMSE, INDI correction, thrust utilisation and hover spin rate (Table II)."""
-    import pandas as pd
-
     from spinid.atomic import atomic_write_bytes
+    from spinid.design.compare import load_measured_table
     from spinid.jsonsafe import json_safe
     from spinid.logs import read_log
     from spinid.model.airframe import PROTOTYPES, load_airframe
     from spinid.validate.flight_metrics import (
+        check_columns,
+        comment_header,
         log_metrics,
         measured_table,
         merge_into,
@@ -72,6 +73,9 @@ def metrics(
         raise SpinidError(f"--task: must be lemniscate or gates (got {task!r})")
     if append and output is None:
         raise SpinidError("--append: needs -o, the measured table to merge into")
+    if not 0 < spin_window < float("inf"):
+        raise SpinidError(f"--spin-window must be a positive number of seconds (got "
+                          f"{spin_window:g})")
     af = load_airframe(airframe)
     ref = read_reference(reference) if reference is not None else None
     results = []
@@ -85,10 +89,12 @@ def metrics(
     row = prototype_row(results, af, label, task)
     new = measured_table([row])
     if output is not None:
-        out = new
+        out, header = new, ""
         if append and output.is_file():
-            out = merge_into(pd.read_csv(output, comment="#"), new)
-        atomic_write_bytes(output, out.to_csv(index=False).encode())
+            old = load_measured_table(output)
+            check_columns(old, str(output))
+            out, header = merge_into(old, new), comment_header(output)
+        atomic_write_bytes(output, (header + out.to_csv(index=False)).encode())
     if report is not None:
         from spinid.report.metrics import metrics_report
 

@@ -194,7 +194,10 @@ def measured_rows(prototypes: Sequence[str], table: str | Path = PAPER_TABLE,
     measured. A prototype with several lemniscate rows, an alpha that is missing, NaN or
     outside (0, 1), and a cell that is text or infinite are refused naming the table.
     """
+    from spinid.validate.flight_metrics import check_columns
+
     df = load_measured_table(table)
+    check_columns(df, str(table))
     airframes = dict(airframes or {})
     unknown = sorted(set(airframes) - set(prototypes))
     if unknown:

@@ -39,7 +39,8 @@ def load_measured_table(path: str | Path = PAPER_TABLE,
     try:
         table = pd.read_csv(p, comment="#")
     except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
-        raise DesignError(f"{p}: not a readable CSV table ({exc})") from None
+        raise DesignError(f"{p}: not a readable CSV table ({' '.join(str(exc).split())})"
+                          ) from None
     missing = sorted({"task", "prototype", "alpha", *required} - set(table.columns))
     if missing:
         raise DesignError(f"{p}: missing column(s) {', '.join(missing)}")

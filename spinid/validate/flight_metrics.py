@@ -85,6 +85,12 @@ def read_reference(path: str | Path) -> pd.DataFrame:
                        f"{', '.join(schema.REFERENCE_POSITION)} (or x, y, z)")
     if schema.TIME not in df.columns:
         raise LogError(f"{p}: reference trajectory lacks column {schema.TIME}")
+    for name in (schema.TIME, *names):
+        text = pd.to_numeric(df[name], errors="coerce").isna() & df[name].notna()
+        if text.any():
+            row = int(np.flatnonzero(text.to_numpy())[0])
+            raise LogError(f"{p}: column {name} row {row + 1}: {str(df[name].iloc[row])!r} is "
+                           "not a number")
     t = df[schema.TIME].to_numpy(dtype=float)
     pos = df[names].to_numpy(dtype=float)
     if t.size < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
@@ -181,6 +187,44 @@ def _hover(table: pd.DataFrame, source: str, window_s: float, has_ref: bool) -> 
                        "omega_z_std_radps": est.omega_z_std_radps, "T_s_s": est.T_s_s})
 
 
+#: the speed-labelled columns of a measured table: ``(prefix, suffix)`` around ``<v>``
+SPEED_LABELLED = (("e_rmse_", "_m"), ("df_rms_", "_n"), ("u95_", ""))
+
+
+def speed_of_column(name: str) -> float | None:
+    """The reference speed [m/s] in a speed-labelled column name (``e_rmse_2.5_m`` -> 2.5);
+    None for the other columns.
+
+    Raises
+    ------
+    ValueError
+        When the label between prefix and suffix is not a positive finite number.
+    """
+    for prefix, suffix in SPEED_LABELLED:
+        if (name.startswith(prefix) and name.endswith(suffix)
+                and len(name) > len(prefix) + len(suffix)):
+            label = name[len(prefix):len(name) - len(suffix)]
+            try:
+                speed = float(label)
+            except ValueError:
+                speed = math.nan
+            if not (math.isfinite(speed) and speed > 0):
+                raise ValueError(f"the speed {label!r} in {prefix}<v>{suffix} must be a "
+                                 "positive number of m/s")
+            return speed
+    return None
+
+
+def check_columns(table: pd.DataFrame, where: str) -> None:
+    """Refuse a measured table whose speed-labelled columns do not name a speed
+    (:func:`speed_of_column`), in one line naming ``where`` and the column."""
+    for name in table.columns:
+        try:
+            speed_of_column(str(name))
+        except ValueError as exc:
+            raise SpinidError(f"{where}: column {name!r}: {exc}") from None
+
+
 def speed_columns(speeds: Sequence[float]) -> list[str]:
     """``df_rms_<top>_n, u95_<top>, e_rmse_<v>_m...`` of a measured table (top = highest)."""
     lbl = [f"{v:g}" for v in sorted(speeds)]
@@ -222,13 +266,26 @@ def prototype_row(results: Sequence[LogMetrics], airframe: Airframe, prototype: 
 def measured_table(rows: Sequence[dict]) -> pd.DataFrame:
     """Rows as a measured table, columns in the paper reference file's order."""
     df = pd.DataFrame(list(rows))
-    speeds = sorted({float(c[len("e_rmse_"):-2]) for c in df.columns
-                     if c.startswith("e_rmse_") and c.endswith("_m")})
+    check_columns(df, "measured table")
+    speeds = sorted({speed_of_column(c) for c in df.columns if c.startswith("e_rmse_")
+                     and c.endswith("_m")})
     cols = [*TABLE_COLUMNS, *(speed_columns(speeds) if speeds else [])]
     for c in cols:
         if c not in df.columns:
             df[c] = math.nan
     return df[cols + [c for c in df.columns if c not in cols]]
+
+
+def comment_header(path: str | Path) -> str:
+    """The leading ``#`` lines of a measured-table file (the paper table's citation), kept
+    when ``spinid metrics --append`` rewrites it."""
+    lines = []
+    with open(path, encoding="utf-8") as fh:
+        for line in fh:
+            if not line.startswith("#"):
+                break
+            lines.append(line if line.endswith("\n") else line + "\n")
+    return "".join(lines)
 
 
 def merge_into(existing: pd.DataFrame, new: pd.DataFrame) -> pd.DataFrame:
