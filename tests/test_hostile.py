@@ -537,6 +537,9 @@ PROFILE_CASES = [
       "--uncertainty delay.toml -o s.csv --no-gates --no-progress",
       r"delay\.toml: \[uncertainty\] .*command_delay_s = 1e\+06 s is outside its physical "
       r"bounds"),
+    C("simulate-profile-command-delay-1e6", 4, "simulate --airframe II --trajectory hover "
+      "--duration 2 --uncertainty delay.toml -o x.mcap",
+      r"delay\.toml: \[uncertainty\] .*command_delay_s = 1e\+06 s is outside"),
     C("profile-turbulence-negative", 4, "sweep-alpha --alpha 0.5 --speeds 2 --jobs 1 "
       "--uncertainty gusty.toml -o s.csv --no-gates --no-progress",
       r"gusty\.toml: \[uncertainty\] .*turbulence_mps = -1 m/s is outside"),

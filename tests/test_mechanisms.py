@@ -16,6 +16,7 @@ from spinid.sim import mechanisms as mech
 from spinid.sim.mechanisms import Mechanism
 from spinid.sim.models import truth_airframe
 from spinid.sim.noise import named_stream
+from spinid.sim.plant import model_parameters
 from spinid.sim.runner import ScenarioSpec, run_scenario
 from spinid.sim.uncertainty import UncertaintyProfile, apply_uncertainty, load_profile, save_profile
 
@@ -140,3 +141,184 @@ def test_a_command_delay_off_the_nmpc_grid_arrives_within_the_period():
     assert late.metrics["diverged"] == 0.0
     with pytest.raises(SpinidError, match="inner-loop period"):
         run_scenario(dataclasses.replace(s, command_delay_s=0.015))
+
+
+# ------------------------------------------------------------ the candidate mechanisms
+
+
+def _profile_at_upper(m):
+    return UncertaintyProfile(**{m.name: m.bounds[1]})
+
+
+def test_estimator_side_mechanisms_leave_the_physics_unchanged():
+    """Every estimator-side mechanism changes only what the controller is told: the truth
+    airframe, its rotor-level terms, the disturbances, the yaw law, the flight controller's
+    settings and the controller's model stay the spec's."""
+    s = spec()
+    for m in mech.mechanisms():
+        if m.side != "estimator" or m.flag:
+            continue
+        out = apply_uncertainty(s, _profile_at_upper(m))
+        assert out != s, m.name
+        assert out.airframe is s.airframe, m.name
+        for f in ("disturbances", "truth_rotor_aero", "yaw_law", "indi", "rates",
+                  "rotor_thrust_noise", "command_delay_s", "use_indi", "trajectory", "seed"):
+            assert getattr(out, f) == getattr(s, f), (m.name, f)
+        np.testing.assert_array_equal(model_parameters(out.resolved_nominal()).vector(),
+                                      model_parameters(s.resolved_nominal()).vector())
+    # and a hook corrupts the controller's view only: the estimated rate, not the truth's
+    prof = UncertaintyProfile(spin_rate_scale_error=0.03)
+    r = run_scenario(apply_uncertainty(spec(duration=2.0), prof))
+    base = run_scenario(spec(duration=2.0))
+    wz_odo = r.streams["odometry"]["omega_body_z_radps"][50:]
+    wz_true = np.interp(r.streams["odometry"]["t_s"][50:], r.truth["t_s"], r.truth["omega_z_radps"])
+    assert np.median(wz_odo / wz_true) == pytest.approx(1.03, abs=0.003)
+    assert base.metrics["omega_z_mean_radps"] == pytest.approx(r.metrics["omega_z_mean_radps"],
+                                                              rel=0.01)
+
+
+def _hook_output(name, value, omega, n_k=1, seed=3):
+    """The hook's corruption of a perfect estimate of a level state spinning at ``omega``."""
+    from spinid.model import state as S
+
+    m = mech.REGISTRY[name]
+    s = spec()
+    hook = m.odometry_hook(value, s, n_k, 0.01, named_stream(seed, m.stream) if m.stream
+                           else None)
+    truth = np.zeros(S.N_RIGID)
+    truth[S.Q] = (1.0, 0.0, 0.0, 0.0)
+    truth[S.W.start + 2] = omega
+    out = []
+    for k in range(n_k):
+        x = np.concatenate([truth, np.zeros(3)])
+        hook(k, x, truth)
+        out.append(x - np.concatenate([truth, np.zeros(3)]))
+    return np.array(out), S
+
+
+@pytest.mark.parametrize("name, power", [("spin_rate_scale_error", 1),
+                                         ("lidar_imu_time_offset_s", 1)])
+def test_rate_and_time_offset_errors_grow_linearly_with_the_spin(name, power):
+    m = mech.REGISTRY[name]
+    (d5,), S = _hook_output(name, m.bounds[1], 5.0)
+    (d10,), _ = _hook_output(name, m.bounds[1], 10.0)
+    if name == "spin_rate_scale_error":
+        assert d5[S.W.start + 2] == pytest.approx(0.03 * 5.0, rel=1e-12)
+        a5, a10 = d5[S.W.start + 2], d10[S.W.start + 2]
+    else:         # yaw of the attitude error quaternion: 2 asin(q_z) = Omega dt
+        a5, a10 = 2 * np.arcsin(d5[S.Q.start + 3]), 2 * np.arcsin(d10[S.Q.start + 3])
+        assert a5 == pytest.approx(5.0 * m.bounds[1], rel=1e-9)
+    assert a10 / a5 == pytest.approx(2.0 ** power, rel=1e-9)
+
+
+def test_extrinsic_tilt_is_fixed_in_the_body_and_hurts_the_slow_spinner_more():
+    """A 0.5 deg LiDAR tilt: the same attitude error at every rate (hook), and in closed-loop
+    hover the position error, ~ g eps / Omega^2, is larger on prototype III (4.7 rad/s) than
+    on prototype I (11 rad/s)."""
+    m = mech.REGISTRY["lidar_extrinsic_tilt_rad"]
+    (d5,), S = _hook_output(m.name, m.bounds[1], 5.0)
+    (d10,), _ = _hook_output(m.name, m.bounds[1], 10.0)
+    np.testing.assert_allclose(d5, d10, rtol=0, atol=1e-15)
+    prof = _profile_at_upper(m)
+    err = {}
+    for proto in ("I", "III"):
+        s = spec(proto, duration=6.0)
+        err[proto] = (run_scenario(apply_uncertainty(s, prof)).metrics["e_rmse_truth_m"]
+                      - run_scenario(s).metrics["e_rmse_truth_m"])
+    assert err["III"] > 1.5 * err["I"] > 0
+
+
+@pytest.mark.parametrize("name, omega_power", [("stale_coverage_m_per_s", -1),
+                                               ("motion_distortion_m_per_radps", 1)])
+def test_perception_coupled_odometry_error_scales_with_the_spin(name, omega_power):
+    """The position error's standard deviation (20 000 ticks, 3 axes) follows Omega^power."""
+    m = mech.REGISTRY[name]
+    sd = {}
+    for omega in (4.0, 8.0):
+        d, S = _hook_output(name, m.bounds[1], omega, n_k=20000)
+        sd[omega] = float(np.std(d[:, S.P]))
+        np.testing.assert_array_equal(d[:, S.Q.start:], 0.0)        # position only
+    assert sd[8.0] / sd[4.0] == pytest.approx(2.0 ** omega_power, rel=0.15)
+    if name == "stale_coverage_m_per_s":
+        assert sd[4.0] == pytest.approx(0.02 * 2 * np.pi / 4.0, rel=0.25)
+
+
+def _angular_acceleration(spec_, omega_z, v_body=(0.0, 0.0, 0.0)):
+    """The truth plant's ``(omega_dot, v_dot)`` at a level state with hover thrusts."""
+    from spinid.model.allocation import hover_thrusts
+    from spinid.model.state import W, hover_state
+    from spinid.sim.plant import rhs_function, truth_parameters
+
+    af = spec_.airframe
+    f0 = hover_thrusts(af)
+    x = hover_state(np.zeros(3), f0, omega_z)
+    x[W.start - 3:W.start] = v_body                       # world = body at level, yaw 0
+    p = truth_parameters(af, spec_.resolved_yaw_law(), dict(spec_.truth_rotor_aero)).vector()
+    fn = rhs_function(af.n_rotors)
+    xd = np.asarray(fn(x, f0, np.zeros(3), np.zeros(3), np.zeros(3), np.ones(af.n_rotors),
+                       p)[0]).ravel()
+    return xd[W], xd[W.start - 3:W.start]
+
+
+def test_rotor_drag_adds_yaw_damping_linear_in_the_spin():
+    s = spec()
+    heavy = apply_uncertainty(s, UncertaintyProfile(rotor_drag_k_d=8e-5))
+    dyaw = {w: _angular_acceleration(heavy, w)[0][2] - _angular_acceleration(s, w)[0][2]
+            for w in (5.0, 10.0)}
+    assert dyaw[5.0] < 0                                   # it resists the spin
+    assert dyaw[10.0] / dyaw[5.0] == pytest.approx(2.0, rel=1e-6)
+
+
+def test_translational_lift_moment_of_advancing_rotors_is_linear_in_spin_and_speed():
+    """The advancing/retreating part of the k_h moment, M(v, W) - M(v, 0) - M(0, W) + M(0, 0),
+    doubles with the spin and with the speed."""
+    s = spec()
+    lift = apply_uncertainty(s, UncertaintyProfile(rotor_translational_lift_k_h=1e-3))
+
+    def cross(w, v):
+        def acc(sp, ww, vv):
+            return _angular_acceleration(sp, ww, (vv, 0.0, 0.0))[0]
+        return ((acc(lift, w, v) - acc(s, w, v)) - (acc(lift, 0.0, v) - acc(s, 0.0, v))
+                - (acc(lift, w, 0.0) - acc(s, w, 0.0)))
+
+    c = cross(5.0, 3.0)[:2]
+    assert np.linalg.norm(c) > 1e-3
+    np.testing.assert_allclose(cross(10.0, 3.0)[:2], 2 * c, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(cross(5.0, 6.0)[:2], 2 * c, rtol=1e-6, atol=1e-9)
+
+
+def test_indi_filter_phase_lag_at_the_spin_frequency_grows_linearly_with_the_spin():
+    from spinid.sim.indi import filter_coefficients
+
+    m = mech.REGISTRY["indi_cutoff_hz"]
+    b0, b1, b2, a1, a2 = filter_coefficients(m.bounds[0], 500.0)
+
+    def lag(omega):
+        z = np.exp(-1j * omega / 500.0)
+        return -np.angle((b0 + b1 * z + b2 * z * z) / (1 + a1 * z + a2 * z * z))
+
+    assert lag(10.0) / lag(5.0) == pytest.approx(2.0, rel=0.02)
+    out = apply_uncertainty(spec(), UncertaintyProfile(indi_cutoff_hz=20.0))
+    assert out.indi.cutoff_hz == 20.0 and out.airframe is out.airframe
+
+
+def test_simulate_flies_a_profile_like_the_sweep(tmp_path, capsys):
+    """`spinid simulate --uncertainty P` is the sweep's run of that seed under P."""
+    import json
+
+    from spinid.cli import main
+    from spinid.design.plan import SweepPlan
+    from spinid.design.runs import run_task
+
+    prof = load_profile(data_path("uncertainty", "prototypes_I_II_III.toml"))
+    path = save_profile(dataclasses.replace(prof, provenance={}), tmp_path / "p.toml")
+    plan = SweepPlan(load_airframe("II"), (0.65,), (2.0,), flight_duration_s=6.0,
+                     yaw_law=prof.yaw_law)
+    task = next(t for t in plan.survey_tasks() if t.key.task == "lemniscate")
+    swept = run_task(task, prof).metrics
+    assert main(["simulate", "--airframe", "II", "--speed", "2", "--duration", "6",
+                 "--seed", str(task.seed), "--uncertainty", str(path), "--json"]) == 0
+    flown = json.loads(capsys.readouterr().out)
+    assert flown["uncertainty"]["drag_ratio"] == 2.75
+    for k in ("e_rmse_m", "df_rms_n", "u95", "omega_z_mean_radps"):
+        assert flown["metrics"][k] == pytest.approx(swept[k], rel=1e-12), k

@@ -41,7 +41,7 @@ def _log_format(fmt: str | None, output: Path) -> str:
     return _FORMAT_ALIASES[fmt]
 
 
-@guarded(inputs=("airframe", "params"), outputs=("output",))
+@guarded(inputs=("airframe", "params", "uncertainty"), outputs=("output",))
 def simulate(
     airframe: Annotated[str, typer.Option(
         "--airframe", help="Airframe TOML or prototype I/II/III (the truth; without [aero] it "
@@ -63,6 +63,11 @@ def simulate(
         "--disturbance-at", help="Start time of the disturbances [s].")] = 5.0,
     no_indi: Annotated[bool, typer.Option(
         "--no-indi", help="Send the NMPC command to the rotors directly.")] = False,
+    uncertainty: Annotated[str, typer.Option(
+        "--uncertainty", help="Fly an uncertainty profile: default (the simulator's own "
+        "settings), calibrated (the shipped all-prototype profile) or a profile TOML; the "
+        "same mechanisms, yaw damping and random streams as sweep-alpha's run of this "
+        "seed.")] = "default",
     fmt: Annotated[str | None, typer.Option(
         "--format", help="Log format mcap, db3 or bag (default from the output suffix, else "
         "mcap).")] = None,
@@ -86,7 +91,9 @@ def simulate(
     from spinid.sim.metrics import spin_model_disagreement
     from spinid.sim.models import has_aero, truth_airframe
     from spinid.sim.runner import ScenarioSpec, run_scenario
+    from spinid.sim.uncertainty import apply_uncertainty, resolve_uncertainty
 
+    profile = resolve_uncertainty(uncertainty)
     params_path = _params_path(params)
     base = load_airframe(airframe, params_path)
     truth, rotor_terms, model = truth_airframe(base), (), None
@@ -107,7 +114,7 @@ def simulate(
                         seed=seed, use_indi=not no_indi,
                         disturbances=tuple(preset(d, disturbance_at) for d in disturbance or ()),
                         truth_rotor_aero=rotor_terms)
-    result = run_scenario(spec)
+    result = run_scenario(apply_uncertainty(spec, profile))
     m = result.metrics
     if m["diverged"] and not keep_diverged:
         raise SimulationError(f"the flight diverged after {m['duration_s']:.2f} s (state "
@@ -128,6 +135,9 @@ def simulate(
                      else "prototype-II"),
             "aero_model": None if model is None else model.coefficients,
             "disturbances": list(disturbance or ()), "indi": not no_indi,
+            "uncertainty": {"name": profile.name, "source": profile.source,
+                            **profile.values,
+                            "yaw_law": profile.yaw_law.describe() if profile.yaw_law else None},
             "metrics": {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                         for k, v in m.items()},
             "log": None if output is None else str(output), "format": log_fmt,
@@ -142,6 +152,8 @@ def simulate(
              + f", {m['duration_s']:.2f} s, seed {seed}"
              + ("" if not disturbance else f", disturbances {', '.join(disturbance)}")
              + (", NMPC only" if no_indi else ", NMPC + INDI")]
+    if not profile.is_default():
+        lines.append(f"uncertainty  {profile.describe()}")
     if m["diverged"]:
         lines.append("DIVERGED     the vehicle left the reference by more than 20 m")
     for key, unit in (("e_rmse_m", "m"), ("df_rms_n", "N"), ("u95", ""),

@@ -27,7 +27,6 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from functools import partial
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -46,40 +45,22 @@ from spinid.design.spin_model import (
     spin_model_from_paper,
 )
 from spinid.design.table import criterion_label, spin_statistics, sweep_table, table_json
-from spinid.errors import DesignError
 from spinid.model.airframe import Airframe
 from spinid.model.yaw_damping import load_calibration_table
 from spinid.perception.metrics import perception_metrics
-from spinid.resources import data_path
 from spinid.sim.budget import check_flight
 from spinid.sim.metrics import spin_model_disagreement
+from spinid.sim.uncertainty import (  # noqa: F401 - re-exported (the sweep's profile names)
+    CALIBRATED_PROFILE,
+    UncertaintyProfile,
+    calibrated_profile_path,
+    resolve_uncertainty,
+)
 from spinid.sim.uncertainty import DEFAULT as DEFAULT_UNCERTAINTY
-from spinid.sim.uncertainty import UncertaintyProfile, load_profile
 
 #: perception columns added per alpha (from :func:`spinid.perception.metrics.perception_metrics`)
 PERCEPTION_COLUMNS = ("swept_vfov_deg", "envelope_lower_deg", "envelope_upper_deg", "s_fov",
                       "refresh_period_s", "coverage_rate_sr_per_s", "t90_s")
-
-#: the shipped profile calibrated on every flown prototype of the bundled table
-#: (``make calibrated-profile`` writes it)
-CALIBRATED_PROFILE = "prototypes_I_II_III.toml"
-
-
-def calibrated_profile_path() -> Path:
-    """The shipped all-prototype profile (``spinid/data/uncertainty/``)."""
-    return data_path("uncertainty", CALIBRATED_PROFILE)
-
-
-def resolve_uncertainty(name: str) -> UncertaintyProfile:
-    """``default``, ``calibrated`` (the shipped all-prototype profile) or a profile TOML."""
-    if name == "default":
-        return DEFAULT_UNCERTAINTY
-    path = calibrated_profile_path() if name == "calibrated" else Path(name)
-    if not path.is_file():
-        raise DesignError(f"--uncertainty: {path} not found; choose default, calibrated "
-                          "or a profile TOML")
-    return load_profile(path)
-
 
 @dataclass(frozen=True)
 class SweepResult:

@@ -415,3 +415,244 @@ class CommandDelay(Mechanism):
 
     def apply(self, spec, value):
         return dataclasses.replace(spec, command_delay_s=value)
+
+
+# ------------------------------------------------------------- candidates of issue 21 item 2
+# Registered with physical bounds so the screen (spinid.design.screen) can decide which of
+# them matter; none is in the default calibration search.
+
+
+@register
+class IndiCutoff(Mechanism):
+    """INDI acceleration filtering at the spin frequency: the flight controller's matched
+    Butterworth low-pass of gyro and rotor-speed thrust (:mod:`spinid.sim.indi`) at
+    ``value`` Hz instead of the simulator's 40 Hz. Its phase lag at the spin frequency
+    ``Omega_z / 2 pi`` (1-2 Hz) grows about linearly with ``Omega_z`` well below the cutoff,
+    so the INDI's cancellation of the spin-rotating moments degrades with the spin."""
+
+    name, unit, label = "indi_cutoff_hz", "Hz", "INDI filter cutoff"
+    default = 40.0
+    bounds, prior, step, quantum = (10.0, 80.0), (40.0, 15.0), 10.0, 1.0
+    source = ("flight-controller gyro / D-term low-pass settings: PX4 IMU_GYRO_CUTOFF 40 Hz "
+              "default, 10-30 Hz on vibrating airframes, up to 80 Hz with notch filters")
+    side, omega_scaling = "controller", "Omega"
+
+    def apply(self, spec, value):
+        return dataclasses.replace(spec, indi=dataclasses.replace(spec.indi, cutoff_hz=value))
+
+
+class _EstimatorHook(Mechanism):
+    """Base of the mechanisms that act through the runner's estimator hook."""
+
+    side = "estimator"
+
+    def apply(self, spec, value):
+        return dataclasses.replace(spec, estimator_errors=(*spec.estimator_errors,
+                                                           (self, value)))
+
+
+@register
+class SpinRateScaleError(_EstimatorHook):
+    """The NMPC predicts with a mis-estimated spin rate: the odometry's body yaw rate is
+    ``(1 + value)`` times the truth's (gyro scale-factor error, or an EKF bias in the rate it
+    publishes). The rate error ``value * Omega_z`` grows linearly with ``Omega_z``; roll,
+    pitch, position and velocity are untouched."""
+
+    name, unit, label = "spin_rate_scale_error", "", "spin-rate scale error"
+    bounds, prior, step, quantum = (-0.03, 0.03), (0.0, 0.01), 0.01, 0.001
+    source = ("MEMS gyro sensitivity tolerance +-1-2 % (e.g. Bosch BMI088 datasheet, "
+              "+-1 % typical) plus temperature drift")
+    omega_scaling = "Omega"
+    display_scale, display_unit = 100.0, "%"
+
+    def odometry_hook(self, value, spec, n_k, dt_s, rng):
+        from spinid.model import state as S
+
+        z = S.W.start + 2
+
+        def hook(k, x_c, truth):
+            x_c[z] += value * truth[z]
+        return hook
+
+
+def _body_rotation_hook(angle, axis: int):
+    """A hook rotating the estimated attitude by ``angle(truth)`` [rad] about body ``axis``
+    (``q <- q (x) rot(axis, angle)``)."""
+    from spinid.model import state as S
+    from spinid.model.rotations import quat_multiply
+
+    def hook(k, x_c, truth):
+        half = 0.5 * angle(truth)
+        dq = np.zeros(4)
+        dq[0], dq[1 + axis] = math.cos(half), math.sin(half)
+        x_c[S.Q] = quat_multiply(x_c[S.Q], dq)
+    return hook
+
+
+@register
+class LidarImuTimeOffset(_EstimatorHook):
+    """Once-per-revolution estimator error from a LiDAR-IMU time offset ``dt``: each scan is
+    registered against the IMU attitude ``dt`` away, so the published attitude is off by the
+    yaw the body turns meanwhile, ``Omega_z dt`` about body z: the error grows linearly with
+    ``Omega_z`` (and the NMPC's roll/pitch plan is rotated by it)."""
+
+    name, unit, label = "lidar_imu_time_offset_s", "s", "LiDAR-IMU time offset"
+    bounds, prior, step, quantum = (-0.005, 0.005), (0.0, 0.002), 0.002, 0.0005
+    source = ("LiDAR-IMU clock synchronisation: < 0.1 ms with PTP / GPS-PPS, 1-5 ms with "
+              "software timestamps over USB or Ethernet")
+    omega_scaling = "Omega"
+    display_scale, display_unit = 1e3, "ms"
+
+    def odometry_hook(self, value, spec, n_k, dt_s, rng):
+        from spinid.model import state as S
+
+        z = S.W.start + 2
+        return _body_rotation_hook(lambda truth: value * truth[z], axis=2)
+
+
+@register
+class LidarExtrinsicTilt(_EstimatorHook):
+    """Once-per-revolution estimator error from a LiDAR-IMU extrinsic rotation error: the
+    published attitude is tilted by ``value`` about body x. Fixed in the body, the error
+    sweeps the world once per revolution, so the NMPC's tilt correction makes a rotating
+    acceleration ``g value`` whose position response, ``~ g value / Omega_z^2``, falls with
+    the square of the spin (a slow spinner suffers most)."""
+
+    name, unit, label = "lidar_extrinsic_tilt_rad", "rad", "LiDAR-IMU extrinsic tilt"
+    bounds, prior, step, quantum = (-0.0087, 0.0087), (0.0, 0.003), 0.003, 0.0005
+    source = ("LiDAR-IMU extrinsic calibration (hand-eye or FAST-LIO online refinement): "
+              "0.1-0.5 deg rotation error")
+    omega_scaling = "1/Omega^2"
+    display_scale, display_unit = 180.0 / math.pi, "deg"
+
+    def odometry_hook(self, value, spec, n_k, dt_s, rng):
+        return _body_rotation_hook(lambda truth: value, axis=0)
+
+
+class _SpinScaledPositionNoise(_EstimatorHook):
+    """Base: a Gauss-Markov position error of the odometry (per world axis, unit process
+    ``e_k = phi_k e_{k-1} + sqrt(1 - phi_k^2) w_k``) whose standard deviation
+    :meth:`sigma_m` and correlation time :meth:`tau_s` follow the spin rate."""
+
+    unit = "m"
+
+    def sigma_m(self, value: float, omega: float) -> float:
+        raise NotImplementedError
+
+    def tau_s(self, omega: float) -> float:
+        raise NotImplementedError
+
+    def odometry_hook(self, value, spec, n_k, dt_s, rng):
+        from spinid.model import state as S
+
+        z = S.W.start + 2
+        drive = rng.normal(size=(n_k, 3))
+        e = rng.normal(size=3)
+
+        def hook(k, x_c, truth):
+            nonlocal e
+            omega = abs(float(truth[z]))
+            phi = math.exp(-dt_s / self.tau_s(omega))
+            e = phi * e + math.sqrt(1.0 - phi * phi) * drive[k]
+            x_c[S.P] += self.sigma_m(value, omega) * e
+        return hook
+
+
+#: the spin rate below which a LiDAR sweep is treated as stalled [rad/s] (bounds the
+#: stale-coverage error of a vehicle that stops spinning)
+MIN_SWEEP_RATE_RADPS = 1.0
+#: the LiDAR's scan period [s] (10 Hz, a Livox Mid-360's default)
+SCAN_PERIOD_S = 0.1
+
+
+@register
+class StaleCoverage(_SpinScaledPositionNoise):
+    """Perception-coupled odometry error at slow spin: the swept LiDAR revisits a direction
+    once per revolution ``T_s = 2 pi / Omega_z``; between revisits the registration is
+    constrained by stale geometry and drifts. Position error of standard deviation
+    ``value * T_s`` per axis, correlated over ``T_s``: it falls as ``1 / Omega_z``."""
+
+    name, label = "stale_coverage_m_per_s", "stale-coverage odometry error"
+    unit = "m/s"
+    bounds, prior, step, quantum = (0.0, 0.02), (0.005, 0.005), 0.005, 0.001
+    source = ("LiDAR-inertial odometry drift in weakly constrained views: 0.5-2 cm per second "
+              "without a fresh view (FAST-LIO degenerate-corridor drift, ~1 % of distance)")
+    stream, omega_scaling = "stale_coverage", "1/Omega"
+    display_scale, display_unit = 100.0, "cm per s of refresh"
+
+    def sigma_m(self, value, omega):
+        return value * self.tau_s(omega)
+
+    def tau_s(self, omega):
+        return 2.0 * math.pi / max(omega, MIN_SWEEP_RATE_RADPS)
+
+
+@register
+class MotionDistortion(_SpinScaledPositionNoise):
+    """Perception-coupled odometry error at fast spin: during one scan
+    (:data:`SCAN_PERIOD_S`) the body turns ``Omega_z T_scan`` (1.1 rad at 11 rad/s); the
+    residual of the IMU de-skewing leaves a registration error proportional to it. Position
+    error of standard deviation ``value * Omega_z`` per axis, correlated over one scan: it
+    grows linearly with ``Omega_z``."""
+
+    name, label = "motion_distortion_m_per_radps", "motion-distortion odometry error"
+    unit = "m s/rad"
+    bounds, prior, step, quantum = (0.0, 0.003), (0.0005, 0.0005), 0.0005, 0.0001
+    source = ("a 1 % de-skew residual of the scan's rotation Omega T_scan at 3 m indoor "
+              "feature range: 3 mm per rad/s")
+    stream, omega_scaling = "motion_distortion", "Omega"
+    display_scale, display_unit = 1e3, "mm per rad/s"
+
+    def sigma_m(self, value, omega):
+        return value * omega
+
+    def tau_s(self, omega):
+        return SCAN_PERIOD_S
+
+
+class _RotorTerm(Mechanism):
+    """Base: a rotor-level aerodynamic term (:mod:`spinid.model.rotor_aero`) the truth flies
+    with each rotor's own air velocity ``v_B + omega x r_i``, unknown to the controller: the
+    per-rotor force (``term``) and its moment about the centre of mass (``term_m``, the same
+    coefficient: one force acting at the hub), added to any the truth already flies."""
+
+    term: ClassVar[str]
+
+    def apply(self, spec, value):
+        terms = dict(spec.truth_rotor_aero)
+        for key in (self.term, f"{self.term}_m"):
+            terms[key] = terms.get(key, 0.0) + value
+        return dataclasses.replace(spec, truth_rotor_aero=tuple(terms.items()))
+
+
+@register
+class RotorDrag(_RotorTerm):
+    """Rotor drag (induced drag, blade flapping) ``-k_d varpi_i v_i,perp`` per rotor on its
+    own in-plane air velocity ``v_B + omega x r_i`` (Faessler et al. 2018), on top of the
+    lumped drag: the spin adds a tangential ``Omega_z |r_i|`` (1.4-2.2 m/s at 11 rad/s) at
+    every hub, so with unequal rotor speeds a net force rotating with the body and a yaw
+    damping moment, both growing linearly with ``Omega_z``."""
+
+    name, label, term = "rotor_drag_k_d", "truth rotor drag k_d", "k_d"
+    unit = "N s^2/(m rad)"
+    bounds, prior, step, quantum = (0.0, 8.0e-5), (2.0e-5, 2.0e-5), 2.0e-5, 5.0e-6
+    source = ("all of prototype II's identified lumped drag (D = 0.35 N s/m) as rotor drag "
+              "at the hover rotor speed 1566 rad/s: k_d = D / (3 varpi_h) = 7.4e-5")
+    omega_scaling = "Omega"
+
+
+@register
+class TranslationalLift(_RotorTerm):
+    """Advancing / retreating rotors while translating: each rotor's thrust rises by
+    ``k_h |v_i,perp|^2`` on its own in-plane air velocity ``v_B + omega x r_i``; the cross
+    term ``2 k_h v_B . (omega x r_i)`` gives the advancing rotor more thrust than the
+    retreating one, a roll/pitch moment rotating with the body and growing linearly with
+    ``Omega_z`` (and the speed) that INDI must cancel."""
+
+    name, label, term = "rotor_translational_lift_k_h", "truth translational lift k_h", "k_h"
+    unit = "N s^2/m^2"
+    bounds, prior, step, quantum = (0.0, 1.0e-3), (3.0e-4, 3.0e-4), 2.0e-4, 5.0e-5
+    source = ("blade-element thrust C_T (1 + 3/2 mu^2): k_h = 1.5 T_h / (varpi_h R)^2 = "
+              "5.5e-4 N s^2/m^2 for 3.7 N at 1566 rad/s and a 6.4 cm blade (Leishman, "
+              "Principles of Helicopter Aerodynamics, ch. 3)")
+    omega_scaling = "Omega"

@@ -32,8 +32,9 @@ from pathlib import Path
 import tomli_w
 
 from spinid.atomic import atomic_write_bytes
-from spinid.errors import SpinidError
+from spinid.errors import DesignError, SpinidError
 from spinid.model.yaw_damping import KINDS, YawDampingLaw
+from spinid.resources import data_path
 from spinid.sim import mechanisms as mech
 from spinid.sim.mechanisms import TURBULENCE_TIME_S  # noqa: F401 - re-exported
 from spinid.sim.runner import ScenarioSpec
@@ -147,6 +148,28 @@ def apply_uncertainty(spec: ScenarioSpec, profile: UncertaintyProfile | None) ->
     for key, value in profile.settings:
         spec = mech.REGISTRY[key].apply(spec, value)
     return spec
+
+
+#: the shipped profile calibrated on every flown prototype of the bundled table
+#: (``make calibrated-profile`` writes it)
+CALIBRATED_PROFILE = "prototypes_I_II_III.toml"
+
+
+def calibrated_profile_path() -> Path:
+    """The shipped all-prototype profile (``spinid/data/uncertainty/``)."""
+    return data_path("uncertainty", CALIBRATED_PROFILE)
+
+
+def resolve_uncertainty(name: str) -> UncertaintyProfile:
+    """``default``, ``calibrated`` (the shipped all-prototype profile) or a profile TOML
+    (what ``--uncertainty`` takes in ``sweep-alpha`` and ``simulate``)."""
+    if name == "default":
+        return DEFAULT
+    path = calibrated_profile_path() if name == "calibrated" else Path(name)
+    if not path.is_file():
+        raise DesignError(f"--uncertainty: {path} not found; choose default, calibrated "
+                          "or a profile TOML")
+    return load_profile(path)
 
 
 def save_profile(profile: UncertaintyProfile, path: str | Path) -> Path:
