@@ -220,7 +220,37 @@ CASES = [
     C25("calibrate-alpha-nan", 3, "calibrate-uncertainty --measured m_nan.csv --prototype II "
         "-o c.toml", r"m_nan\.csv: row 'II', column 'alpha': must be a number in \(0, 1\) "
         r"\(got nan\)"),
+    # issue 25 item 4: user regressor libraries bounded before allocating
+    C25("library-10000-terms", 4, "fit logs a.mcap --airframe II --regressors R10k.toml "
+        "-o q.toml", r"R10k\.toml: 10024 terms \(10000 \[\[terms\]\] \+ 24 of the base\), "
+        r"more than 64; use fewer terms"),
+    C25("library-200-terms", 4, "fit logs a.mcap --airframe II --regressors R200.toml -o q.toml",
+        r"R200\.toml: 224 terms .* more than 64"),
+    C25("library-over-max-memory", 4, "--max-memory 0.008 fit logs a.mcap --airframe II "
+        "--regressors R.toml -o q.toml", r"the regressor library R\.toml \(25 terms on \d+ "
+        r"samples\) needs about .* GiB of memory, over the 0\.008 GiB limit; use fewer terms"),
+    C25("params-library-1e9-rotors", 4, "validate held-out h.mcap --airframe II --params "
+        "rot.toml", r"rot\.toml: \[aero_model\]: n_rotors must be an integer in \[1, 16\] "
+        r"\(got 1000000000\.0\)"),
     # issue 25 item 5: internal errors (exit 1) that are the input's fault
+    C25("library-395-digit-literal", 5, "fit logs a.mcap --airframe II --regressors Rbig.toml "
+        "-o q.toml", r"Rbig\.toml: terms\[0\] \(k_big\)\.force: constant a 395-digit integer "
+        r"is not a finite double"),
+    C25("airframe-binary-file", 5, "fit logs a.mcap --airframe bin.toml -o q.toml",
+        r"bin\.toml: not valid TOML \(not UTF-8 text: byte 0x89 at offset 0; a binary file\?\)"),
+    # issue 25 item 6: misleading messages
+    C25("library-nan-expression", 6, "fit logs a.mcap --airframe II --regressors Rnan.toml "
+        "-o q.toml", r"Rnan\.toml: terms\[0\] \(k_nan\)\.force: not finite \(NaN or Inf\) on "
+        r"\d+ of \d+ samples whose inputs are finite"),
+    C25("library-name-with-newline", 6, "fit logs a.mcap --airframe II --regressors Rnl.toml "
+        "-o q.toml", r"Rnl\.toml: terms\[0\]\.name must be letters, digits and underscores "
+        r"starting with a letter \(got 'k_x\\n'\)"),
+    C25("params-aero-model-beyond-aero-bounds", 6, "validate held-out h.mcap --airframe II "
+        "--params dm.toml", r"dm\.toml: \[aero_model\]: terms\.D_over_m_xx\.value = 1e\+300 "
+        r"is outside the physical bound \|value\| <= 10 1/s of aero\.drag_over_mass_per_s"),
+    C25("params-library-error-names-the-file-given", 6, "validate held-out h.mcap --airframe II "
+        "--params recorded.toml", r"^spinid: error: recorded\.toml: \[aero_model\]: terms\[0\] "
+        r"\(k_x\)\.force: only the functions"),
     C25("metrics-spin-window-0", 5, "metrics h.mcap --airframe II --spin-window 0",
         r"--spin-window must be a positive number of seconds \(got 0\)"),
     C25("metrics-append-to-corrupt-table", 5, "metrics h.mcap --airframe II -o corrupt.csv "
@@ -271,6 +301,20 @@ def _prepare(root: Path) -> None:
     (root / "m_speed.csv").write_text(paper.replace("e_rmse_2_m", "e_rmse_nan_m"))
     (root / "corrupt.csv").write_bytes(b'task,prototype\n"a,b\n1,2,3,4\nx\x00\xff')
     (root / "ref.csv").write_text("t_s,x,y,z\n0,0,0,0\n1,abc,0,0\n")
+    term = '[[terms]]\nname = "k_{}"\nforce = "{}"\n'
+    (root / "R10k.toml").write_text("".join(term.format(k, "v") for k in range(10000)))
+    (root / "R200.toml").write_text("".join(term.format(k, "v") for k in range(200)))
+    (root / "Rbig.toml").write_text(term.format("big", "1" + "0" * 394 + " * v"))
+    (root / "Rnan.toml").write_text(term.format("nan", "v / (v - v)"))
+    (root / "Rnl.toml").write_text(term.format("x\\n", "v"))
+    library = ('\n[aero_model.library]\nlibrary = "{}"\n{}\n'
+               '[aero_model.terms.D_over_m_xx]\nvalue = {}\nselected = true\n')
+    (root / "rot.toml").write_text(PARAMS + library.format("rotor-aero", "n_rotors = 1e9", 0.3))
+    (root / "dm.toml").write_text(PARAMS + library.format("paper", "", "1e300"))
+    (root / "recorded.toml").write_text(PARAMS + library.format(
+        "user", 'source = "elsewhere/original.toml"\nbase = "paper"\n'
+        '[[aero_model.library.terms]]\nname = "k_x"\nforce = "__import__(1)"', 0.3))
+    (root / "bin.toml").write_bytes((DATASETS / "fit" / "II" / "hover.mcap").read_bytes()[:300])
     (root / "m_abc.csv").write_text(paper.replace(row, "lemniscate,II,abc,0.212,8.20,"))
     (root / "t.csv").write_text("t_s,qw,qx,qy,qz\n")
     (root / "run.ply").write_text("ply\n")

@@ -32,7 +32,7 @@ import numpy as np
 from spinid.identify.allocation import AllocationModel
 from spinid.identify.base import Estimator
 from spinid.identify.data import SEGMENT_STRIDE, FlightData
-from spinid.identify.features import FeatureLibrary
+from spinid.identify.features import FeatureLibrary, check_feature_memory
 from spinid.identify.regression import fit_linear
 from spinid.identify.smoothing import matched_smoothing, omega_dot
 from spinid.logs.derivatives import Differentiator
@@ -103,6 +103,7 @@ class FittedAeroModel:
 
     def wrench(self, data: FlightData, airframe: Airframe) -> tuple[np.ndarray, np.ndarray]:
         """Modelled aerodynamic body force [N] and moment [N m], each ``(n, 3)``."""
+        check_feature_memory(self.library, data.n)
         w = self.library.features(data, airframe) @ self.vector()
         return w[:, :3], w[:, 3:]
 
@@ -212,6 +213,7 @@ class AeroModelEstimator(Estimator):
 
     def _rows(self, data: FlightData, mask):
         """Weighted target and features of the usable samples, and their segments."""
+        check_feature_memory(self.library, data.n)
         Y = self.target(data)
         Phi = self.library.features(data, self.airframe)
         if self.differentiator is not None:

@@ -6,12 +6,14 @@ minus and component indexing ``x[0]``, ``x[1]``, ``x[2]``. Anything else (attrib
 names, keyword arguments, comprehensions, ...) is rejected with a one-line error naming the
 file, the term and the construct. Values are numpy arrays whose last axis is 1 (scalars) or 3
 (vectors), so ``scalar * vector`` broadcasts; a term's ``force`` and ``torque`` must be
-vectors.
+vectors. A term must be finite on every sample whose inputs are finite (checked on the data
+before fitting); an expression that divides by zero or overflows there is refused.
 """
 
 from __future__ import annotations
 
 import ast
+import math
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -43,7 +45,7 @@ DOC = {
 }
 
 MAX_LENGTH = 400
-NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*")   #: a whole term name (fullmatch: no newline)
 TERM_KEYS = {"name", "unit", "description", "per_rotor", "force", "torque"}
 
 
@@ -88,6 +90,10 @@ def _check(node: ast.AST, names: set[str], where: str) -> None:
         if isinstance(sub, ast.Constant) and (isinstance(sub.value, bool)
                                               or not isinstance(sub.value, int | float)):
             raise IdentificationError(f"{where}: constant {sub.value!r} is not a number")
+        if isinstance(sub, ast.Constant) and not _finite(sub.value):
+            text = str(sub.value) if isinstance(sub.value, float) else \
+                f"a {len(str(abs(sub.value)))}-digit integer"
+            raise IdentificationError(f"{where}: constant {text} is not a finite double")
         if isinstance(sub, ast.Name) and sub.id not in names and sub.id not in FUNCTIONS:
             raise IdentificationError(f"{where}: unknown name {sub.id!r} (allowed: "
                                       f"{', '.join(sorted(names | set(FUNCTIONS)))})")
@@ -107,6 +113,13 @@ def _check(node: ast.AST, names: set[str], where: str) -> None:
                 or (isinstance(sub.right, ast.UnaryOp) and isinstance(sub.right.operand,
                                                                       ast.Constant))):
             raise IdentificationError(f"{where}: the exponent of ** must be a number")
+
+
+def _finite(value: int | float) -> bool:
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:                     # an integer beyond the double range
+        return False
 
 
 def parse(text: str, names: set[str], where: str) -> ast.Expression:
@@ -148,7 +161,7 @@ def evaluate(tree: ast.Expression, env: dict[str, np.ndarray]) -> np.ndarray:
             return np.power(ev(node.left), float(ev(node.right).ravel()[0]))
         return _BINOPS[type(node.op)](ev(node.left), ev(node.right))
 
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         return ev(tree)
 
 
@@ -196,7 +209,21 @@ class CompiledTerm:
         if val.shape[-1] != 3:
             raise IdentificationError(f"{self.where}.{key}: must be a vector (e.g. "
                                       "'... * e3'), got a scalar")
-        return np.broadcast_to(val, shape + (3,)).astype(float)
+        val = np.broadcast_to(val, shape + (3,)).astype(float)
+        inputs = np.all(np.isfinite(np.concatenate([env["v"], env["omega"]], axis=-1)
+                                    if not self.per_rotor else env["vr"]), axis=-1)
+        for name in ("varpi", "varpi_dot") if self.per_rotor else ():
+            if name in env:
+                inputs &= np.isfinite(env[name][..., 0])
+        bad = inputs & ~np.all(np.isfinite(val), axis=-1)
+        if bad.any():
+            rows = bad.reshape(bad.shape[0], -1).any(axis=1)
+            raise IdentificationError(
+                f"{self.where}.{key}: not finite (NaN or Inf) on {int(rows.sum())} of "
+                f"{int(inputs.reshape(bad.shape[0], -1).all(axis=1).sum())} samples whose "
+                "inputs are finite (a division by zero or an overflow?); the fit needs every "
+                "term finite")
+        return val
 
     def evaluate(self, data: FlightData, airframe: Airframe) -> np.ndarray:
         """Body force and moment ``(n, 6)`` for a coefficient of one."""
@@ -222,7 +249,7 @@ def compile_term(raw: dict, where: str) -> CompiledTerm:
         raise IdentificationError(f"{where}: unknown key(s) {', '.join(sorted(unknown))} "
                                   f"(allowed: {', '.join(sorted(TERM_KEYS))})")
     name = raw.get("name")
-    if not isinstance(name, str) or not NAME.match(name):
+    if not isinstance(name, str) or not NAME.fullmatch(name):
         raise IdentificationError(f"{where}.name must be letters, digits and underscores "
                                   f"starting with a letter (got {name!r})")
     where = f"{where} ({name})"

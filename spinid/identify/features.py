@@ -40,6 +40,34 @@ from spinid.model import rotor_aero as ra
 from spinid.model.airframe import AeroCoefficients, Airframe
 
 AXES = "xyz"
+#: most terms a library may have (base and own): the identifiability check refits every term
+#: on the others once per removal, so its time grows as terms^5 (200 terms ran for minutes)
+MAX_TERMS = 64
+#: rotor counts a library may be built for
+MAX_ROTORS = 16
+#: float64 copies of the ``(n, 6, p)`` features a fit holds at its peak (features, stacked
+#: rows, unit-RMS rows, one temporary: :meth:`AeroModelEstimator.fit`)
+FEATURE_COPIES = 4
+
+
+def check_feature_memory(library: FeatureLibrary, n_samples: int) -> None:
+    """Refuse, before allocating, a library whose features on ``n_samples`` samples would
+    exceed the memory limit (``spinid --max-memory``)."""
+    from spinid.limits import check_memory
+
+    p = len(library.terms())
+    check_memory(FEATURE_COPIES * n_samples * 6 * p * 8.0,
+                 f"the regressor library {library.name} ({p} terms on {n_samples} samples)",
+                 "fewer terms or shorter logs")
+
+
+def library_rotors(value, where: str) -> int:
+    """A library's ``n_rotors``: an integer in [1, :data:`MAX_ROTORS`]."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or value != int(value) \
+            or not 1 <= value <= MAX_ROTORS:
+        raise IdentificationError(f"{where}: n_rotors must be an integer in [1, {MAX_ROTORS}] "
+                                  f"(got {value!r})")
+    return int(value)
 
 
 @dataclass(frozen=True)
@@ -237,17 +265,24 @@ class UserLibrary(FeatureLibrary):
     :data:`spinid.identify.expressions.DOC`.
     """
 
-    def __init__(self, base: PaperLibrary | None, terms: list[dict], source: str):
+    def __init__(self, base: PaperLibrary | None, terms: list[dict], source: str,
+                 where: str | None = None):
         from spinid.identify.expressions import compile_term
 
+        where = where or source           # errors name the file given, not the recorded one
         self.base, self.source, self.name = base, source, source
+        n_base = len(base.terms()) if base is not None else 0
+        if n_base + len(terms) > MAX_TERMS:
+            raise IdentificationError(f"{where}: {n_base + len(terms)} terms ({len(terms)} "
+                                      f"[[terms]] + {n_base} of the base), more than "
+                                      f"{MAX_TERMS}; use fewer terms")
         self.raw_terms = [dict(t) for t in terms]
-        self.compiled = [compile_term(t, f"{source}: terms[{k}]")
+        self.compiled = [compile_term(t, f"{where}: terms[{k}]")
                          for k, t in enumerate(self.raw_terms)]
         taken = set(base.names) if base is not None else set()
         for c in self.compiled:
             if c.term.name in taken:
-                raise IdentificationError(f"{source}: term name {c.term.name!r} is used twice")
+                raise IdentificationError(f"{where}: term name {c.term.name!r} is used twice")
             taken.add(c.term.name)
 
     @classmethod
@@ -272,7 +307,8 @@ class UserLibrary(FeatureLibrary):
         elif base_name == "paper":
             base = PaperLibrary(structure)
         elif base_name == "rotor-aero":
-            base = RotorAeroLibrary(structure, int(doc.get("n_rotors", n_rotors)))
+            base = RotorAeroLibrary(structure, library_rotors(doc.get("n_rotors", n_rotors),
+                                                              source))
         else:
             raise IdentificationError(f"{source}: base must be paper, rotor-aero or none "
                                       f"(got {base_name!r})")
@@ -281,7 +317,7 @@ class UserLibrary(FeatureLibrary):
             raise IdentificationError(f"{source}: terms must be an array of tables [[terms]]")
         if base is None and not terms:
             raise IdentificationError(f"{source}: base = 'none' and no [[terms]]: no regressors")
-        return cls(base, terms, str(doc.get("source", source)))
+        return cls(base, terms, str(doc.get("source", source)), where=source)
 
     def terms(self) -> tuple[Term, ...]:
         own = tuple(c.term for c in self.compiled)
@@ -322,7 +358,7 @@ def library_from_dict(doc: dict, where: str) -> FeatureLibrary:
     if kind == "paper":
         return PaperLibrary(structure)
     if kind == "rotor-aero":
-        return RotorAeroLibrary(structure, int(doc.get("n_rotors", 4)))
+        return RotorAeroLibrary(structure, library_rotors(doc.get("n_rotors", 4), where))
     if kind == "user":
         return UserLibrary.from_dict({k: v for k, v in doc.items() if k != "library"}, where)
     raise IdentificationError(f"{where}: library must be paper, rotor-aero or user "

@@ -23,6 +23,7 @@ ignored by it and read by :func:`read_allocation` / humans)::
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -35,7 +36,11 @@ from spinid.identify.aero_model import FittedAeroModel
 from spinid.identify.allocation import AllocationModel
 from spinid.identify.features import library_from_dict
 from spinid.identify.pipeline import FitReport, aero_model_dict
-from spinid.model.airframe import read_toml
+from spinid.model.airframe import AERO_BOUNDS, MIN_DRAG_DIAGONAL_PER_S, read_toml
+
+#: the [aero] key whose physical bound a paper term of [aero_model] shares, by term group
+PAPER_TERM_BOUNDS = {"D_over_m": "aero.drag_over_mass_per_s", "c": "aero.residual_bias_n_m",
+                     "A_v": "aero.residual_velocity_n_s", "B_omega": "aero.residual_rate_n_m_s"}
 
 #: group name -> [aero] key
 AERO_KEYS = {"D_over_m": "drag_over_mass_per_s", "c": "residual_bias_n_m",
@@ -140,4 +145,26 @@ def read_aero_model(path: str | Path) -> FittedAeroModel | None:
     if unknown:
         raise IdentificationError(f"{where}: terms {', '.join(sorted(unknown))} are not in "
                                   "its library")
+    _check_values(coefs, {t.name: t.unit for t in library.terms()}, where)
     return FittedAeroModel(library, coefs)
+
+
+def _check_values(coefs: dict[str, float], units: dict[str, str], where: str) -> None:
+    """Every value finite; the paper's terms within the bounds ``[aero]`` enforces
+    (:data:`spinid.model.airframe.AERO_BOUNDS`, the D/m diagonal above
+    :data:`~spinid.model.airframe.MIN_DRAG_DIAGONAL_PER_S`)."""
+    for name, value in coefs.items():
+        if not math.isfinite(value):
+            raise IdentificationError(f"{where}: terms.{name}.value is NaN or Inf")
+        group, _, axes = name.rpartition("_")
+        key = PAPER_TERM_BOUNDS.get(group)
+        if key is None:
+            continue
+        if abs(value) > AERO_BOUNDS[key]:
+            raise IdentificationError(f"{where}: terms.{name}.value = {value:g} is outside the "
+                                      f"physical bound |value| <= {AERO_BOUNDS[key]:g} "
+                                      f"{units[name]} of {key}")
+        if group == "D_over_m" and axes[:1] == axes[1:] and value < MIN_DRAG_DIAGONAL_PER_S:
+            raise IdentificationError(f"{where}: terms.{name}.value = {value:g} 1/s is below "
+                                      f"{MIN_DRAG_DIAGONAL_PER_S:g} 1/s (negative drag: the "
+                                      "model diverges)")

@@ -376,3 +376,7 @@ def read_toml(path: str | Path) -> dict:
             return tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise AirframeError(f"{p}: not valid TOML ({exc})") from None
+    except UnicodeDecodeError as exc:
+        byte = exc.object[exc.start]
+        raise AirframeError(f"{p}: not valid TOML (not UTF-8 text: byte 0x{byte:02x} at "
+                            f"offset {exc.start}; a binary file?)") from None
