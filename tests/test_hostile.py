@@ -58,8 +58,9 @@ class Case:
     argv: tuple[str, ...]
     message: str                 #: regex the single stderr line must match
     run: str = "inproc"          #: inproc, subprocess, closed-stdout, full-stdout, fsize,
-    rc: int = 2                  #: SIGTERM, SIGINT
+    rc: int = 2                  #: SIGTERM, SIGINT, SIGKILL (one worker)
     issue: int = 12              #: the issue whose item it is (12, or 25 "Trust no input")
+    env: tuple[tuple[str, str], ...] = ()   #: environment variables set for the case
 
 
 def C(id_: str, item: int, argv: str, message: str, **kw) -> Case:
@@ -174,6 +175,15 @@ CASES = [
       r"--disturbance-at must be a finite time >= 0 s \(got nan\)"),
     C("bench-dev-null", 7, "fit bench /dev/null", r"/dev/null: not a regular file"),
     C("bench-empty-file", 7, "fit bench empty.csv", r"empty\.csv: empty file"),
+    # issue 25 item 1: a compile cache another user can write is refused before any load
+    C25("simulate-world-writable-cache", 1, "simulate --airframe II --trajectory hover "
+        "--duration 3 -o x.mcap", r"compile cache shared: writable by others \(mode 0777\); "
+        r"set SPINID_CACHE_DIR to a directory of your own",
+        env=(("SPINID_CACHE_DIR", "shared"),), run="subprocess"),
+    C25("simulate-cache-below-writable-dir", 1, "simulate --airframe II --trajectory hover "
+        "--duration 3 -o x.mcap", r"compile cache shared/c \(above it: .*/shared\): writable "
+        r"by others \(mode 0777\)",
+        env=(("SPINID_CACHE_DIR", "shared/c"),), run="subprocess"),
     # issue 25 item 2: inputs outside the guard (a regressor library, NAME=PATH airframes)
     C25("fit-o-over-regressors", 2, "fit logs a.mcap --airframe II --regressors R.toml -o R.toml",
         r"-o R\.toml: would overwrite the input --regressors R\.toml"),
@@ -238,7 +248,27 @@ CASES = [
         r"is not a finite double"),
     C25("airframe-binary-file", 5, "fit logs a.mcap --airframe bin.toml -o q.toml",
         r"bin\.toml: not valid TOML \(not UTF-8 text: byte 0x89 at offset 0; a binary file\?\)"),
+    C25("mcap-flipped-bytes-in-zstd-chunk", 5, "fit logs flip.mcap --airframe II -o q.toml",
+        r"flip\.mcap: damaged MCAP chunk at byte \d+ \(ZstdError: .*\); the file is corrupt"),
+    C25("mcap-flipped-bytes-crc", 5, "ingest crc.mcap -o x.parquet",
+        r"crc\.mcap: damaged MCAP chunk at byte \d+ \(CRC 0x[0-9a-f]{8} of its data, "
+        r"0x[0-9a-f]{8} recorded\)"),
+    C25("sweep-worker-killed", 5, SWEEP, r"worker process \d+ was killed by SIGKILL during the "
+        r"run \(SIGKILL: often the out-of-memory killer\); nothing was written", run="SIGKILL"),
+    C25("fov-trajectory-binary-csv", 5, "fov --airframe II --trajectory rnd.csv",
+        r"rnd\.csv: not a readable CSV table \(UnicodeDecodeError: "),
+    C25("ingest-topics-binary-toml", 5, "ingest a.mcap --topics rnd.toml -o x.parquet",
+        r"rnd\.toml: invalid TOML \(not UTF-8 text at offset \d+; a binary file\?\)"),
+    C25("sweep-uncertainty-binary-toml", 5, "sweep-alpha --uncertainty rnd.toml -o s.csv",
+        r"rnd\.toml: not valid TOML \(not UTF-8 text at offset \d+; a binary file\?\)"),
     # issue 25 item 6: misleading messages
+    C25("inspect-binary-shown-as-hex", 6, "inspect rnd.mcap", r"rnd\.mcap: not a valid MCAP "
+        r"file \(its first bytes are hex ([0-9a-f]{2} ){11}[0-9a-f]{2}; corrupted or "
+        r"mislabelled\)"),
+    C25("calibrate-names-the-run-failure", 6, "calibrate-uncertainty --measured m.csv "
+        "--prototype II --airframe-file II=tiny.toml -o c.toml --max-evaluations 1 --passes 1 "
+        "--jobs 1 --no-progress", r"calibration: no candidate profile gave measurable runs: "
+        r"\d+ of \d+ runs failed, e\.g\. hover alpha=0\.65 seed#0: \S"),
     C25("library-nan-expression", 6, "fit logs a.mcap --airframe II --regressors Rnan.toml "
         "-o q.toml", r"Rnan\.toml: terms\[0\] \(k_nan\)\.force: not finite \(NaN or Inf\) on "
         r"\d+ of \d+ samples whose inputs are finite"),
@@ -314,13 +344,17 @@ def _prepare(root: Path) -> None:
     (root / "recorded.toml").write_text(PARAMS + library.format(
         "user", 'source = "elsewhere/original.toml"\nbase = "paper"\n'
         '[[aero_model.library.terms]]\nname = "k_x"\nforce = "__import__(1)"', 0.3))
+    noise = bytes(np.random.default_rng(25).integers(128, 256, 2000, dtype=np.uint8))
+    for name in ("rnd.csv", "rnd.toml", "rnd.mcap"):
+        (root / name).write_bytes(noise)
     (root / "bin.toml").write_bytes((DATASETS / "fit" / "II" / "hover.mcap").read_bytes()[:300])
     (root / "m_abc.csv").write_text(paper.replace(row, "lemniscate,II,abc,0.212,8.20,"))
     (root / "t.csv").write_text("t_s,qw,qx,qy,qz\n")
     (root / "run.ply").write_text("ply\n")
     (root / "empty.csv").write_bytes(b"")
-    for d in ("bag", "bag2"):
+    for d in ("bag", "bag2", "shared", "shared/c"):
         (root / d).mkdir()
+    (root / "shared").chmod(0o777)
     (root / "bag" / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
     ro = root / "ro"
     ro.mkdir()
@@ -369,7 +403,7 @@ def _run_subprocess(case: Case, argv: list[str], root: Path) -> tuple[int, str, 
     proc = subprocess.Popen(cmd, cwd=root, stdout=stdout, stderr=subprocess.PIPE,
                             preexec_fn=preexec, start_new_session=True)
     seen: list[psutil.Process] = []
-    if case.run in ("SIGTERM", "SIGINT"):
+    if case.run in ("SIGTERM", "SIGINT", "SIGKILL"):
         deadline = time.monotonic() + 120
         while len(seen) < 2 and time.monotonic() < deadline and proc.poll() is None:
             time.sleep(0.1)
@@ -378,6 +412,8 @@ def _run_subprocess(case: Case, argv: list[str], root: Path) -> tuple[int, str, 
         time.sleep(0.5)
         if case.run == "SIGINT":          # Ctrl-C: the whole foreground process group
             os.killpg(proc.pid, signal.SIGINT)
+        elif case.run == "SIGKILL":       # one worker killed (as by the out-of-memory killer)
+            seen[0].send_signal(signal.SIGKILL)
         else:
             proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
@@ -413,6 +449,17 @@ def tables(tmp_path_factory) -> Path:
         return lambda t: t.set_column(t.schema.get_field_index(name), name, values)
 
     rng = np.random.default_rng(0)
+    data = bytearray(log.read_bytes())
+    data[len(data) // 2:len(data) // 2 + 64] = bytes(b ^ 0xFF for b in
+                                                     data[len(data) // 2:len(data) // 2 + 64])
+    (d / "flip.mcap").write_bytes(bytes(data))
+    assert main(["simulate", "--airframe", "II", "--trajectory", "hover", "--duration", "1",
+                 "-o", str(d / "u.mcap")]) == 0          # uncompressed chunks: CRC checked
+    data = bytearray((d / "u.mcap").read_bytes())
+    data[len(data) // 2:len(data) // 2 + 8] = bytes(b ^ 0xFF for b in
+                                                    data[len(data) // 2:len(data) // 2 + 8])
+    (d / "crc.mcap").write_bytes(bytes(data))
+    (d / "u.mcap").unlink()
     _edited(src, d / "shuffled.parquet", lambda t: t.take(pa.array(rng.permutation(n))))
     _edited(src, d / "reversed.parquet", lambda t: t.take(pa.array(np.arange(n)[::-1])))
     _edited(src, d / "empty.parquet", lambda t: t.slice(0, 0))
@@ -456,6 +503,13 @@ def workdir(tmp_path, monkeypatch, tables):
 
 @pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
 def test_hostile(case: Case, workdir: Path, capsys) -> None:
+    with pytest.MonkeyPatch.context() as mp:
+        for name, value in case.env:
+            mp.setenv(name, value)
+        _hostile(case, workdir, capsys)
+
+
+def _hostile(case: Case, workdir: Path, capsys) -> None:
     argv = [a.replace("RO", _read_only_dir(workdir)) for a in case.argv]
     before = _snapshot(workdir)
     children_before = {p.pid for p in _descendants(os.getpid())}
@@ -477,7 +531,7 @@ def test_hostile(case: Case, workdir: Path, capsys) -> None:
 def test_the_table_covers_every_item_and_enough_cases() -> None:
     assert len(CASES) >= 40
     assert {c.item for c in CASES if c.issue == 12} == set(range(1, 8))
-    assert {c.item for c in CASES if c.issue == 25} >= {2}
+    assert {c.item for c in CASES if c.issue == 25} == set(range(1, 7))
     assert len({c.id for c in CASES}) == len(CASES)
 
 
@@ -623,3 +677,20 @@ def test_metrics_append_keeps_the_paper_tables_header(workdir, capsys):
     assert len(header) == 4 and lines[:4] == header
     rows = [ln for ln in lines if ln.startswith(("lemniscate,", "gates,"))]
     assert sorted(r.split(",")[1] for r in rows) == ["I", "II", "II", "III"]
+
+
+def test_warnings_are_one_line_each_without_raw_bytes(tmp_path):
+    """Before: a failing compiler's warning spanned lines (Python's source-location format)
+    and carried its stderr as a bytes repr (``b'...\\n...'``)."""
+    cc = tmp_path / "badcc"
+    cc.write_text("#!/bin/sh\nprintf 'cc: error: one\\ncc: error: two\\n' >&2\nexit 1\n")
+    cc.chmod(0o755)
+    env = {**os.environ, "CC": str(cc), "SPINID_CACHE_DIR": str(tmp_path / "cache")}
+    proc = subprocess.run([str(SPINID), "simulate", "--airframe", "II", "--trajectory", "hover",
+                           "--duration", "0.5", "-o", str(tmp_path / "x.mcap")], env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert lines and all(ln.startswith("spinid: warning: compiling the ") for ln in lines), lines
+    assert any("(cc: error: one cc: error: two)" in ln for ln in lines), lines
+    assert "b'" not in proc.stderr and (tmp_path / "x.mcap").is_file()

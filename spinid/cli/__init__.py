@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib
 import sys
+import warnings
 
 import typer
 import typer.main
@@ -129,7 +130,22 @@ def main(argv: list[str] | None = None) -> int:
     return rc
 
 
+def one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """``warnings.showwarning`` of the CLI: ``spinid: warning: <message>`` on one line of
+    stderr (Python's default adds the source location and line; library messages may span
+    lines or carry raw bytes)."""
+    text = " ".join(str(message).split())
+    typer.echo(f"spinid: warning: {text}", err=True)
+
+
 def _run(args: list[str], debug: bool) -> int:
+    with warnings.catch_warnings():
+        if not debug:
+            warnings.showwarning = one_line_warning
+        return _run_command(args, debug)
+
+
+def _run_command(args: list[str], debug: bool) -> int:
     try:
         with handled_signals():
             app(args=args, prog_name="spinid")   # standalone: click reports usage errors itself

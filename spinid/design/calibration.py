@@ -319,16 +319,27 @@ def _moved(new: YawDampingLaw, old: YawDampingLaw, omega: np.ndarray) -> float:
     return float(np.max(np.abs(np.asarray(new.torque(omega)) / d_old - 1.0)))
 
 
+@dataclass(frozen=True)
+class RunFailure:
+    """A run that cannot be measured, and why (named when no candidate gives a loss)."""
+
+    task: str
+    cause: str
+
+
 def _run(item):
-    """Worker: ``(tag, profile, task) -> RunOutcome``; ``None`` if it cannot be measured (a
-    diverged flight). A hover that never settles keeps the sweep's flagged gyro statistics
-    of its last 12 s (:func:`spinid.design.runs.run_task`), as the sweep reports it."""
+    """Worker: ``(tag, profile, task) -> RunOutcome``, or a :class:`RunFailure` if it cannot
+    be measured (a diverged flight, an error of the run). A hover that never settles keeps
+    the sweep's flagged gyro statistics of its last 12 s (:func:`spinid.design.runs.run_task`),
+    as the sweep reports it."""
     _, profile, task = item
     try:
         out = run_task(task, profile)
-    except SpinidError:
-        return None
-    return None if out.metrics.get("diverged") else out
+    except SpinidError as exc:
+        return RunFailure(task.key.label(), str(exc))
+    if out.metrics.get("diverged"):
+        return RunFailure(task.key.label(), "the flight diverged")
+    return out
 
 
 class Evaluator:
@@ -362,6 +373,10 @@ class Evaluator:
             self._cache.update({cache_key(it): done[it[0], it[2].key] for it in todo})
         return {(it[0], it[2].key): self._cache[cache_key(it)] for it in items}
 
+    def failures(self) -> list[RunFailure]:
+        """Every run flown so far that could not be measured."""
+        return [o for o in self._cache.values() if isinstance(o, RunFailure)]
+
     def simulate(self, profiles: Sequence[UncertaintyProfile]) -> list[dict | None]:
         """Each profile (with its law) on every row: ``{prototype: sweep-table row}`` or
         ``None`` when a run is unusable."""
@@ -376,7 +391,7 @@ class Evaluator:
             sims = {}
             for j, row in enumerate(self.rows):
                 got = {k: o for (tag, k), o in done.items() if tag == (i, j)}
-                if any(o is None for o in got.values()):
+                if any(isinstance(o, RunFailure) for o in got.values()):
                     break
                 sims[row.prototype] = sweep_table(got, plans[i, j]).iloc[0].to_dict()
             out.append(sims if len(sims) == len(self.rows) else None)
@@ -396,7 +411,7 @@ class Evaluator:
         for i in laws:
             spins = [[o for (tag, _), o in done.items() if tag == (i, j)]
                      for j in range(len(self.rows))]
-            out[i] = (None if any(o is None for s in spins for o in s) else
+            out[i] = (None if any(isinstance(o, RunFailure) for s in spins for o in s) else
                       np.array([np.mean([o.spin["omega_z_mean_radps"] for o in s])
                                 for s in spins]))
         return out
@@ -545,7 +560,10 @@ def calibrate(rows: Sequence[MeasuredRow], space: SearchSpace | None = None,
         ev = Evaluator(rows, space, settings, runner)
         best, history = coordinate_search(ev, max_evaluations, max_passes)
     if not math.isfinite(best.loss):
-        raise DesignError("calibration: no candidate profile gave measurable runs")
+        failed = ev.failures()
+        why = (f": {len(failed)} of {ev.n_runs} runs failed, e.g. {failed[0].task}: "
+               f"{failed[0].cause}" if failed else "")
+        raise DesignError(f"calibration: no candidate profile gave measurable runs{why}")
     names = ", ".join(r.prototype for r in rows)
     elapsed = time.perf_counter() - t0
     provenance = {

@@ -8,7 +8,9 @@ Workers never outlive the run: local workers ignore SIGINT (the parent decides),
 the parent leaves a :class:`TaskRunner` through an exception (an error, or
 :class:`spinid.shutdown.Stopped` on SIGINT/SIGTERM) it terminates them, and the local Dask
 cluster is closed. A worker whose parent died without cleaning up (SIGKILL) notices within
-a second and exits. The worker count is clamped to the CPUs and to the tasks of the run.
+a second and exits. A worker that dies under a run (killed: the kernel's out-of-memory
+killer sends SIGKILL) ends the run with one :class:`WorkerLost` line naming the signal. The
+worker count is clamped to the CPUs and to the tasks of the run.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import threading
 import time
 from collections.abc import Callable, Hashable, Iterator, Sequence
 from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import partial
@@ -29,7 +32,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from spinid.errors import DesignError
+from spinid.errors import DesignError, SpinidError
 
 EXECUTORS = ("process", "dask")
 
@@ -148,6 +151,27 @@ def _bar(cfg: ExecutorConfig, total: int, desc: str) -> tqdm:
                 leave=False, dynamic_ncols=True)
 
 
+class WorkerLost(SpinidError):
+    """A worker process died during a run (killed by a signal or exited abruptly)."""
+
+
+def _lost(procs: Sequence) -> WorkerLost:
+    """The one line for a run whose pool broke: which worker died and how."""
+    dead = [p for p in procs if p.exitcode not in (None, 0)]
+    if dead and dead[0].exitcode < 0:
+        try:
+            how = f"was killed by {signal.Signals(-dead[0].exitcode).name}"
+        except ValueError:
+            how = f"was killed by signal {-dead[0].exitcode}"
+    elif dead:
+        how = f"exited with status {dead[0].exitcode}"
+    else:
+        how = "died"
+    return WorkerLost(f"worker process {dead[0].pid if dead else '?'} {how} during the run "
+                      "(SIGKILL: often the out-of-memory killer); nothing was written; run "
+                      "again, with fewer --jobs if memory is short")
+
+
 class TaskRunner:
     """Workers that stay up across batches (one process pool or Dask client per sweep).
 
@@ -245,6 +269,7 @@ class TaskRunner:
                 bar.update()
             return out
         futures = [self._pool.submit(call, item) for item in items]
+        procs = list(getattr(self._pool, "_processes", {}).values())  # no public accessor
         pending = set(futures)
         while pending:
             done, pending = wait(pending, return_when=FIRST_EXCEPTION)
@@ -253,6 +278,10 @@ class TaskRunner:
                 if f.exception() is not None:
                     for p in pending:
                         p.cancel()
+                    if isinstance(f.exception(), BrokenProcessPool):
+                        for proc in procs:
+                            proc.join(timeout=5.0)
+                        raise _lost(procs) from None
                     raise f.exception()
         return [f.result() for f in futures]
 

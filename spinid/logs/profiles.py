@@ -214,6 +214,9 @@ def read_toml(path: str | Path) -> dict:
         raise LogError(f"{path}: no such file") from None
     except tomllib.TOMLDecodeError as exc:
         raise LogError(f"{path}: invalid TOML ({exc})") from None
+    except UnicodeDecodeError as exc:
+        raise LogError(f"{path}: invalid TOML (not UTF-8 text at offset {exc.start}; a "
+                       "binary file?)") from None
     except OSError as exc:
         raise LogError(f"{path}: cannot read ({exc.strerror})") from None
 

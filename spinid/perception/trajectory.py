@@ -167,7 +167,11 @@ def read_trajectory(path: str | Path) -> Trajectory:
     if suffix == ".parquet":
         df = read_table(p)
     elif suffix == ".csv" and _has_canonical_columns(p):
-        df = pd.read_csv(p, comment="#")
+        try:
+            df = pd.read_csv(p, comment="#")
+        except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+            raise LogError(f"{p}: not a readable CSV table ({' '.join(str(exc).split())})"
+                           ) from None
     else:
         df = read_log(p)
     return trajectory_from_table(df, source=str(p))
@@ -175,5 +179,8 @@ def read_trajectory(path: str | Path) -> Trajectory:
 
 def _has_canonical_columns(path: Path) -> bool:
     """Whether a CSV's header already names the canonical time and attitude columns."""
-    header = pd.read_csv(path, comment="#", nrows=0).columns
+    try:
+        header = pd.read_csv(path, comment="#", nrows=0).columns
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError):
+        return False                       # not a canonical CSV: read_log says what it is
     return schema.TIME in header and all(c in header for c in schema.QUATERNION)

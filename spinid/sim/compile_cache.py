@@ -166,6 +166,15 @@ def _atomic_write(path: Path, data: bytes) -> None:
         part.unlink(missing_ok=True)
 
 
+def compiler_failure(exc: BaseException, limit: int = 200) -> str:
+    """Why a build failed, on one line: the compiler's stderr decoded (not a bytes repr),
+    else the exception, whitespace collapsed, at most ``limit`` characters."""
+    raw = getattr(exc, "stderr", None) or b""
+    text = raw.decode("utf-8", "replace") if isinstance(raw, bytes) else str(raw)
+    text = " ".join((text or str(exc)).split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
 def _build(source: str, cc: str, flags: Sequence[str], target: Path, libs: Sequence[str]) -> None:
     with tempfile.TemporaryDirectory(prefix="spinid_cc_") as tmp:
         src = Path(tmp) / f"{target.stem}.c"

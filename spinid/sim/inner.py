@@ -28,7 +28,7 @@ import numpy as np
 from spinid.errors import SpinidError
 from spinid.model import state
 from spinid.model.rhs import rotor_speed_from_thrust
-from spinid.sim.compile_cache import compiler, recipe_library
+from spinid.sim.compile_cache import compiler, compiler_failure, recipe_library
 from spinid.sim.indi import desired_rate_expr, indi_tick_expr, n_control_params, n_filter_states
 from spinid.sim.plant import n_params, param_slice, rhs_expr, rk4_expr
 
@@ -175,7 +175,7 @@ def compiled_block(n: int, K: int, S: int, compiled: bool = True) -> ca.Function
         return ca.external(BLOCK_NAME, str(library))
     except (OSError, RuntimeError, subprocess.CalledProcessError) as exc:
         warnings.warn(f"compiling the simulator's inner loop with {cc} failed "
-                      f"({str(getattr(exc, 'stderr', b'') or exc)[:200]}); using "
+                      f"({compiler_failure(exc)}); using "
                       "casadi's virtual machine", stacklevel=3)
         return build_block(n, K, S)
 

@@ -53,7 +53,7 @@ from spinid.model.airframe import Airframe
 from spinid.model.allocation import GRAVITY_MPS2, allocation_matrix, thrust_roll_pitch_inverse
 from spinid.model.rhs import motor_lag_response, rigid_body_rates, rotmat, rotor_speeds
 from spinid.model.state import state_size
-from spinid.sim.compile_cache import NATIVE_FLAG, compiler, recipe_library
+from spinid.sim.compile_cache import NATIVE_FLAG, compiler, compiler_failure, recipe_library
 from spinid.sim.flatness import model_terms, node_reference, node_references, thrust_axis
 
 COMPILER_FLAGS = ("-O2", "-shared", "-fPIC")   # + NATIVE_FLAG tried first (FMA etc., ~35 %
@@ -432,7 +432,7 @@ def _load_library(n_rotors: int, horizon: int, substeps: int) -> ctypes.CDLL | N
             return ctypes.CDLL(str(recipe_library("nmpc", recipe, code, cc, flags,
                                                   symbols=(QP_NAME, ROLLOUT_NAME))))
         except (OSError, subprocess.CalledProcessError) as exc:
-            failure = str(getattr(exc, "stderr", b"") or exc)[:200]
+            failure = compiler_failure(exc)
     warnings.warn(f"compiling the NMPC QP builder with {cc} failed ({failure}); falling back "
                   "to casadi's in-memory evaluation", stacklevel=3)
     return None

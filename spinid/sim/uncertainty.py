@@ -195,6 +195,9 @@ def load_profile(path: str | Path) -> UncertaintyProfile:
         raise SpinidError(f"{p}: cannot read uncertainty profile ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise SpinidError(f"{p}: not valid TOML ({exc})") from None
+    except UnicodeDecodeError as exc:
+        raise SpinidError(f"{p}: not valid TOML (not UTF-8 text at offset {exc.start}; a "
+                          "binary file?)") from None
     table = doc.get("uncertainty")
     if not isinstance(table, dict):
         raise SpinidError(f"{p}: missing [uncertainty] table")

@@ -18,6 +18,13 @@ MAGIC = {".bag": (b"#ROSBAG V2.0", "ROS 1 bag"), ".mcap": (b"\x89MCAP0\r\n", "MC
          ".ulg": (b"ULog\x01\x12\x35", "PX4 ULog"), ".db3": (b"SQLite format 3\x00", "SQLite bag")}
 
 
+def _shown(data: bytes) -> str:
+    """Bytes for a one-line message: printable ASCII quoted, anything else as hex."""
+    if data and all(32 <= b < 127 for b in data):
+        return repr(data.decode("ascii"))
+    return "hex " + data.hex(" ")
+
+
 def _format(path: Path) -> str:
     """The storage format (as a suffix) from the file's first bytes, checked against its
     suffix."""
@@ -27,7 +34,7 @@ def _format(path: Path) -> str:
     suffix = path.suffix.lower()
     if suffix in MAGIC and found != suffix:
         raise LogError(f"{path}: not a valid {MAGIC[suffix][1]} (its first bytes are "
-                       f"{head[:12]!r}; corrupted or mislabelled)")
+                       f"{_shown(head[:12])}; corrupted or mislabelled)")
     if found is None:
         raise LogError(f"{path}: unknown log format (expected {FORMATS_HELP})")
     return found

@@ -21,8 +21,9 @@ import numpy as np
 from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
 from mcap.records import Chunk
-from mcap.stream_reader import get_chunk_data_stream
+from mcap.stream_reader import CRCValidationError, get_chunk_data_stream
 
+from spinid.errors import LogError
 from spinid.logs.rawdecode import gather
 
 _HEADER = struct.Struct("<BQ").unpack_from
@@ -62,6 +63,28 @@ def _indexed(fh, offset: int) -> np.ndarray:
     return pairs[:, 1].astype(np.int64)
 
 
+def _chunk_data(fh, path: Path, offset: int) -> bytes:
+    """The decompressed, CRC-checked data of the chunk record at ``offset``.
+
+    Raises
+    ------
+    LogError
+        One line naming the file and the chunk when it is damaged (CRC mismatch, a
+        compressed stream that does not decompress, a truncated record).
+    """
+    fh.seek(offset + 9)
+    try:
+        chunk = Chunk.read(ReadDataStream(fh))
+        stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+        return stream.read(size)
+    except CRCValidationError as exc:
+        cause = f"CRC {exc.actual:#010x} of its data, {exc.expected:#010x} recorded"
+    except Exception as exc:   # zstd/lz4 errors, truncated records: the library's own types
+        cause = f"{type(exc).__name__}: {' '.join(str(exc).split())[:120]}"
+    raise LogError(f"{path}: damaged MCAP chunk at byte {offset} ({cause}); the file is "
+                   "corrupt: copy or record it again")
+
+
 def read_chunked(path: Path, topics: Iterable[str], sink: Callable, progress=None) -> int:
     """Feed every message of ``topics`` to ``sink(topic, buf, offsets, lengths, log_ns)``.
 
@@ -86,10 +109,8 @@ def read_chunked(path: Path, topics: Iterable[str], sink: Callable, progress=Non
             indexed = index.message_index_offsets
             if indexed and not any(cid in channels for cid in indexed):
                 continue
-            fh.seek(index.chunk_start_offset + 9)
-            stream, size = get_chunk_data_stream(Chunk.read(ReadDataStream(fh)),
-                                                 validate_crc=True)
-            buf = stream.read(size)
+            buf = _chunk_data(fh, path, index.chunk_start_offset)
+            size = len(buf)
             u8 = np.frombuffer(buf, np.uint8)
             if indexed:
                 located = {cid: _indexed(fh, indexed[cid]) for cid in channels if cid in indexed}
