@@ -128,15 +128,16 @@ def _check_recorded_sources(what: str, paths: list[Path]) -> None:
     from spinid.logs.table import recorded_sources
 
     claimed: dict[str, Path] = {}
+    sizes: set[int] = set()
     for table in tables:
         for src in recorded_sources(table):
+            sizes.add(src["bytes"])
             other = claimed.setdefault(src["sha256"], table)
             if other != table:
                 raise OverwriteError(f"{what} {table} and {other} hold the same flight "
                                      f"({src.get('path', '?')}, SHA-256 {src['sha256'][:12]}"
                                      "...): a log counted twice doubles its samples; give "
                                      "each once")
-    sizes = {s["bytes"] for t in tables for s in recorded_sources(t)}
     for p in paths:
         if p in tables:
             continue
