@@ -322,3 +322,91 @@ def test_simulate_flies_a_profile_like_the_sweep(tmp_path, capsys):
     assert flown["uncertainty"]["drag_ratio"] == 2.75
     for k in ("e_rmse_m", "df_rms_n", "u95", "omega_z_mean_radps"):
         assert flown["metrics"][k] == pytest.approx(swept[k], rel=1e-12), k
+
+
+# ------------------------------------------------------------------------------ the screen
+
+
+def test_a_mechanism_defined_here_is_screened(test_mechanism, tmp_path):
+    """The registry is the one place: a mechanism of this file alone goes through the screen
+    (table row, verdict, report) and the calibration's search, with no other edit."""
+    from spinid.design.executor import ExecutorConfig
+    from spinid.design.screen import ScreenDesign, run_screen
+    from spinid.report.check import parse
+    from spinid.report.screen import screen_report
+
+    design = ScreenDesign(load_airframe("II"), (0.5, 0.75), (5.0,),
+                          ("test_mass_ratio", "drag_ratio"), trajectories=2,
+                          hover_duration_s=5.0, spin_window_s=3.0, flight_duration_s=7.0)
+    result = run_screen(design, ExecutorConfig(jobs=1))
+    table = result.table
+    assert list(table.index) == ["test_mass_ratio", "drag_ratio"]
+    assert table.loc["test_mass_ratio", "stable steps"] == 2
+    assert np.isfinite(table.loc["test_mass_ratio", "mu* ln e5"])
+    assert table.loc["drag_ratio", "mu ln e5"] > 0.5          # more drag, more error
+    assert result.n_runs == (2 * 3 + 1) * 2 * 2
+    assert "tracking depend on spin" in result.verdict()
+    html = screen_report(result).write(tmp_path / "screen.html").read_text()
+    page = parse(html)
+    assert "test_mass_ratio" in html and len(page.images) == 2 and not page.errors
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--mechanisms", "bogus"], r"--mechanisms: unknown mechanism 'bogus'"),
+    (["--mechanisms", "lever_arm_compensated"], r"lever_arm_compensated is a flag"),
+    (["--alpha", "0.5"], r"--alphas: the spin slope needs at least two"),
+    (["--trajectories", "0"], r"--trajectories must be in \[1, 100\]"),
+])
+def test_screen_command_refuses_bad_requests_in_one_line(argv, message, tmp_path, capsys):
+    import re
+
+    from spinid.cli import main
+
+    assert main(["screen-mechanisms", *argv, "-o", str(tmp_path / "s.csv")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and re.search(message, err[0]), err
+    assert not (tmp_path / "s.csv").exists()
+
+
+@pytest.mark.slow
+def test_a_mechanism_defined_here_is_calibrated(test_mechanism):
+    """... and through the calibration's search (built from the registry's entry)."""
+    from spinid.design.calibration import RunSettings, calibrate, measured_rows
+    from spinid.design.executor import ExecutorConfig
+
+    rows = measured_rows(["II"])
+    space = SearchSpace((Parameter.of(test_mechanism),), FIXED)
+    res = calibrate(rows, space, RunSettings(1, 0, 13.0, 7.0), ExecutorConfig(jobs=1),
+                    max_evaluations=3, max_passes=1)
+    assert {e.point["test_mass_ratio"] for e in res.history} == {1.0, 1.05, 1.1}
+    assert res.profile["test_mass_ratio"] in (1.0, 1.05, 1.1)
+
+
+def test_morris_statistics_are_salibs_on_a_complete_design():
+    from SALib.analyze import morris as morris_analyze
+
+    from spinid.design.screen import ScreenDesign, elementary_effects, morris_statistics
+
+    d = ScreenDesign(load_airframe("II"), (0.5, 0.75),
+                     mechanisms=("drag_ratio", "turbulence_mps", "rotor_drag_k_d"),
+                     trajectories=6)
+    X = d.sample()
+    lo, hi = np.array(d.problem()["bounds"]).T
+    u = (X - lo) / (hi - lo)
+    y = 2.0 * u[:, 0] - u[:, 1] ** 2 + 3.0 * u[:, 0] * u[:, 2]
+    ours = morris_statistics(elementary_effects(d, X, y))
+    ref = morris_analyze.analyze(d.problem(), X, y, num_levels=d.levels, seed=0)
+    for k in ("mu", "mu_star", "sigma"):
+        np.testing.assert_allclose(ours[k], ref[k], rtol=1e-10, atol=1e-12)
+    y[1] = np.nan                                  # an unstable point drops its two steps
+    assert ours["n"].sum() - morris_statistics(elementary_effects(d, X, y))["n"].sum() == 2
+
+
+def test_stability_losses_name_the_value_on_the_unstable_side():
+    from spinid.design.screen import ScreenDesign, stability_steps
+
+    d = ScreenDesign(load_airframe("II"), (0.5, 0.75),
+                     mechanisms=("estimator_latency_s", "drag_ratio"), trajectories=1)
+    X = np.array([[0.01, 1.0], [0.05, 1.0], [0.05, 2.0]])
+    steps = stability_steps(d, X, np.array([True, False, False]))
+    assert steps == {"estimator_latency_s": [(0.05, True)], "drag_ratio": []}

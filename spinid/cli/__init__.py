@@ -39,6 +39,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "metrics": ("metrics", "Position RMSE, INDI correction, thrust utilisation"),
     "sweep-alpha": ("sweep", "Sweep the rear-arm parameter alpha and select it"),
     "calibrate-uncertainty": ("sweep", "Fit ONE uncertainty profile to several prototypes'"),
+    "screen-mechanisms": ("screen", "Screen the registered mechanisms: which make tracking"),
     "fov": ("perception", "Swept-FoV envelope, S_FoV, refresh and obstacle capture"),
     "coverage": ("perception", "Relative coverage C_3D, C_3m and time-normalised rates"),
     "airframe": ("airframe", "Inspect and check airframe description files."),

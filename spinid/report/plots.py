@@ -475,3 +475,41 @@ def fov_envelope(envelopes: Mapping[str, tuple[float, float]],
         if title:
             ax.set_title(title, loc="left")
     return fig
+
+
+def morris_plane(names: Sequence[str], mu_star, sigma, xlabel: str, ylabel: str) -> Figure:
+    """Morris's screening plane: ``sigma`` against ``mu*`` per factor, the factors with an
+    effect above 5 % of the largest labelled."""
+    x, y = np.asarray(mu_star, float), np.asarray(sigma, float)
+    fig = _figure(6.4, 4.2)
+    ax = fig.add_subplot()
+    ax.scatter(x, y, color=PALETTE[0], s=18)
+    big = 0.05 * np.nanmax(x) if np.any(np.isfinite(x)) else np.inf
+    for name, xi, yi in zip(names, x, y, strict=True):
+        if np.isfinite(xi) and np.isfinite(yi) and xi > big:
+            ax.annotate(literal(name), (xi, yi), fontsize=7, xytext=(3, 2),
+                        textcoords="offset points")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    return fig
+
+
+def signed_effects(names: Sequence[str], effect, error, xlabel: str,
+                   reference: float | None = None, reference_label: str = "") -> Figure:
+    """Horizontal bars of a signed effect per factor with error bars, and an optional
+    reference line (e.g. the change a measurement needs)."""
+    effect, error = np.asarray(effect, float), np.asarray(error, float)
+    fig = _figure(6.4, 0.22 * len(names) + 1.2)
+    ax = fig.add_subplot()
+    pos = np.arange(len(names))
+    ax.barh(pos, np.nan_to_num(effect), xerr=np.nan_to_num(error), color=PALETTE[1],
+            height=0.6)
+    if reference is not None and np.isfinite(reference):
+        ax.axvline(reference, color=PALETTE[2], ls="--", label=reference_label)
+        ax.legend(loc="lower right", fontsize=7)
+    ax.set_yticks(pos, [literal(n) for n in names], fontsize=7)
+    ax.invert_yaxis()
+    ax.set_xlabel(xlabel)
+    ax.grid(True, axis="x", alpha=0.3)
+    return fig

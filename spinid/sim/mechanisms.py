@@ -276,8 +276,9 @@ class AttitudeLatency(Mechanism):
 
     name, unit, label = "attitude_latency_s", "s", "attitude latency"
     default, optional = None, True
-    bounds, prior, step, quantum = (0.0, 0.050), (0.004, 0.004), 0.002, 0.002
-    source = "EKF attitude propagated with the gyro at IMU rate: one IMU sample, 2-5 ms"
+    bounds, prior, step, quantum = (0.0, 0.020), (0.004, 0.004), 0.002, 0.002
+    source = ("EKF attitude propagated with the gyro at IMU rate: one IMU sample, 2-5 ms; "
+              "20 ms for an attitude published at 50 Hz")
     side, omega_scaling, calibration_fixed = "estimator", "Omega", 0.004
     display_scale, display_unit = 1e3, "ms"
 
