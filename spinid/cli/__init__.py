@@ -37,6 +37,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "simulate": ("sim", "Simulate a closed-loop flight"),
     "simulate-bench": ("sim", "Simulate a static thrust-stand sweep of one rotor"),
     "metrics": ("metrics", "Position RMSE, INDI correction, thrust utilisation"),
+    "plot": ("plot", "Plot canonical-table signals of one or more logs as one offline"),
     "sweep-alpha": ("sweep", "Sweep the rear-arm parameter alpha and select it"),
     "calibrate-uncertainty": ("sweep", "Fit ONE uncertainty profile to several prototypes'"),
     "screen-mechanisms": ("screen", "Screen the registered mechanisms: which make tracking"),

@@ -158,31 +158,30 @@ class Report:
         dpi : int
             PNG resolution (144 gives sharp images on high-density screens).
         """
-        if fmt not in ("png", "svg"):
-            raise ValueError(f"figure format must be 'png' or 'svg', not {fmt!r}")
-        width_in, height_in = fig.get_size_inches()
-        buf = io.BytesIO()
-        try:
-            if fmt == "png":
-                fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None},
-                            facecolor="white")
-            else:
-                import matplotlib
+        self._current().blocks.append(_image_block(fig, caption, alt, fmt, dpi))
 
-                with matplotlib.rc_context({"svg.hashsalt": "spinid", "svg.fonttype": "path"}):
-                    fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None},
-                                facecolor="white")
-        finally:
-            _close(fig)
+    def interactive(self, model, caption: str = "", fallback: Figure | None = None,
+                    fallback_dpi: int = 110) -> None:
+        """Embed an interactive Bokeh figure or layout (:mod:`spinid.report.interactive`).
+
+        The page then carries BokehJS inline (once, however many figures) and the figure's
+        data as binary arrays: still one offline file.
+
+        Parameters
+        ----------
+        model : bokeh.model.Model
+            A figure or layout; it must not be shown in another document.
+        caption : str
+            Shown under the figure.
+        fallback : matplotlib.figure.Figure, optional
+            Static version printed instead of the interactive one (hidden on screen).
+        fallback_dpi : int
+            Resolution of the fallback PNG.
+        """
         self._current().blocks.append({
-            "kind": "figure",
-            "mime": "image/png" if fmt == "png" else "image/svg+xml",
-            "data": base64.b64encode(buf.getvalue()).decode("ascii"),
-            "width": int(round(width_in * 100)),
-            "height": int(round(height_in * 100)),
-            "alt": alt or caption or "figure",
-            "caption": caption,
-        })
+            "kind": "bokeh", "model": model, "caption": caption,
+            "fallback": None if fallback is None else
+            _image_block(fallback, caption, "", "png", fallback_dpi)})
 
     # ------------------------------------------------------------------ output
     def render(self) -> str:
@@ -202,7 +201,9 @@ class Report:
         toc.append({"id": "provenance", "title": "Provenance"})
         inputs = [{"path": f.path, "kind": f.kind, "size": human_size(f.size_bytes),
                    "sha256": f.sha256} for f in self._inputs]
-        return render_page(
+        bokeh_js, bokeh_script = _embed_bokeh(
+            [b for s in self._sections for b in s.blocks if b["kind"] == "bokeh"])
+        return render_page(bokeh_js=bokeh_js, bokeh_script=bokeh_script,
             title=self.title, prov=self.provenance, command=shlex.join(self.provenance.command),
             toc=toc, summary_html=markup.render("\n\n".join(self._summary_text)),
             summary_items=list(self._summary_items.items()), inputs=inputs,
@@ -238,6 +239,46 @@ class Report:
             candidate = f"{base}-{n}"
         self._ids.add(candidate)
         return candidate
+
+
+def _image_block(fig: Figure, caption: str, alt: str, fmt: str, dpi: int) -> dict:
+    """Render ``fig`` to a PNG or SVG ``data:`` block and close it."""
+    if fmt not in ("png", "svg"):
+        raise ValueError(f"figure format must be 'png' or 'svg', not {fmt!r}")
+    width_in, height_in = fig.get_size_inches()
+    buf = io.BytesIO()
+    try:
+        if fmt == "png":
+            fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None},
+                        facecolor="white")
+        else:
+            import matplotlib
+
+            with matplotlib.rc_context({"svg.hashsalt": "spinid", "svg.fonttype": "path"}):
+                fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None},
+                            facecolor="white")
+    finally:
+        _close(fig)
+    return {"kind": "figure", "mime": "image/png" if fmt == "png" else "image/svg+xml",
+            "data": base64.b64encode(buf.getvalue()).decode("ascii"),
+            "width": int(round(width_in * 100)), "height": int(round(height_in * 100)),
+            "alt": alt or caption or "figure", "caption": caption}
+
+
+def _embed_bokeh(blocks: list[dict]) -> tuple[str, str]:
+    """BokehJS (inline) and the one script rendering every interactive block into its
+    ``div`` (set on each block); empty strings when there is none."""
+    if not blocks:
+        return "", ""
+    from bokeh.embed import components
+    from bokeh.resources import Resources
+    from markupsafe import Markup
+
+    script, divs = components([b["model"] for b in blocks])
+    for b, div in zip(blocks, divs, strict=True):
+        b["div"] = Markup(div)
+    js = Resources(mode="inline", components=["bokeh"]).render_js()
+    return Markup(js), Markup(script)
 
 
 def _close(fig: Figure) -> None:

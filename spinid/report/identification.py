@@ -1,8 +1,11 @@
 """HTML reports of ``spinid fit logs --report`` and ``spinid validate held-out --report``.
 
 Fit report: coefficients with intervals, identifiability, fit residuals over time, predicted
-vs measured accelerations per axis, the spin-rate window on Omega_z(t). Validation report:
-the held-out RMSE tables (paper Table III layout) and the prediction plots.
+vs measured accelerations per axis, the spin-rate window on Omega_z(t), the spectra and their
+peaks (:mod:`spinid.validate.spectra`). Validation report: the held-out RMSE tables (paper
+Table III layout) and the prediction plots. Every time series is an interactive figure
+(:mod:`spinid.report.interactive`: linked time axes, pan/zoom, hover) with its Matplotlib
+figure as the print fallback.
 """
 
 from __future__ import annotations
@@ -14,9 +17,12 @@ import pandas as pd
 
 from spinid.errors import LogError
 from spinid.logs import schema as S
-from spinid.report import Report, plots
+from spinid.report import Report, interactive, plots
+from spinid.report.spectra import spectra_section
+from spinid.report.style import MEASURED_COLOR, PALETTE
 from spinid.validate import held_out
 from spinid.validate.heldout import TIER_LABELS
+from spinid.validate.spectra import FlightSpectra, flight_spectra
 
 
 def _plot_series(t: np.ndarray, *series: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -77,7 +83,28 @@ def _aero_model_section(doc: Report, est) -> None:
                   caption="Terms selected per fold at the chosen threshold")
 
 
-def fit_report(rep, tables, paths: list[Path], path: Path) -> None:
+def _residual_panels(t: np.ndarray, residuals: dict[str, np.ndarray], ylabel: str):
+    return [interactive.Panel(name, ylabel, [
+        interactive.Line(f"{a} (RMS {plots.rms(r[:, j]):.3g})", t, r[:, j],
+                         color=PALETTE[j]) for j, a in enumerate("xyz")],
+        hlines=[(0.0, "zero")]) for name, r in residuals.items()]
+
+
+def fit_spectra(rep, tables) -> list[FlightSpectra]:
+    """Spectra of every fitted log: the spin log over its steady-hover window, the others
+    whole (what ``spinid fit logs --psd`` prints and the report draws)."""
+    out = []
+    for name, tab in zip(rep.logs, tables, strict=True):
+        window = rep.spin.window if rep.spin is not None and name == rep.spin_log else None
+        try:
+            out.append(flight_spectra(tab, str(name), window_s=window))
+        except LogError:
+            continue            # too short for a spectrum: the report says nothing
+    return out
+
+
+def fit_report(rep, tables, paths: list[Path], path: Path,
+               spectra: list[FlightSpectra] | None = None) -> None:
 
     doc = Report(f"spinid fit logs: {rep.airframe.name}", seeds={"bootstrap": rep.options.seed})
     ident = [k for k, g in rep.groups.items() if g.identified]
@@ -119,14 +146,17 @@ def fit_report(rep, tables, paths: list[Path], path: Path) -> None:
            else np.full((data.n, 3), np.nan))
     t, r_d, r_w = _plot_series(data.t[sel], r_d[sel],
                                (resid.target(data) - resid.predict(data))[sel])
-    doc.section("Fit residuals")
-    if rep.drag.identified:
-        doc.figure(plots.residuals_over_time(t, {"eta_D - (D/m) v_B (eq. 9)": r_d},
-                                             ylabel="[m/s²]"),
-                   caption="Translational residual after the drag fit")
-    doc.figure(plots.residuals_over_time(t, {"eta_omega - tau_aero (eq. 10)": r_w},
-                                         ylabel="[N m]"),
-               caption="Rotational residual after the residual fit")
+    doc.section("Fit residuals", "The selected samples of every log laid end to end in "
+                "time (gaps where samples were left out).")
+    groups = [("eta_D - (D/m) v_B (eq. 9)", r_d, "[m/s²]",
+               "Translational residual after the drag fit")] if rep.drag.identified else []
+    groups.append(("eta_omega - tau_aero (eq. 10)", r_w, "[N m]",
+                   "Rotational residual after the residual fit"))
+    layout, note = interactive.time_panels(
+        [p for name, r, unit, _ in groups for p in _residual_panels(t, {name: r}, unit)])
+    doc.interactive(layout, caption=" and ".join(c for *_, c in groups) + ". " + note,
+                    fallback=plots.residuals_over_time(
+                        t, {name: r for name, r, _, _ in groups}, ylabel="residual"))
     applied = rep.time_alignment.offset_s if rep.time_alignment.applied else "off"
     try:
         fitted = held_out(tables, rep.airframe.with_aero(rep.aero()), rep.allocation,
@@ -140,11 +170,23 @@ def fit_report(rep, tables, paths: list[Path], path: Path) -> None:
         k = rep.logs.index(rep.spin_log)
         tab = tables[k]
         doc.section("Spin rate", f"Steady-hover window of {rep.spin_log}.")
-        doc.figure(plots.spin_window(tab[S.TIME].to_numpy(), tab[S.ANGULAR_RATE[2]].to_numpy(),
-                                     rep.spin.window, rep.spin.omega_z_mean_radps,
-                                     rep.spin.omega_z_std_radps),
-                   caption="Omega_z(t) and the averaging window")
+        _spin_figure(doc, tab[S.TIME].to_numpy(), tab[S.ANGULAR_RATE[2]].to_numpy(), rep.spin)
+    spectra_section(doc, fit_spectra(rep, tables) if spectra is None else spectra,
+                    figures_for=[str(rep.spin_log)] if rep.spin is not None else None)
     doc.write(path)
+
+
+def _spin_figure(doc: Report, t: np.ndarray, omega_z: np.ndarray, spin) -> None:
+    """Omega_z(t) with the steady window and its mean, interactive over the static figure."""
+    mean = spin.omega_z_mean_radps
+    panel = interactive.Panel(
+        f"Omega_z = {mean:.3f} ± {spin.omega_z_std_radps:.2g} rad/s, T_s = {spin.T_s_s:.3f} s",
+        "Omega_z [rad/s]", [interactive.Line("Omega_z", t, omega_z)],
+        bands=[(*spin.window, "steady window")], hlines=[(mean, "window mean")])
+    layout, note = interactive.time_panels([panel], height=280)
+    doc.interactive(layout, caption="Omega_z(t) and the averaging window. " + note,
+                    fallback=plots.spin_window(t, omega_z, spin.window, mean,
+                                               spin.omega_z_std_radps))
 
 
 def _allocation_section(doc, rep) -> None:
@@ -179,20 +221,27 @@ def _prediction_figures(doc, res, label: str) -> None:
         tiers = [k for k in res.predicted[key] if k != skip]
         t, meas, *pred = _plot_series(res.t, res.measured[key],
                                       *[res.predicted[key][k] for k in tiers])
-        doc.figure(plots.predicted_vs_measured(
-            t, meas, {TIER_LABELS[k]: p for k, p in zip(tiers, pred, strict=True)},
-            units=units, quantity=sym), caption=caption)
-        # at 500 Hz the full record is a band; a close-up shows measured against predicted
+        panels = [interactive.Panel(f"{key} {axis}", f"{key} {axis} [{units}]", [
+            interactive.Line("measured", t, meas[:, j], color=MEASURED_COLOR, alpha=0.5,
+                             width=1.0),
+            *(interactive.Line(f"{TIER_LABELS[k]} (RMSE {plots.rms(p[:, j] - meas[:, j]):.3g})",
+                               t, p[:, j], color=PALETTE[i]) for i, (k, p) in
+              enumerate(zip(tiers, pred, strict=True)))]) for j, axis in enumerate("xyz")]
+        # at 500 Hz the full record is a band: open on the busiest stretch, reset shows all
         z = _busiest_window(t, meas, ZOOM_S)
-        if z is not None:
-            doc.figure(plots.predicted_vs_measured(
-                t[z], meas[z], {TIER_LABELS[k]: p[z] for k, p in zip(tiers, pred, strict=True)},
-                units=units, quantity=sym),
-                caption=f"{caption}: close-up of the {ZOOM_S:g} s with the largest measured "
-                        f"RMS (t = {np.nanmin(t[z]):.1f}-{np.nanmax(t[z]):.1f} s)")
+        initial = None if z is None else (float(np.nanmin(t[z])), float(np.nanmax(t[z])))
+        layout, note = interactive.time_panels(panels, initial=initial)
+        opened = "" if initial is None else (
+            f" Opens on the {ZOOM_S:g} s with the largest measured RMS "
+            f"(t = {initial[0]:.1f}-{initial[1]:.1f} s); reset shows the whole record.")
+        doc.interactive(layout, caption=f"{caption}: measured and predicted per axis.{opened} "
+                        + note, fallback=plots.predicted_vs_measured(
+                            t, meas, {TIER_LABELS[k]: p for k, p in zip(tiers, pred,
+                                                                        strict=True)},
+                            units=units, quantity=sym))
 
 
-#: length of the predicted-vs-measured close-up [s]
+#: length of the predicted-vs-measured close-up shown first [s]
 ZOOM_S = 3.0
 
 

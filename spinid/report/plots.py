@@ -17,10 +17,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
-#: Colour-blind-safe palette (Okabe & Ito), assigned in order to series/labels.
-PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442",
-           "#000000")
-MEASURED_COLOR = "#3a3a3a"
+from spinid.report.style import MEASURED_COLOR, PALETTE
+
 
 STYLE = {
     "font.size": 10,
@@ -63,7 +61,8 @@ def _legend_above(ax, ncols: int, **kwargs) -> None:
               handlelength=1.6, columnspacing=1.2, **kwargs)
 
 
-def _rms(x: np.ndarray) -> float:
+def rms(x: np.ndarray) -> float:
+    """RMS of the finite samples (rows of a 2-D array: of their Euclidean norm); NaN if none."""
     x = np.asarray(x, dtype=float)
     x = x[np.isfinite(x)] if x.ndim == 1 else x[np.all(np.isfinite(x), axis=1)]
     if x.size == 0:
@@ -113,7 +112,7 @@ def residuals_over_time(t, residuals: Mapping[str, np.ndarray], ylabel: str,
             for j in range(cols.shape[1]):
                 lab = axis_labels[j] if r.ndim == 2 else name
                 ax.plot(t, cols[:, j], color=PALETTE[j % len(PALETTE)], lw=0.9,
-                        label=f"{lab} (RMS {_rms(cols[:, j]):.3g})")
+                        label=f"{lab} (RMS {rms(cols[:, j]):.3g})")
             ax.axhline(0.0, color="#888888", lw=0.8)
             ax.set_title(name, loc="left")
             ax.set_ylabel(ylabel)
@@ -164,7 +163,7 @@ def predicted_vs_measured(t, measured, predicted: Mapping[str, np.ndarray],
             for i, (tier, p) in enumerate(predicted.items()):
                 p = _as_1d(tier, t, p)
                 ax.plot(t, p[:, j], color=PALETTE[i % len(PALETTE)], lw=1.1, alpha=0.9,
-                        label=f"{tier} (RMSE {_rms(p[:, j] - y[:, j]):.3g})")
+                        label=f"{tier} (RMSE {rms(p[:, j] - y[:, j]):.3g})")
             ax.set_ylabel(f"${quantity}$ ({axis_labels[j]}) [{units}]")
             _legend_above(ax, ncols=min(len(predicted) + 1, 4))
         axes[-1].set_xlabel("time [s]")
@@ -272,7 +271,7 @@ def tracking_error_distributions(errors: Mapping[tuple[str, float], np.ndarray],
                        whiskerprops={"color": color}, capprops={"color": color},
                        flierprops={"marker": ".", "markersize": 2, "markeredgecolor": color,
                                    "alpha": 0.4})
-            ax.plot(pos, [_rms(d) for d in data], "o", color="white", markeredgecolor="#111111",
+            ax.plot(pos, [rms(d) for d in data], "o", color="white", markeredgecolor="#111111",
                     markersize=4, zorder=5)
         ax.set_xticks(range(len(speeds)), [f"{v:g} m/s" for v in speeds])
         ax.set_xlim(-0.6, len(speeds) - 0.4)
