@@ -18,7 +18,10 @@ import pandas as pd
 
 from spinid.model.airframe import load_airframe
 from spinid.model.allocation import summarize
-from spinid.report import Report, plots
+from spinid.logs import schema as S
+from spinid.model.rotations import quat_from_axis_angle
+from spinid.report import Report, interactive, plots
+from spinid.validate.spectra import flight_spectra
 
 
 def _lemniscate(t: np.ndarray, speed_mps: float) -> np.ndarray:
@@ -26,6 +29,23 @@ def _lemniscate(t: np.ndarray, speed_mps: float) -> np.ndarray:
     w = speed_mps / 8.0
     return np.column_stack([5.0 * np.sin(w * t), 3.0 * np.sin(2 * w * t),
                             1.0 + 0.2 * np.sin(w * t)])
+
+
+def _spinning_hover(rng: np.random.Generator, rate_hz: float = 200.0) -> pd.DataFrame:
+    """A 40 s canonical table of a level hover spinning at 7.3 rad/s: gyro noise, and an
+    accelerometer with a body-fixed 0.05 m/s^2 x bias (a line at the spin frequency in the
+    world frame)."""
+    t = np.arange(0.0, 40.0, 1.0 / rate_hz)
+    yaw = 7.3 * t
+    q = quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), yaw)
+    gyro = np.column_stack([np.zeros_like(t), np.zeros_like(t), np.full_like(t, 7.3)])
+    acc = np.column_stack([np.full_like(t, 0.05), np.zeros_like(t), np.full_like(t, 9.81)])
+    cols = {S.TIME: t, **dict(zip(S.QUATERNION, q.T, strict=True)),
+            **dict(zip(S.ANGULAR_RATE, (gyro + 0.01 * rng.standard_normal(gyro.shape)).T,
+                       strict=True)),
+            **dict(zip(S.SPECIFIC_FORCE, (acc + 0.05 * rng.standard_normal(acc.shape)).T,
+                       strict=True))}
+    return pd.DataFrame(cols)
 
 
 def build(seed: int = 0) -> Report:
@@ -80,6 +100,11 @@ def build(seed: int = 0) -> Report:
                 0.5 * np.sin(2 * tf) + 0.4 * rng.standard_normal(tf.size)])}
     rep.figure(plots.residuals_over_time(tf, res, ylabel="residual"),
                caption="Fit residuals over time (synthetic).")
+    layout, note = interactive.time_panels([interactive.Panel(name, "residual", [
+        interactive.Line(a, tf, r[:, j], color=plots.PALETTE[j]) for j, a in enumerate("xyz")])
+        for name, r in res.items()])
+    rep.interactive(layout, caption="The same residuals, interactive (linked time axes). "
+                    + note)
 
     a_true = np.column_stack([2.0 * np.sin(1.3 * tf), 1.5 * np.cos(0.9 * tf),
                               0.4 * np.sin(3.1 * tf)])
@@ -96,6 +121,10 @@ def build(seed: int = 0) -> Report:
 
     rep.section("Self-rotation rate")
     rep.figure(plots.spin_window(t, omega, window), caption="Ω_z(t) with the steady window.")
+    rep.section("Spectra")
+    rep.interactive(interactive.spectra_grid(flight_spectra(_spinning_hover(rng), "demo")),
+                    caption="PSDs of a synthetic spinning hover whose accelerometer has a "
+                    "body-fixed bias: a line at the spin frequency in the world frame.")
 
     rep.section("Tracking")
     rep.figure(plots.tracking_error_distributions(errors),
@@ -105,12 +134,19 @@ def build(seed: int = 0) -> Report:
     flown = {p: ref + g * 3 * rng.standard_normal(ref.shape).cumsum(axis=0) / 20
              for p, g in growth.items()}
     rep.figure(plots.trajectories(ref, flown, t=tl), caption="Reference vs flown (synthetic).")
+    rep.interactive(interactive.top_view(ref, flown, title="top view"),
+                    caption="Top view, interactive (synthetic).")
 
     rep.section("Configuration trade-off")
     labels = [f"{p} (α={airframes[p].alpha:.2f})" for p in growth]
     rep.figure(plots.tradeoff([periods[p] for p in growth], [rmse5[p] for p in growth],
                               labels, selected=labels[1]),
                caption="Self-rotation period vs tracking error at 5 m/s.")
+    rep.interactive(interactive.scatter_labelled(
+        [periods[p] for p in growth], [rmse5[p] for p in growth], labels,
+        xlabel="T_s [s]", ylabel="e_RMSE at 5 m/s [m]", title="trade-off",
+        extra={"alpha": [airframes[p].alpha for p in growth]}, selected=labels[1]),
+        caption="The trade-off, interactive: hover a point for its values.")
 
     rep.section("Perception")
     lidar = airframes["II"].lidar
