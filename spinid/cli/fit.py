@@ -133,6 +133,9 @@ def fit_logs_cmd(
         "determined.")] = False,
     report: ReportOpt = None,
     as_json: JsonOpt = False,
+    psd: Annotated[bool, typer.Option("--psd", help="Also list each log's spectral peaks "
+                                      "(spin log: over its steady window; spinid.validate."
+                                      "spectra; --json: key psd).")] = False,
 ) -> None:
     """Fit D/m (eq. 9), c, A_v, B_omega (eqs. 8, 10) and the steady spin rate.
 
@@ -163,16 +166,25 @@ def fit_logs_cmd(
     if strict and (missing or rep.warnings):
         raise IdentificationError("--strict: " + "; ".join(missing + rep.warnings))
     write_params(rep, output)
+    spectra = None
+    if psd or report is not None:
+        from spinid.validate.spectra import fit_log_spectra
+
+        spectra = fit_log_spectra(rep, tables)
     if report is not None:
         from spinid.report.identification import fit_report
 
-        fit_report(rep, tables, logs, report)
+        fit_report(rep, tables, logs, report, spectra=spectra)
     if as_json:
         out = rep.to_json()
         out["params"] = str(output)
+        if psd:
+            out["psd"] = [s.as_dict() for s in spectra]
         typer.echo(json.dumps(json_safe(out)))
         return
     typer.echo(_fit_text(rep, output))
+    for s in spectra if psd else ():
+        typer.echo(s.text())
 
 
 def _fit_text(rep, output: Path) -> str:

@@ -51,6 +51,9 @@ def metrics(
     report: Annotated[Path | None, typer.Option("--report", help="Also write an HTML "
                                                 "report.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    psd: Annotated[bool, typer.Option("--psd", help="Also list each log's spectral peaks "
+                                      "over its metric window (spinid.validate.spectra; "
+                                      "--json: key psd).")] = False,
 ) -> None:
     """Position RMSE, INDI correction, thrust utilisation and hover spin rate (Table II)."""
     from spinid.atomic import atomic_write_bytes
@@ -78,13 +81,19 @@ def metrics(
                           f"{spin_window:g})")
     af = load_airframe(airframe)
     ref = read_reference(reference) if reference is not None else None
-    results = []
+    results, kept, spectra = [], {}, []
     for log in logs:
         table = read_log(log, profile=profile, topic_map=topics)
         if ref is not None:
             table = with_reference(table, ref, str(log))
         results.append(log_metrics(table, af, str(log), metric_start_s=metric_start,
                                    spin_window_s=spin_window))
+        if psd or report is not None:
+            from spinid.validate.spectra import flight_spectra
+
+            spectra.append(flight_spectra(table, str(log), window_s=results[-1].metric_window_s))
+        if report is not None:
+            kept[str(log)] = table          # the report's flight views
     label = prototype or (airframe if airframe in PROTOTYPES else af.name)
     row = prototype_row(results, af, label, task)
     new = measured_table([row])
@@ -98,10 +107,13 @@ def metrics(
     if report is not None:
         from spinid.report.metrics import metrics_report
 
-        metrics_report(results, new, logs, af.source).write(report)
+        metrics_report(results, new, logs, af.source, tables=kept,
+                       spectra=spectra).write(report)
     if as_json:
         typer.echo(json.dumps(json_safe({"row": row, "logs": [r.as_dict() for r in results],
-                                         "output": None if output is None else str(output)})))
+                                         "output": None if output is None else str(output),
+                                         **({"psd": [s.as_dict() for s in spectra]}
+                                            if psd else {})})))
         return
     typer.echo(new.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
     for r in results:
@@ -109,5 +121,7 @@ def metrics(
         speed = "" if r.speed_mps is None else f" at {r.speed_mps:g} m/s"
         typer.echo(f"  {r.source}: {r.kind}{speed}: {vals}"
                    + "".join(f" ({n})" for n in r.notes))
+    for s in spectra if psd else ():
+        typer.echo(s.text())
     if output is not None or report is not None:
         typer.echo("wrote " + " and ".join(str(p) for p in (output, report) if p is not None))

@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from spinid.logs import schema as S
 from spinid.model.airframe import load_airframe
 from spinid.model.allocation import summarize
-from spinid.logs import schema as S
 from spinid.model.rotations import quat_from_axis_angle
 from spinid.report import Report, interactive, plots
 from spinid.validate.spectra import flight_spectra

@@ -22,7 +22,7 @@ from spinid.report.spectra import spectra_section
 from spinid.report.style import MEASURED_COLOR, PALETTE
 from spinid.validate import held_out
 from spinid.validate.heldout import TIER_LABELS
-from spinid.validate.spectra import FlightSpectra, flight_spectra
+from spinid.validate.spectra import FlightSpectra, fit_log_spectra
 
 
 def _plot_series(t: np.ndarray, *series: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -88,19 +88,6 @@ def _residual_panels(t: np.ndarray, residuals: dict[str, np.ndarray], ylabel: st
         interactive.Line(f"{a} (RMS {plots.rms(r[:, j]):.3g})", t, r[:, j],
                          color=PALETTE[j]) for j, a in enumerate("xyz")],
         hlines=[(0.0, "zero")]) for name, r in residuals.items()]
-
-
-def fit_spectra(rep, tables) -> list[FlightSpectra]:
-    """Spectra of every fitted log: the spin log over its steady-hover window, the others
-    whole (what ``spinid fit logs --psd`` prints and the report draws)."""
-    out = []
-    for name, tab in zip(rep.logs, tables, strict=True):
-        window = rep.spin.window if rep.spin is not None and name == rep.spin_log else None
-        try:
-            out.append(flight_spectra(tab, str(name), window_s=window))
-        except LogError:
-            continue            # too short for a spectrum: the report says nothing
-    return out
 
 
 def fit_report(rep, tables, paths: list[Path], path: Path,
@@ -171,21 +158,17 @@ def fit_report(rep, tables, paths: list[Path], path: Path,
         tab = tables[k]
         doc.section("Spin rate", f"Steady-hover window of {rep.spin_log}.")
         _spin_figure(doc, tab[S.TIME].to_numpy(), tab[S.ANGULAR_RATE[2]].to_numpy(), rep.spin)
-    spectra_section(doc, fit_spectra(rep, tables) if spectra is None else spectra,
+    spectra_section(doc, fit_log_spectra(rep, tables) if spectra is None else spectra,
                     figures_for=[str(rep.spin_log)] if rep.spin is not None else None)
     doc.write(path)
 
 
 def _spin_figure(doc: Report, t: np.ndarray, omega_z: np.ndarray, spin) -> None:
     """Omega_z(t) with the steady window and its mean, interactive over the static figure."""
-    mean = spin.omega_z_mean_radps
-    panel = interactive.Panel(
-        f"Omega_z = {mean:.3f} ± {spin.omega_z_std_radps:.2g} rad/s, T_s = {spin.T_s_s:.3f} s",
-        "Omega_z [rad/s]", [interactive.Line("Omega_z", t, omega_z)],
-        bands=[(*spin.window, "steady window")], hlines=[(mean, "window mean")])
-    layout, note = interactive.time_panels([panel], height=280)
+    layout, note = interactive.time_panels([interactive.spin_panel(
+        t, omega_z, spin.window, spin.omega_z_mean_radps, spin.omega_z_std_radps)], height=280)
     doc.interactive(layout, caption="Omega_z(t) and the averaging window. " + note,
-                    fallback=plots.spin_window(t, omega_z, spin.window, mean,
+                    fallback=plots.spin_window(t, omega_z, spin.window, spin.omega_z_mean_radps,
                                                spin.omega_z_std_radps))
 
 

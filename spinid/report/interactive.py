@@ -206,9 +206,8 @@ def spectra_grid(spectra, signals: Sequence[str] | None = None, height: int = 23
         keep = spec.f_hz > 0
         data = {"f": spec.f_hz[keep].astype(np.float32)}
         rends = []
-        for j, axis in enumerate(spec.axes):
-            col = f"a{j}"
-            data[col] = np.maximum(spec.psd[keep, j], np.finfo(np.float32).tiny).astype(
+        for j in range(len(spec.axes)):
+            data[f"a{j}"] = np.maximum(spec.psd[keep, j], np.finfo(np.float32).tiny).astype(
                 np.float32)
         src = ColumnDataSource(data)
         for j, axis in enumerate(spec.axes):
@@ -301,3 +300,13 @@ def top_view(ref_xy: np.ndarray | None, paths: Mapping[str, np.ndarray], *, titl
     _hover(p, rends, "x", "{0.000}", mode="mouse")
     _legend(p)
     return p
+
+
+def spin_panel(t, omega_z, window: tuple[float, float], mean: float, std: float) -> Panel:
+    """The spin-rate panel: ``Omega_z(t)`` [rad/s] with the steady window shaded and its mean
+    ``Omega_z_bar`` (paper Sec. VI-B; ``T_s = 2 pi / |Omega_z_bar|`` in the title)."""
+    period = 2 * np.pi / abs(mean) if mean else float("inf")
+    return Panel(f"Omega_z = {mean:.3f} ± {std:.2g} rad/s, T_s = {period:.3f} s",
+                 "Omega_z [rad/s]", [Line("Omega_z", np.asarray(t), np.asarray(omega_z))],
+                 bands=[(float(window[0]), float(window[1]), "steady window")],
+                 hlines=[(mean, "window mean")])

@@ -2,18 +2,23 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import pandas as pd
 
 from spinid.report import Report
+from spinid.report.spectra import spectra_section
 from spinid.validate.flight_metrics import LogMetrics
+from spinid.validate.spectra import FlightSpectra
 
 
 def metrics_report(results: Sequence[LogMetrics], table: pd.DataFrame, logs: Sequence[Path],
-                   airframe_source: str, command: list[str] | None = None) -> Report:
-    """Summary, the measured-table row(s) and every log's quantities with its window."""
+                   airframe_source: str, command: list[str] | None = None,
+                   tables: Mapping[str, pd.DataFrame] | None = None,
+                   spectra: Sequence[FlightSpectra] = ()) -> Report:
+    """Summary, the measured-table row(s), every log's quantities with its window, each
+    log's interactive flight view (``tables``: log -> canonical table) and the spectra."""
     rep = Report("spinid metrics: Table II quantities from flight logs", command=command)
     row = table.iloc[0]
     items = {"prototype": str(row["prototype"]), "alpha": f"{row['alpha']:g}",
@@ -42,4 +47,30 @@ def metrics_report(results: Sequence[LogMetrics], table: pd.DataFrame, logs: Seq
     notes = [f"{r.source}: {n}" for r in results for n in r.notes]
     if notes:
         rep.text("Notes: " + "; ".join(notes) + ".")
+    if tables:
+        _flight_views(rep, results, tables)
+    spectra_section(rep, spectra)
     return rep
+
+
+def _flight_views(rep: Report, results: Sequence[LogMetrics],
+                  tables: Mapping[str, pd.DataFrame]) -> None:
+    """One linked-time flight view per log, its metric window shaded."""
+    from spinid.report.flightplot import FLIGHT_VIEW, flight_panels, present
+    from spinid.report.interactive import time_panels
+
+    rep.section("Flight views", "Each log's position, tracking error, velocity, gyro, "
+                "accelerometer, rotor speeds, thrust commands and INDI correction on one "
+                "linked time axis; shaded: the metric window (tracking) or the steady-hover "
+                "window (hover).")
+    for r in results:
+        tab = tables.get(r.source)
+        if tab is None:
+            continue
+        panels = flight_panels({r.source: tab}, present(FLIGHT_VIEW, set(tab.columns)))
+        if r.metric_window_s is not None:
+            for p in panels:
+                p.bands.append((*r.metric_window_s, "metric window" if r.kind == "tracking"
+                                else "steady-hover window"))
+        layout, note = time_panels(panels, height=170)
+        rep.interactive(layout, caption=f"{r.source} ({r.kind}). {note}")

@@ -19,7 +19,6 @@ from matplotlib.patches import Patch
 
 from spinid.report.style import MEASURED_COLOR, PALETTE
 
-
 STYLE = {
     "font.size": 10,
     "font.family": "DejaVu Sans",

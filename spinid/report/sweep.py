@@ -14,7 +14,7 @@ from spinid.design.spin_model import held_out_check
 from spinid.design.sweep import SweepResult
 from spinid.design.table import criterion_label
 from spinid.model.yaw_damping import CALIBRATION_TABLE
-from spinid.report import Report, plots
+from spinid.report import Report, interactive, plots
 
 
 def _label(task: str, alpha: float) -> str:
@@ -108,9 +108,22 @@ def sweep_report(result: SweepResult, command: list[str] | None = None) -> Repor
 
     rep.section("Selection", sel.reason + " " + result.sensitivity())
     labels = [f"α={a:g}" for a in lem["alpha"]]
-    rep.figure(plots.tradeoff(lem["T_s_s"], lem[f"e_rmse_{top}_m"], labels,
-                              selected=f"α={sel.alpha:g}"),
-               caption=f"Self-rotation period vs lemniscate e_RMSE at {top} m/s.")
+    rep.interactive(interactive.scatter_labelled(
+        lem["T_s_s"], lem[f"e_rmse_{top}_m"], labels, xlabel="T_s [s]",
+        ylabel=f"e_RMSE at {top} m/s [m]", title="trade-off (shorter T_s: faster FoV refresh)",
+        extra={"alpha": lem["alpha"], "Omega_z [rad/s]": lem["omega_z_mean_radps"],
+               f"U95 at {top} m/s": lem[f"u95_{top}"],
+               f"Delta f_RMS at {top} m/s [N]": lem[f"df_rms_{top}_n"]},
+        selected=f"α={sel.alpha:g}"),
+        caption=f"Self-rotation period vs lemniscate e_RMSE at {top} m/s; hover a point for "
+                "its alpha's values.",
+        fallback=plots.tradeoff(lem["T_s_s"], lem[f"e_rmse_{top}_m"], labels,
+                                selected=f"α={sel.alpha:g}"))
+    rep.interactive(interactive.lines_over(
+        lem["alpha"], {f"{speed_label(v)} m/s": lem[f"e_rmse_{speed_label(v)}_m"]
+                       for v in plan.speeds_mps}, xlabel="alpha", ylabel="e_RMSE [m]",
+        title="lemniscate e_RMSE per reference speed"),
+        caption="Tracking error against alpha, one line per speed; hover reads the values.")
 
     shown = _plotted_alphas(plan.alphas, sel.alpha)
     note = "" if len(shown) == len(plan.alphas) else f" ({len(shown)} of {len(plan.alphas)} alphas)"
@@ -124,8 +137,10 @@ def sweep_report(result: SweepResult, command: list[str] | None = None) -> Repor
     flown = {f"α={a:g}": tr[0]["pos_m"] for a in shown
              if (tr := _traces(result, LEMNISCATE, a, vmax))}
     ref_tr = _traces(result, LEMNISCATE, sel.alpha, vmax)[0]
-    rep.figure(plots.trajectories(ref_tr["ref_pos_m"], flown, t=ref_tr["t_s"]),
-               caption=f"Lemniscate at {vmax:g} m/s: reference vs flown{note} (seed 0).")
+    rep.interactive(interactive.top_view(np.asarray(ref_tr["ref_pos_m"]), flown,
+                                         title=f"lemniscate at {vmax:g} m/s, top view"),
+                    caption=f"Lemniscate at {vmax:g} m/s: reference vs flown{note} (seed 0).",
+                    fallback=plots.trajectories(ref_tr["ref_pos_m"], flown, t=ref_tr["t_s"]))
     gate_tr = _traces(result, GATES, sel.alpha, vmax)
     if gate_tr:
         rep.figure(plots.trajectories(gate_tr[0]["ref_pos_m"],
@@ -140,10 +155,11 @@ def sweep_report(result: SweepResult, command: list[str] | None = None) -> Repor
                 + result.sim_spin_model.describe() + ".")
     hover = next(o for k, o in result.outcomes.items()
                  if k.task == HOVER and k.alpha == sel.alpha)
-    rep.figure(plots.spin_window(hover.trace["t_s"], hover.trace["omega_z_radps"],
-                                 hover.spin["window"], mean=hover.spin["omega_z_mean_radps"],
-                                 std=hover.spin["omega_z_std_radps"]),
-               caption=f"Simulated hover at α={sel.alpha:g} with the estimator's window.")
+    spin_args = (hover.trace["t_s"], hover.trace["omega_z_radps"], hover.spin["window"],
+                 hover.spin["omega_z_mean_radps"], hover.spin["omega_z_std_radps"])
+    layout, _ = interactive.time_panels([interactive.spin_panel(*spin_args)], height=280)
+    rep.interactive(layout, fallback=plots.spin_window(*spin_args),
+                    caption=f"Simulated hover at α={sel.alpha:g} with the estimator's window.")
     rep.table(held_out_check(result.truth_spin_model), caption="Simulator truth law at every "
               "measured prototype (rows not used for its calibration are held out).",
               float_fmt="{:.3f}")

@@ -393,3 +393,18 @@ def flight_spectra(table: pd.DataFrame, source: str, *,
                      f"Welch segment ({nperseg / fs:.3g} s) left out")
     return FlightSpectra(source, (float(t[rows[0]]), float(t[rows[-1]])), fs, df, n_seg,
                          threshold, tuple(spectra), tuple(markers), tuple(peaks), tuple(notes))
+
+
+def fit_log_spectra(report, tables: Sequence[pd.DataFrame]) -> list[FlightSpectra]:
+    """Spectra of every log of a ``spinid fit logs`` result
+    (:class:`spinid.identify.pipeline.FitReport`): the spin log over its steady-hover window,
+    the others whole; a log too short for a spectrum is left out."""
+    out = []
+    for name, tab in zip(report.logs, tables, strict=True):
+        window = (report.spin.window if report.spin is not None and name == report.spin_log
+                  else None)
+        try:
+            out.append(flight_spectra(tab, str(name), window_s=window))
+        except LogError:
+            continue
+    return out
