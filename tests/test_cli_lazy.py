@@ -9,7 +9,8 @@ import sys
 
 from spinid.cli import COMMANDS, module_commands
 
-HEAVY = ("numpy", "pandas", "scipy", "casadi", "matplotlib", "rosbags", "mcap", "pyarrow")
+HEAVY = ("numpy", "pandas", "scipy", "casadi", "matplotlib", "rosbags", "mcap", "pyarrow",
+         "bokeh")
 
 
 def _modules_after(argv: list[str]) -> set[str]:

@@ -140,11 +140,14 @@ def test_report_files(flights, capsys, tmp_path):
                      "--report", html)
     assert rc == 0, err
     text = html.read_text()
-    assert "Fit residuals" in text and "Spin rate" in text and text.count("<img") >= 5
+    assert "Fit residuals" in text and "Spin rate" in text and "Spectra" in text
+    # residuals, a_B, omega_dot, spin rate: interactive over their print fallbacks; the PSDs
+    assert text.count('data-interactive="bokeh"') == 5 and text.count('class="print-fallback"') == 4
     rc, _, err = run(capsys, "validate", "held-out", c, "--airframe", af, "--params", params,
                      "--report", vhtml)
     assert rc == 0, err
-    assert "held-out" in vhtml.read_text() and vhtml.read_text().count("<img") >= 2
+    vtext = vhtml.read_text()
+    assert "held-out" in vtext and vtext.count('class="print-fallback"') == 2
 
 
 @pytest.mark.parametrize(("kw", "msg"), [

@@ -1,9 +1,14 @@
-"""Render the demo report in headless Chromium and check every figure loads (issue 7, item 4).
+"""Render reports in headless Chromium: every figure loads (issue 7, item 4) and every
+interactive figure renders offline and zooms (issue 23, item 4).
 
 Needs Debian's ``chromium`` (``/usr/bin/chromium`` or on PATH); skipped with the reason
 when it is absent. The report's inline script writes, after the page's load event, how
 many ``<img>`` elements decoded to a non-empty image into ``data-images-loaded`` /
-``data-images-total`` on ``<body>``; ``--dump-dom`` returns that DOM.
+``data-images-total`` on ``<body>``; ``--dump-dom`` returns that DOM. The interactive checks
+go through :func:`spinid.report.browser.probe` (an instrumented copy of each report; every
+host name resolves nowhere): each real report of ``fit logs``, ``validate held-out``,
+``metrics``, ``plot`` and ``sweep-alpha`` (slow) on bundled data, and negative controls that
+make each check fail.
 """
 
 from __future__ import annotations
@@ -18,8 +23,13 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
+from spinid.cli import main
 from spinid.report import demo
+from spinid.report.browser import probe
 from spinid.report.check import parse
+
+ROOT = Path(__file__).resolve().parents[1]
+FIT, HELD_OUT = ROOT / "datasets" / "fit" / "II", ROOT / "datasets" / "heldout" / "II"
 
 
 def _chromium() -> str:
@@ -95,3 +105,75 @@ def test_screenshot_shows_styled_page(demo_html, tmp_path):
     content = img[300:]
     white = np.all(content > 0.97, axis=-1).mean()
     assert 0.4 < white < 0.97, white
+
+
+def _check_interactive(found: dict, figures: int) -> None:
+    assert found["figures"] == figures, found
+    assert found["plots"] >= figures and found["rendered"] == found["plots"], found
+    assert found["requests"] == [] and found["net_errors"] == [], found
+    assert found["console_errors"] == [], found
+    assert found["images_loaded"] == found["images_total"], found
+    before, after = found["zoom"]["before"], found["zoom"]["after"]
+    assert after[1] - after[0] < 0.5 * (before[1] - before[0]), found["zoom"]   # zoomed in
+
+
+@pytest.fixture(scope="module")
+def cli_reports(tmp_path_factory) -> dict[str, Path]:
+    """The real reports of the commands on bundled data (small inputs)."""
+    d = tmp_path_factory.mktemp("reports")
+    logs = [str(FIT / "hover.mcap"), str(FIT / "lemniscate_3mps.mcap")]
+    runs = {"fit": ["fit", "logs", *logs, "--airframe", "II", "-o", str(d / "p.toml")],
+            "validate": ["validate", "held-out", str(HELD_OUT / "lemniscate_2.5mps.mcap"),
+                         "--airframe", "II", "--params", str(d / "p.toml")],
+            "metrics": ["metrics", *logs, "--airframe", "II"],
+            "plot": ["plot", *logs, "-s", "gyro", "-s", "rotors", "-s", "position_error"]}
+    out = {}
+    for name, argv in runs.items():
+        out[name] = d / f"{name}.html"
+        flag = ["-o"] if name == "plot" else ["--report"]
+        assert main([*argv, *flag, str(out[name])]) == 0, name
+    return out
+
+
+#: interactive figures of each report: fit (residuals, a_B, omega_dot, spin, PSDs),
+#: validate (a_B, omega_dot), metrics (2 flight views, 2 PSD grids), plot (one layout)
+FIGURES = {"fit": 5, "validate": 2, "metrics": 4, "plot": 1}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(FIGURES))
+def test_report_figures_render_offline_and_zoom(cli_reports, name):
+    chromium = _chromium()
+    _check_interactive(probe(cli_reports[name], chromium), FIGURES[name])
+
+
+def test_demo_interactive_figures_render(demo_html):
+    _check_interactive(probe(demo_html, _chromium()), 4)
+
+
+def test_probe_detects_network_console_errors_and_blank_figures(demo_html, tmp_path):
+    """Negative control: an external image, a console error and a figure whose rendering
+    script is removed are each caught."""
+    chromium = _chromium()
+    html = demo_html.read_text(encoding="utf-8")
+    start = html.index("<script>\n(function() {\n  const fn = function()")
+    end = html.index("</script>", start) + len("</script>")
+    broken = (html[:start] + '<img src="http://example.invalid/x.png" alt="x">'
+              '<script>console.error("boom")</script>' + html[end:])
+    page = tmp_path / "broken.html"
+    page.write_text(broken, encoding="utf-8")
+    found = probe(page, chromium)
+    assert found["rendered"] == 0 and found["figures"] == 4
+    assert any("example.invalid" in r for r in found["requests"]), found
+    assert any("boom" in e for e in found["console_errors"]), found
+
+
+@pytest.mark.slow
+def test_sweep_report_figures_render(tmp_path):
+    chromium = _chromium()
+    rep = tmp_path / "sweep.html"
+    assert main(["sweep-alpha", "--alpha", "0.5,0.75", "--speeds", "4,5", "--duration", "8",
+                 "--hover-duration", "13", "--jobs", "2", "--no-gates",
+                 "-o", str(tmp_path / "s.csv"), "--report", str(rep)]) == 0
+    # trade-off, e_RMSE per speed, top view, spin rate
+    _check_interactive(probe(rep, chromium), 4)

@@ -140,6 +140,32 @@ def probe(report: str | os.PathLike, binary: str | None = None,
             "net_errors": sorted(set(re.findall(r"net::ERR_[A-Z_]+", proc.stderr)))}
 
 
+LOAD_HOOK = ("<script>window.addEventListener('load',function(){document.body.setAttribute("
+             "'data-probe-load-ms',String(performance.now()));});</script>")
+
+
+def load_time(report: str | os.PathLike, binary: str | None = None) -> tuple[float, float]:
+    """``(load event [ms after navigation start], wall time of the Chromium process [s])``
+    of ``report`` in real time (no virtual time; only a load-event hook injected)."""
+    import time
+
+    binary = binary or chromium()
+    if binary is None:
+        raise RuntimeError("headless Chromium not installed (Debian package 'chromium')")
+    html = Path(report).read_text(encoding="utf-8")
+    end = html.rfind("</body>")
+    with tempfile.TemporaryDirectory(prefix="spinid-load-") as tmp:
+        page = Path(tmp) / "page.html"
+        page.write_text(html[:end] + LOAD_HOOK + html[end:], encoding="utf-8")
+        start = time.perf_counter()
+        proc = run_chromium(binary, Path(tmp) / "profile", "--dump-dom", page.as_uri())
+        wall = time.perf_counter() - start
+    found = re.search(r'data-probe-load-ms="([0-9.]+)"', proc.stdout)
+    if proc.returncode != 0 or found is None:
+        raise RuntimeError(f"no load event recorded (chromium exit {proc.returncode})")
+    return float(found.group(1)), wall
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m spinid.report.browser REPORT.html``: print the probe's JSON."""
     args = sys.argv[1:] if argv is None else argv

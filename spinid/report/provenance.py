@@ -18,7 +18,7 @@ from spinid.errors import SpinidError
 
 #: Packages whose versions decide the numbers in a report.
 KEY_PACKAGES = ("numpy", "scipy", "pandas", "casadi", "daqp", "rosbags", "mcap", "cvxpy",
-                "matplotlib")
+                "matplotlib", "bokeh")
 
 
 def utc_now() -> _dt.datetime:
