@@ -133,9 +133,9 @@ def fit_logs_cmd(
         "determined.")] = False,
     report: ReportOpt = None,
     as_json: JsonOpt = False,
-    psd: Annotated[bool, typer.Option("--psd", help="Also list each log's spectral peaks "
-                                      "(spin log: over its steady window; spinid.validate."
-                                      "spectra; --json: key psd).")] = False,
+    psd: Annotated[bool, typer.Option("--psd", help="Also list the spectral peaks of every "
+                                      "flight (the hover over its steady window; spinid."
+                                      "validate.spectra; --json: key psd).")] = False,
 ) -> None:
     """Fit D/m (eq. 9), c, A_v, B_omega (eqs. 8, 10) and the steady spin rate.
 

@@ -51,9 +51,9 @@ def metrics(
     report: Annotated[Path | None, typer.Option("--report", help="Also write an HTML "
                                                 "report.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
-    psd: Annotated[bool, typer.Option("--psd", help="Also list each log's spectral peaks "
-                                      "over its metric window (spinid.validate.spectra; "
-                                      "--json: key psd).")] = False,
+    psd: Annotated[bool, typer.Option("--psd", help="Also list the spectral peaks of every "
+                                      "flight over its metric window (spinid.validate."
+                                      "spectra; --json: key psd).")] = False,
 ) -> None:
     """Position RMSE, INDI correction, thrust utilisation and hover spin rate (Table II)."""
     from spinid.atomic import atomic_write_bytes
