@@ -35,7 +35,7 @@ def plot(
         "directory, path printed].")] = None,
     buckets: Annotated[int, typer.Option(
         "--buckets", help="Min/max buckets per line for display; 0 draws every sample "
-        f"(large files for long logs; at most {MAX_BUCKETS:,}).")] = 1200,
+        f"(big pages for long flights; at most {MAX_BUCKETS:,}).")] = 1200,
     profile: Annotated[str | None, typer.Option(
         "--profile", help="Topic profile name or .toml (default: detect).")] = None,
     topics: Annotated[Path | None, typer.Option(
