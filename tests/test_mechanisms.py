@@ -410,3 +410,40 @@ def test_stability_losses_name_the_value_on_the_unstable_side():
     X = np.array([[0.01, 1.0], [0.05, 1.0], [0.05, 2.0]])
     steps = stability_steps(d, X, np.array([True, False, False]))
     assert steps == {"estimator_latency_s": [(0.05, True)], "drag_ratio": []}
+
+
+def test_motor_spin_down_lag_rectifies_a_once_per_revolution_command_linearly_in_spin():
+    """Eq. (11) with a 3x slower spin-down: a command modulated at the spin rate leaves the
+    delivered thrust above the command on average by ~ (tau_down - tau_up) A Omega / pi,
+    almost twice as much at twice the spin (exactly while Omega tau_down << 1: 0.3 and 0.6
+    here); symmetric motors leave no offset."""
+    from spinid.model.allocation import hover_thrusts
+    from spinid.model.state import F, hover_state
+    from spinid.sim.plant import rhs_function, truth_parameters
+
+    af = spec().airframe
+    n, f0 = af.n_rotors, hover_thrusts(af)
+    fn = rhs_function(n)
+    law = spec().resolved_yaw_law()
+
+    def offset(ratio, omega, amplitude=0.5, dt=1e-3):
+        p = truth_parameters(af, law, None, ratio).vector()
+        x = hover_state(np.zeros(3), f0, 0.0)
+        t_end = 4 * 2 * np.pi / omega
+        diffs = []
+        for t in np.arange(0.0, t_end, dt):
+            u = f0 + amplitude * np.sin(omega * t)
+            fd = np.asarray(fn(x, u, np.zeros(3), np.zeros(3), np.zeros(3), np.ones(n),
+                               p)[0]).ravel()[F(n)]
+            x[F(n)] += dt * fd
+            if t > 2 * 2 * np.pi / omega:
+                diffs.append(x[F(n)][0] - u[0])
+        return float(np.mean(diffs))
+
+    tau = af.motor_time_constant_s
+    slow, fast = offset(3.0, 5.0), offset(3.0, 10.0)
+    assert slow == pytest.approx(2 * tau * 0.5 * 5.0 / np.pi, rel=0.1)
+    assert 1.75 < fast / slow < 2.0
+    assert abs(offset(1.0, 10.0)) < 0.02 * fast
+    s = apply_uncertainty(spec(), UncertaintyProfile(motor_spin_down_ratio=2.0))
+    assert s.motor_spin_down_ratio == 2.0 and s.airframe is s.airframe

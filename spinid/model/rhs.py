@@ -20,7 +20,8 @@ here, in terms of a backend ``xp``: :func:`body_wrench` (eq. 1), :func:`specific
   full 3x3 ``J`` so products of inertia are in), ``tau_aero = c + A_v v_B + B_omega omega``
   (eq. 8) plus the moments of the extra terms; ``tau_ip = -omega x h_r - h_r_dot`` with
   ``h_r = I_r sum_i d_i varpi_i e3`` and ``varpi_i`` of :func:`rotor_speed_from_thrust`;
-* ``f_dot = (u - f) / tau_m`` (eq. 11); a rotor efficiency ``eta_i`` scales the thrust and
+* ``f_dot = (u - f) / tau_m`` (eq. 11; with ``tau_m_down_s`` a falling command relaxes with
+  the spin-down constant instead); a rotor efficiency ``eta_i`` scales the thrust and
   drag torque a rotor delivers (``M (eta f)``), not its speed.
 
 Adding a physical term means editing :func:`rigid_body_rates` or passing an
@@ -103,6 +104,9 @@ class ModelTerms:
     B_omega: object
     gravity: object
     extra: tuple[AeroTerm, ...] = field(default=())
+    #: spin-down time constant of eq. (11) where it differs from ``tau_m_s`` (the spin-up
+    #: one): a falling command (``u < f``) relaxes with it (``None``: symmetric)
+    tau_m_down_s: object = None
 
     def with_extra(self, *terms: AeroTerm) -> ModelTerms:
         """A copy with ``terms`` appended to :attr:`extra`."""
@@ -253,7 +257,9 @@ def rhs(x, u, terms: ModelTerms, n_rotors: int, env: Environment = NO_ENVIRONMEN
     """``x_dot`` of the full state (eqs. 5-8, 11) for thrust commands ``u`` and the body
     specific force: ``(x_dot (13 + N,), specific_force_b (3,))``."""
     f = x[S.F(n_rotors)]
-    f_dot = motor_lag(f, u, terms.tau_m_s)
+    tau = (terms.tau_m_s if terms.tau_m_down_s is None
+           else ca.if_else(u < f, terms.tau_m_down_s, terms.tau_m_s))
+    f_dot = motor_lag(f, u, tau)
     rigid, sf_b = rigid_body_rates(x, f, *rotor_speeds(f, f_dot, terms), terms, env)
     return ca.vertcat(rigid, f_dot), sf_b
 

@@ -50,6 +50,8 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from spinid.errors import SpinidError
+from spinid.model import state as S
+from spinid.model.rotations import quat_multiply
 
 if TYPE_CHECKING:
     from spinid.sim.runner import ScenarioSpec
@@ -188,8 +190,7 @@ def lookup(name: str, where: str) -> Mechanism:
 
 
 # --------------------------------------------------------------------------- the mechanisms
-# Imports of the simulator happen inside ``apply`` so this module stays importable by the
-# runner's layer (the runner never imports it: it calls the hooks it is handed).
+# The runner never imports this module: it calls the hooks it is handed.
 
 
 @register
@@ -467,21 +468,14 @@ class SpinRateScaleError(_EstimatorHook):
     display_scale, display_unit = 100.0, "%"
 
     def odometry_hook(self, value, spec, n_k, dt_s, rng):
-        from spinid.model import state as S
-
-        z = S.W.start + 2
-
         def hook(k, x_c, truth):
-            x_c[z] += value * truth[z]
+            x_c[S.YAW_RATE] += value * truth[S.YAW_RATE]
         return hook
 
 
 def _body_rotation_hook(angle, axis: int):
     """A hook rotating the estimated attitude by ``angle(truth)`` [rad] about body ``axis``
     (``q <- q (x) rot(axis, angle)``)."""
-    from spinid.model import state as S
-    from spinid.model.rotations import quat_multiply
-
     def hook(k, x_c, truth):
         half = 0.5 * angle(truth)
         dq = np.zeros(4)
@@ -505,10 +499,7 @@ class LidarImuTimeOffset(_EstimatorHook):
     display_scale, display_unit = 1e3, "ms"
 
     def odometry_hook(self, value, spec, n_k, dt_s, rng):
-        from spinid.model import state as S
-
-        z = S.W.start + 2
-        return _body_rotation_hook(lambda truth: value * truth[z], axis=2)
+        return _body_rotation_hook(lambda truth: value * truth[S.YAW_RATE], axis=2)
 
 
 @register
@@ -544,15 +535,12 @@ class _SpinScaledPositionNoise(_EstimatorHook):
         raise NotImplementedError
 
     def odometry_hook(self, value, spec, n_k, dt_s, rng):
-        from spinid.model import state as S
-
-        z = S.W.start + 2
         drive = rng.normal(size=(n_k, 3))
         e = rng.normal(size=3)
 
         def hook(k, x_c, truth):
             nonlocal e
-            omega = abs(float(truth[z]))
+            omega = abs(float(truth[S.YAW_RATE]))
             phi = math.exp(-dt_s / self.tau_s(omega))
             e = phi * e + math.sqrt(1.0 - phi * phi) * drive[k]
             x_c[S.P] += self.sigma_m(value, omega) * e
@@ -657,3 +645,23 @@ class TranslationalLift(_RotorTerm):
               "5.5e-4 N s^2/m^2 for 3.7 N at 1566 rad/s and a 6.4 cm blade (Leishman, "
               "Principles of Helicopter Aerodynamics, ch. 3)")
     omega_scaling = "Omega"
+
+
+@register
+class MotorSpinDownRatio(Mechanism):
+    """Motor spin-up != spin-down: the truth rotors' time constant of eq. (11) for a falling
+    command is ``value`` times the identified one (an ESC without active braking lets the
+    rotor coast down; the controller assumes a symmetric lag). A passively spinning
+    tricopter's INDI modulates every rotor once per revolution; the asymmetric lag
+    rectifies that modulation into a thrust deficit and a phase error that grow with the
+    modulation frequency ``Omega_z``."""
+
+    name, unit, label = "motor_spin_down_ratio", "", "motor spin-down / spin-up time"
+    default = 1.0
+    bounds, prior, step, quantum = (1.0, 3.0), (1.5, 0.5), 0.5, 0.1
+    source = ("ESC braking: 1 with active braking (complementary PWM, BLHeli_32 / AM32), "
+              "2-3 when the rotor coasts down (no braking, light props)")
+    omega_scaling = "Omega"
+
+    def apply(self, spec, value):
+        return dataclasses.replace(spec, motor_spin_down_ratio=value)

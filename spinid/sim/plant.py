@@ -40,7 +40,7 @@ _PARAM_LAYOUT = (
     ("rotor_inertia", lambda n: 1), ("tau_m", lambda n: 1), ("drag", lambda n: 9),
     ("c", lambda n: 3), ("A_v", lambda n: 9), ("B_omega", lambda n: 9), ("yaw_law", lambda n: 4),
     ("gravity", lambda n: 1), ("rotor_positions", lambda n: 3 * n),
-    ("rotor_aero", lambda n: len(ROTOR_AERO_TERMS) + n),
+    ("rotor_aero", lambda n: len(ROTOR_AERO_TERMS) + n), ("tau_m_down", lambda n: 1),
 )
 #: the rotor-level coefficients of the parameter vector (then ``dk_t_1 .. dk_t_N``)
 ROTOR_AERO_TERMS = ra.FORCE_TERMS + ra.MOMENT_TERMS
@@ -68,7 +68,8 @@ class PlantParameters:
     Matrices are [row-major] numpy arrays; ``yaw_law`` is ``(a, b, k, n)`` of
     :class:`~spinid.model.yaw_damping.YawDampingLaw` (all zero: no yaw damping);
     ``rotor_positions_m`` ``(N, 3)`` the hub positions; ``rotor_aero`` the coefficients of
-    :data:`ROTOR_AERO_TERMS` and ``dk_t_1 .. dk_t_N`` (``None``: all zero).
+    :data:`ROTOR_AERO_TERMS` and ``dk_t_1 .. dk_t_N`` (``None``: all zero);
+    ``tau_m_down_s`` the motor's spin-down time constant (``None``: ``tau_m_s``, symmetric).
     """
 
     mass_kg: float
@@ -86,6 +87,7 @@ class PlantParameters:
     rotor_positions_m: np.ndarray
     gravity: float = GRAVITY_MPS2
     rotor_aero: np.ndarray | None = None
+    tau_m_down_s: float | None = None
 
     @property
     def n_rotors(self) -> int:
@@ -106,6 +108,7 @@ class PlantParameters:
             np.asarray(self.rotor_positions_m, dtype=float).ravel("F"),
             np.zeros(len(ROTOR_AERO_TERMS) + self.n_rotors) if self.rotor_aero is None
             else self.rotor_aero,
+            [self.tau_m_s if self.tau_m_down_s is None else self.tau_m_down_s],
         ]
         vec = np.concatenate([np.asarray(p, dtype=float).ravel() for p in parts])
         assert vec.size == n_params(self.n_rotors)
@@ -150,13 +153,17 @@ def rotor_aero_vector(coefficients: Mapping[str, float], n_rotors: int) -> np.nd
 
 
 def truth_parameters(af: Airframe, yaw_law: YawDampingLaw,
-                     rotor_aero: Mapping[str, float] | None = None) -> PlantParameters:
+                     rotor_aero: Mapping[str, float] | None = None,
+                     spin_down_ratio: float = 1.0) -> PlantParameters:
     """Truth parameters: ``af`` with the yaw row of ``tau_aero`` (``c_z``, ``A_v[z, :]``,
     ``B_omega[z, :]``) replaced by the calibrated damping law ``D(omega_z)``, plus the
-    rotor-level terms ``rotor_aero`` (named coefficients, :func:`rotor_aero_vector`)."""
+    rotor-level terms ``rotor_aero`` (named coefficients, :func:`rotor_aero_vector`) and a
+    spin-down time constant ``spin_down_ratio`` times the spin-up one (eq. 11)."""
     p = model_parameters(af, yaw_law)
     if rotor_aero:
         p = replace(p, rotor_aero=rotor_aero_vector(rotor_aero, af.n_rotors))
+    if spin_down_ratio != 1.0:
+        p = replace(p, tau_m_down_s=spin_down_ratio * p.tau_m_s)
     p.c[2] = 0.0
     p.A_v[2, :] = 0.0
     p.B_omega[2, :] = 0.0
@@ -208,7 +215,7 @@ def model_terms(p: ca.SX, n: int) -> ModelTerms:
         allocation=P["allocation"], spin_directions=P["spin_dirs"], k_t=P["k_t"],
         rotor_inertia=P["rotor_inertia"], tau_m_s=P["tau_m"], drag_over_mass=P["drag"],
         c=P["c"], A_v=P["A_v"], B_omega=P["B_omega"], gravity=P["gravity"],
-        extra=(yaw_damping, rotor_aero))
+        extra=(yaw_damping, rotor_aero), tau_m_down_s=P["tau_m_down"])
 
 
 def rhs_expr(x: ca.SX, u: ca.SX, wind_w: ca.SX, force_w: ca.SX, moment_b: ca.SX, eff: ca.SX,

@@ -119,6 +119,8 @@ class ScenarioSpec:
         (:mod:`spinid.sim.mechanisms`): each one's :meth:`odometry_hook` is built once per run
         with its own named random stream and corrupts the controller's state at every NMPC
         tick (the loop's one estimator hook); the truth never sees them.
+    motor_spin_down_ratio : the truth motors' spin-down time constant over their spin-up one
+        (eq. 11; 1: symmetric, as the controller assumes).
     truth_rotor_aero : ``(name, coefficient)`` pairs of rotor-level terms the truth plant flies
         besides ``airframe.aero`` (:func:`spinid.sim.plant.rotor_aero_vector`: ``k_d, k_z,
         k_h, c_b, k_d_m, k_z_m, k_h_m, k_f, dk_t_i``), e.g. a model identified from real flights
@@ -147,6 +149,7 @@ class ScenarioSpec:
     command_delay_s: float = 0.0
     truth_rotor_aero: tuple[tuple[str, float], ...] = ()
     estimator_errors: tuple = ()
+    motor_spin_down_ratio: float = 1.0
 
     def resolved_yaw_law(self) -> YawDampingLaw:
         """The truth's yaw damping law."""
@@ -293,7 +296,8 @@ def simulate(spec: ScenarioSpec, controller: OuterLoop) -> SimResult:
     tout = np.zeros((n_ticks, max(s.stop for s in lo.values())))
 
     p_ctrl = control_parameters(nominal, spec.indi, rates.indi_hz, spec.use_indi)
-    p_truth = truth_parameters(truth_af, law, dict(spec.truth_rotor_aero))
+    p_truth = truth_parameters(truth_af, law, dict(spec.truth_rotor_aero),
+                               spec.motor_spin_down_ratio)
     delay_ticks = command_delay_ticks(spec.command_delay_s, rates.indi_hz)
     # a delay off the NMPC grid switches the command within a period: one tick per call
     per_tick = delay_ticks % K != 0
