@@ -64,3 +64,12 @@ def minmax(x: np.ndarray, y: np.ndarray, buckets: int = BUCKETS
     """
     keep = keep_indices(y, buckets)
     return np.asarray(x)[keep], np.asarray(y)[keep]
+
+
+def keep_rows(*arrays: np.ndarray, buckets: int = BUCKETS) -> np.ndarray:
+    """Sorted row indices that keep every column's :func:`keep_indices` (the union): rows of
+    several series on one time base, e.g. for a static figure of them all."""
+    cols = [c for a in arrays for c in np.asarray(a, dtype=float).reshape(len(a), -1).T]
+    if not cols:
+        return np.arange(0)
+    return np.unique(np.concatenate([keep_indices(c, buckets) for c in cols]))

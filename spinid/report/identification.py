@@ -18,6 +18,7 @@ import pandas as pd
 from spinid.errors import LogError
 from spinid.logs import schema as S
 from spinid.report import Report, interactive, plots
+from spinid.report.decimate import keep_rows
 from spinid.report.spectra import spectra_section
 from spinid.report.style import MEASURED_COLOR, PALETTE
 from spinid.validate import held_out
@@ -142,7 +143,7 @@ def fit_report(rep, tables, paths: list[Path], path: Path,
     layout, note = interactive.time_panels(
         [p for name, r, unit, _ in groups for p in _residual_panels(t, {name: r}, unit)])
     doc.interactive(layout, caption=" and ".join(c for *_, c in groups) + ". " + note,
-                    fallback=plots.residuals_over_time(
+                    fallback=plots.residuals_over_time(      # full data: its legends' RMS
                         t, {name: r for name, r, _, _ in groups}, ylabel="residual"))
     applied = rep.time_alignment.offset_s if rep.time_alignment.applied else "off"
     try:
@@ -167,9 +168,10 @@ def _spin_figure(doc: Report, t: np.ndarray, omega_z: np.ndarray, spin) -> None:
     """Omega_z(t) with the steady window and its mean, interactive over the static figure."""
     layout, note = interactive.time_panels([interactive.spin_panel(
         t, omega_z, spin.window, spin.omega_z_mean_radps, spin.omega_z_std_radps)], height=280)
+    k = keep_rows(omega_z)                  # the print figure: the same envelope, fewer points
     doc.interactive(layout, caption="Omega_z(t) and the averaging window. " + note,
-                    fallback=plots.spin_window(t, omega_z, spin.window, spin.omega_z_mean_radps,
-                                               spin.omega_z_std_radps))
+                    fallback=plots.spin_window(t[k], omega_z[k], spin.window,
+                                               spin.omega_z_mean_radps, spin.omega_z_std_radps))
 
 
 def _allocation_section(doc, rep) -> None:

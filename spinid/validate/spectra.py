@@ -281,16 +281,31 @@ def _markers(table: pd.DataFrame, rows: np.ndarray, fs: float) -> list[Marker]:
     return out
 
 
-def local_floor(psd: np.ndarray, k: int, df_hz: float) -> np.ndarray:
-    """Local floor of a PSD at bin ``k`` per column: the median over
-    ``+- FLOOR_HALF_WIDTH_HZ`` (at least ``FLOOR_MIN_BINS`` bins) with the bins
-    within ``PEAK_HALF_WIDTH_BINS`` of ``k`` left out (module docstring)."""
+def local_floor(psd: np.ndarray, k, df_hz: float) -> np.ndarray:
+    """Local floor of a PSD at bin(s) ``k``: the median over ``+- FLOOR_HALF_WIDTH_HZ`` (at
+    least ``FLOOR_MIN_BINS`` bins; fewer at the ends of the spectrum) with the bins within
+    ``PEAK_HALF_WIDTH_BINS`` of ``k`` left out (module docstring).
+
+    Parameters
+    ----------
+    psd : (m,) or (m, c) PSD
+    k : int or (p,) ints, bins
+    df_hz : bin width [Hz]
+
+    Returns
+    -------
+    (c,) floors at an int ``k``, (p, c) at an array
+    """
     psd = psd.reshape(psd.shape[0], -1)
     half = max(int(round(FLOOR_HALF_WIDTH_HZ / df_hz)), FLOOR_MIN_BINS)
-    lo, hi = max(k - half, 0), min(k + half + 1, psd.shape[0])
-    band = np.r_[psd[lo:max(k - PEAK_HALF_WIDTH_BINS, lo)],
-                 psd[min(k + PEAK_HALF_WIDTH_BINS + 1, hi):hi]]
-    return np.median(band, axis=0) if band.size else np.full(psd.shape[1], np.nan)
+    ks = np.atleast_1d(np.asarray(k, dtype=np.int64))
+    offsets = np.r_[-half:-PEAK_HALF_WIDTH_BINS, PEAK_HALF_WIDTH_BINS + 1:half + 1]
+    idx = ks[:, None] + offsets[None, :]
+    inside = (idx >= 0) & (idx < psd.shape[0])
+    band = np.where(inside[:, :, None], psd[np.clip(idx, 0, psd.shape[0] - 1)], np.nan)
+    floors = np.nanmedian(band, axis=1) if band.shape[1] else np.full((ks.size, psd.shape[1]),
+                                                                         np.nan)
+    return floors[0] if np.ndim(k) == 0 else floors
 
 
 def ratio_to_floor(spec: Spectrum, f_hz: float) -> np.ndarray:
@@ -325,18 +340,18 @@ def _peaks(spec: Spectrum, markers: Sequence[Marker], df: float, threshold: floa
     out = []
     for j, axis in enumerate(spec.axes):
         p = spec.psd[:, j]
-        found = []
-        for k in find_peaks(p)[0]:
-            if k < MIN_PEAK_BIN:
-                continue
-            floor = float(local_floor(p, k, df)[0])
-            ratio = p[k] / floor if floor > 0 else float("inf")
-            if ratio >= threshold:
-                found.append((float(p[k]), k, ratio))
-        for power, k, ratio in sorted(found, reverse=True)[:PEAKS_PER_AXIS]:
+        ks = find_peaks(p)[0]
+        ks = ks[ks >= MIN_PEAK_BIN]
+        floor = local_floor(p, ks, df)[:, 0] if ks.size else np.empty(0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(floor > 0, p[ks] / floor, np.inf)
+        hit = ratio >= threshold
+        found = list(zip(p[ks][hit].tolist(), ks[hit].tolist(), ratio[hit].tolist(),
+                         strict=True))
+        for power, k, r in sorted(found, reverse=True)[:PEAKS_PER_AXIS]:
             f = float(spec.f_hz[k])
             m = min(markers, key=lambda m: abs(m.f_hz - f), default=None)
-            out.append(Peak(spec.signal, spec.frame, axis, f, power, spec.unit, float(ratio),
+            out.append(Peak(spec.signal, spec.frame, axis, f, power, spec.unit, float(r),
                             m.label if m else "-", m.f_hz if m else float("nan")))
     return out
 
