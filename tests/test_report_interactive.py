@@ -13,7 +13,7 @@ from scipy.signal import argrelextrema
 from spinid.cli import main
 from spinid.report import Report, interactive, plots
 from spinid.report.check import parse
-from spinid.report.decimate import keep_indices, minmax
+from spinid.report.decimate import keep_indices, keep_rows, minmax
 
 DATA = Path(__file__).resolve().parents[1] / "datasets" / "fit" / "II"
 
@@ -49,6 +49,15 @@ def test_minmax_keeps_gaps_and_short_series():
     assert np.isnan(yd).sum() == 1 and xd[np.isnan(yd)][0] == 5000.0
     assert minmax(x[:150], y[:150], 100)[0].size == 150          # short: untouched
     assert minmax(x, y, 0)[0].size == y.size                      # 0: every sample
+    # a segment break: both neighbours kept, a NaN between them
+    z = np.sin(x / 300.0)
+    xd, yd = minmax(x, z, 100, breaks=np.array([7000]))
+    i = int(np.flatnonzero(np.isnan(yd))[0])
+    assert (xd[i - 1], xd[i + 1]) == (6999.0, 7000.0) and np.isnan(xd[i])
+    # rows of several series keep every series' extremes
+    two = np.column_stack([z, np.cos(x / 77.0)])
+    rows = keep_rows(two, buckets=100)
+    assert set(keep_indices(two[:, 0], 100)) | set(keep_indices(two[:, 1], 100)) == set(rows)
 
 
 def _report(tmp_path: Path) -> Path:

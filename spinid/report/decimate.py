@@ -50,9 +50,13 @@ def keep_indices(y: np.ndarray, buckets: int = BUCKETS) -> np.ndarray:
     return np.unique(np.concatenate(keep))
 
 
-def minmax(x: np.ndarray, y: np.ndarray, buckets: int = BUCKETS
-           ) -> tuple[np.ndarray, np.ndarray]:
+def minmax(x: np.ndarray, y: np.ndarray, buckets: int = BUCKETS,
+           breaks: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``(x, y)`` reduced to each bucket's minimum and maximum (module docstring).
+
+    ``breaks`` are indices where a new gap-free segment starts: the samples either side are
+    kept and a NaN row between them breaks the drawn line (cheaper than NaN rows inserted
+    into the full-rate arrays).
 
     Examples
     --------
@@ -63,7 +67,13 @@ def minmax(x: np.ndarray, y: np.ndarray, buckets: int = BUCKETS
     True
     """
     keep = keep_indices(y, buckets)
-    return np.asarray(x)[keep], np.asarray(y)[keep]
+    if breaks is None or not len(breaks):
+        return np.asarray(x)[keep], np.asarray(y)[keep]
+    breaks = np.asarray(breaks, dtype=np.int64)
+    keep = np.union1d(keep, np.r_[breaks, breaks - 1])
+    at = np.searchsorted(keep, breaks)
+    return (np.insert(np.asarray(x, dtype=float)[keep], at, np.nan),
+            np.insert(np.asarray(y, dtype=float)[keep], at, np.nan))
 
 
 def keep_rows(*arrays: np.ndarray, buckets: int = BUCKETS) -> np.ndarray:

@@ -158,27 +158,23 @@ def flight_panels(tables: Mapping[str, pd.DataFrame], names: Sequence[str]):
                 continue
             cols, values, unit = got
             t = tab[S.TIME].to_numpy(dtype=float)
-            t, values = gaps_as_nan(t, values, tab)
+            breaks = segment_starts(tab)
             for j, col in enumerate(cols):
                 axis = _short(col) if len(cols) > 1 else ""
                 text = ": ".join(x for x in (names_only[label] if many else "", axis) if x)
                 lines.append(Line(text or col, t, values[:, j],
                                   color=PALETTE[j % len(PALETTE)],
-                                  dash=DASHES[k % len(DASHES)]))
+                                  dash=DASHES[k % len(DASHES)], breaks=breaks))
         if lines:
             panels.append(Panel(name, f"{name} [{unit}]" if unit else name, lines))
     return panels
 
 
-def gaps_as_nan(t: np.ndarray, values: np.ndarray, table: pd.DataFrame
-                ) -> tuple[np.ndarray, np.ndarray]:
-    """``t`` and ``values`` with a NaN row between gap-free segments (lines break there)."""
+def segment_starts(table: pd.DataFrame) -> np.ndarray:
+    """Row indices where a new gap-free segment starts (lines break there)."""
     if S.SEGMENT not in table.columns:
-        return t, values
-    cut = np.flatnonzero(np.diff(table[S.SEGMENT].to_numpy()) != 0) + 1
-    if not cut.size:
-        return t, values
-    return np.insert(t, cut, np.nan), np.insert(values, cut, np.nan, axis=0)
+        return np.empty(0, dtype=np.int64)
+    return np.flatnonzero(np.diff(table[S.SEGMENT].to_numpy()) != 0) + 1
 
 
 def plot_report(tables: Mapping[str, pd.DataFrame], paths: Sequence, names: Sequence[str],

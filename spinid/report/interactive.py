@@ -43,6 +43,7 @@ class Line:
     dash: str = "solid"
     width: float = 1.2
     alpha: float = 0.9
+    breaks: np.ndarray | None = None   #: indices starting a new gap-free segment
 
 
 @dataclass
@@ -158,7 +159,7 @@ def time_panels(panels: Sequence[Panel], *, xlabel: str = "time [s]",
         rends = []
         for ln in pn.lines:
             x, y = np.asarray(ln.x, dtype=float), np.asarray(ln.y, dtype=float)
-            xd, yd = minmax(x, y, buckets)
+            xd, yd = minmax(x, y, buckets, ln.breaks)
             n_full += y.size
             n_drawn += yd.size
             longest = max(longest, y.size)
