@@ -87,6 +87,7 @@ def simulate(
     """
     from spinid.model.airframe import load_airframe
     from spinid.sim.disturbances import preset
+    from spinid.sim.flown import load_flown_model
     from spinid.sim.logwriter import write_log
     from spinid.sim.metrics import spin_model_disagreement
     from spinid.sim.models import has_aero, truth_airframe
@@ -95,16 +96,13 @@ def simulate(
 
     profile = resolve_uncertainty(uncertainty)
     params_path = _params_path(params)
-    base = load_airframe(airframe, params_path)
-    truth, rotor_terms, model = truth_airframe(base), (), None
-    if params_path is not None:
-        from spinid.identify.features import split_paper_terms
-        from spinid.identify.params import read_aero_model
-
-        model = read_aero_model(params_path)
-        if model is not None:       # the truth flies the identified model (paper + rotor terms)
-            aero, others = split_paper_terms(model.coefficients)
-            truth, rotor_terms = base.with_aero(aero), tuple(others.items())
+    base = load_airframe(airframe)
+    flown = None if params_path is None else load_flown_model(params_path)
+    if flown is not None:           # the truth flies the identified model (spinid.sim.flown)
+        base = flown.apply(base)
+    truth = truth_airframe(base)
+    rotor_terms = () if flown is None else flown.rotor_terms
+    model = {} if flown is None else flown.coefficients     # an [aero_model]'s terms
     log_fmt = _log_format(fmt, output) if output is not None else None
     if compress and log_fmt == "db3":
         raise SpinidError("--compress is available for mcap and bag logs, not db3")
@@ -131,9 +129,9 @@ def simulate(
     if as_json:
         typer.echo(json.dumps({
             "airframe": truth.name, "trajectory": trajectory, "speed_mps": speed, "seed": seed,
-            "aero": ("model" if model is not None else "file" if has_aero(base)
-                     else "prototype-II"),
-            "aero_model": None if model is None else model.coefficients,
+            "aero": ("model" if model else "file" if has_aero(base) else "prototype-II"),
+            "aero_model": model or None,
+            "params": None if flown is None else flown.provenance(),
             "disturbances": list(disturbance or ()), "indi": not no_indi,
             "uncertainty": {"name": profile.name, "source": profile.source,
                             **profile.values,
@@ -144,9 +142,8 @@ def simulate(
         }))
         return
     aero_note = ("" if has_aero(base) else "  (aero: prototype-II identified coefficients)")
-    if model is not None:
-        aero_note = (f"  (aero: the {model.library.name} model of {params}: "
-                     f"{len(model.coefficients)} terms, {len(rotor_terms)} rotor-level)")
+    if flown is not None:
+        aero_note = f"  (aero: {flown.describe()})"
     lines = [f"airframe     {truth.name}" + aero_note,
              f"trajectory   {trajectory}" + ("" if trajectory == "hover" else f" at {speed:g} m/s")
              + f", {m['duration_s']:.2f} s, seed {seed}"

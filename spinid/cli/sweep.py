@@ -19,7 +19,22 @@ def register(app: typer.Typer) -> None:
     app.command("calibrate-uncertainty")(calibrate_uncertainty)
 
 
-@guarded(inputs=("airframe", "uncertainty"), outputs=("output", "report"))
+_PARAMS_HELP = ("Fitted params TOML (spinid fit logs -o) the truth plant flies at every "
+                "alpha instead of the airframe's coefficients: [aero] or the paper terms of "
+                "an [aero_model] plus its rotor-level terms (carry-over across alpha: "
+                "spinid.sim.flown).")
+
+
+def _flown(params: str | None):
+    """The identified model of ``--params`` (:mod:`spinid.sim.flown`), or ``None``."""
+    if params is None:
+        return None
+    from spinid.sim.flown import load_flown_model
+
+    return load_flown_model(params)
+
+
+@guarded(inputs=("airframe", "uncertainty", "params"), outputs=("output", "report"))
 def sweep_alpha(
     alpha: str = typer.Option(None, "--alpha", help="Comma-separated alphas in (0, 1) "
                               "[default: the prototypes' 0.5,0.65,0.75]."),
@@ -31,6 +46,7 @@ def sweep_alpha(
     jobs: int = typer.Option(None, "--jobs", help="Worker processes [default: CPU count]."),
     airframe: str = typer.Option(DEFAULT_AIRFRAME, "--airframe", help="Base tricopter TOML "
                                  "(or I/II/III) whose alpha is varied."),
+    params: str = typer.Option(None, "--params", help=_PARAMS_HELP),
     output: str = typer.Option(None, "-o", "--output", help="Sweep table CSV to write "
                                 "(required)."),
     report: str = typer.Option(None, "--report", help="Also write an HTML report."),
@@ -86,7 +102,7 @@ def sweep_alpha(
     output = Path(output)
     plan = SweepPlan(load_airframe(airframe), alphas, parse_speeds(speeds), n_seeds=seeds,
                      base_seed=base_seed, hover_duration_s=hover_duration,
-                     flight_duration_s=duration)
+                     flight_duration_s=duration, flown=_flown(params))
     config = ExecutorConfig(kind=executor, jobs=jobs, scheduler=scheduler, progress=progress)
     sel_rule = SelectionRule(kind=rule, e_rmse_margin=e_rmse_margin, u95_margin=u95_margin)
     calibration = parse_calibration(spin_calibration)
@@ -136,7 +152,7 @@ def _fixed_value(name: str, text: str):
     return m.validate(value, "--fix")
 
 
-@guarded(inputs=("airframe", "measured", "airframe_file"),
+@guarded(inputs=("airframe", "measured", "airframe_file", "params"),
          outputs=("output", "history_csv", "report"))
 def calibrate_uncertainty(
     prototype: str = typer.Option(None, "--prototype", help="Comma-separated prototypes of the "
@@ -150,6 +166,8 @@ def calibrate_uncertainty(
         "[default: the bundled I/II/III file, else --airframe at the row's alpha].")] = None,
     airframe: str = typer.Option(DEFAULT_AIRFRAME, "--airframe", help="Base tricopter for "
                                  "rows without an airframe file."),
+    params: str = typer.Option(None, "--params", help=_PARAMS_HELP.replace(
+        "at every alpha", "on every row's airframe")),
     search: str = typer.Option(None, "--search", help="Comma-separated parameters to search "
                                "[default: all of spinid.design.calibration.SEARCH]."),
     fix: Annotated[list[str] | None, typer.Option(
@@ -212,7 +230,8 @@ def calibrate_uncertainty(
     space = cal.SearchSpace(tuple(by_name[c] for c in chosen if c not in fixed), fixed)
     rows = cal.measured_rows(names, table, _assignments(airframe_file, "--airframe-file"),
                              base=airframe)
-    settings = cal.RunSettings(seeds, base_seed, hover_duration, duration)
+    flown = _flown(params)
+    settings = cal.RunSettings(seeds, base_seed, hover_duration, duration, flown=flown)
     executor = ExecutorConfig(jobs=jobs, progress=progress)
     search_kw = {"max_evaluations": max_evaluations, "max_passes": passes}
     result = cal.calibrate(rows, space, settings, executor, source=source, **search_kw)
@@ -224,6 +243,8 @@ def calibrate_uncertainty(
                                                            "leave_one_out": loo})
     if note:
         profile.provenance["note"] = note
+    if flown is not None:
+        profile.provenance["params"] = flown.provenance()
     target = Path(output)
     save_profile(profile, target)
     if history_csv:

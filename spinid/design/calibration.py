@@ -62,6 +62,7 @@ from spinid.model.airframe import PROTOTYPES, Airframe, load_airframe
 from spinid.model.allocation import residual_yaw_torque
 from spinid.model.yaw_damping import YawDampingLaw, compare_laws, fit_yaw_damping
 from spinid.sim import mechanisms
+from spinid.sim.flown import FlownModel
 from spinid.sim.mechanisms import Mechanism
 from spinid.sim.uncertainty import UncertaintyProfile
 
@@ -258,6 +259,8 @@ class RunSettings:
     base_seed: int = 0
     hover_duration_s: float = HOVER_DURATION_S
     flight_duration_s: float | None = None
+    #: the identified model every row's truth flies (``--params``, :mod:`spinid.sim.flown`)
+    flown: FlownModel | None = None
 
 
 @dataclass(frozen=True)
@@ -358,7 +361,7 @@ class Evaluator:
         s = self.settings
         return SweepPlan(row.airframe, (row.alpha,), row.speeds_mps, n_seeds=s.n_seeds,
                          base_seed=s.base_seed, hover_duration_s=s.hover_duration_s,
-                         flight_duration_s=s.flight_duration_s, yaw_law=law)
+                         flight_duration_s=s.flight_duration_s, yaw_law=law, flown=s.flown)
 
     def _batch(self, items: list, desc: str) -> dict:
         """``{(tag, run key): outcome}`` of ``items = [((i, j), profile, task)]``."""

@@ -18,6 +18,7 @@ from spinid.errors import DesignError
 from spinid.limits import check_count
 from spinid.model.airframe import Airframe
 from spinid.model.yaw_damping import YawDampingLaw
+from spinid.sim.flown import FlownModel
 from spinid.sim.trajectories import make_trajectory
 
 HOVER = "hover"
@@ -64,6 +65,8 @@ class RunTask:
     seed: int
     spin_window_s: float
     yaw_law: YawDampingLaw | None = None
+    #: rotor-level terms the truth plant flies besides the airframe's aero (``--params``)
+    rotor_aero: tuple[tuple[str, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -90,6 +93,10 @@ class SweepPlan:
         Steady-hover window of the spin-rate estimator (paper: 12 s).
     yaw_law : YawDampingLaw or None
         The truth plant's yaw damping (None: the simulator's default calibration).
+    flown : FlownModel or None
+        An identified model (``--params``, :mod:`spinid.sim.flown`) the truth flies at every
+        alpha: its paper terms replace the base's, its rotor-level terms are added (carry-over
+        across alpha: :mod:`spinid.sim.flown`). None: the base's own coefficients.
     """
 
     base: Airframe = field(repr=False)
@@ -101,6 +108,7 @@ class SweepPlan:
     flight_duration_s: float | None = None
     spin_window_s: float = SPIN_WINDOW_S
     yaw_law: YawDampingLaw | None = None
+    flown: FlownModel | None = None
 
     def __post_init__(self) -> None:
         if not self.speeds_mps:
@@ -119,8 +127,9 @@ class SweepPlan:
         check_count(self.n_seeds, "--seeds", 1, MAX_SEEDS)
         check_count(self.n_runs, "the number of runs (alphas x seeds x (1 + 2 speeds))", 1,
                     MAX_RUNS)
+        base = self.base if self.flown is None else self.flown.apply(self.base)
         object.__setattr__(self, "_airframes", dict(zip(self.alphas,
-                                                        airframes_for(self.base, self.alphas),
+                                                        airframes_for(base, self.alphas),
                                                         strict=True)))
 
     @property
@@ -143,7 +152,8 @@ class SweepPlan:
               duration: float | None) -> RunTask:
         key = RunKey(task, alpha, speed, index)
         return RunTask(key, self.airframe(alpha), duration, derive_seed(key, self.base_seed),
-                       self.spin_window_s, self.yaw_law)
+                       self.spin_window_s, self.yaw_law,
+                       () if self.flown is None else self.flown.rotor_terms)
 
     def survey_tasks(self) -> list[RunTask]:
         """A hover per (alpha, seed index) and a lemniscate per (alpha, speed, seed index)."""

@@ -6,7 +6,8 @@ table over a ``spin_window_s`` steady-hover window (paper: 12 s), not from the s
 own metric (a hover that never settles falls back to the gyro statistics of its last 12 s,
 flagged ``steady=False``). Flight runs keep the simulator's closed-loop metrics (e_RMSE,
 df_RMS, U95).
-The truth airframe is the task's, given the identified prototype-II aerodynamic coefficients
+The truth airframe is the task's (with the rotor-level terms of a ``--params`` model,
+:mod:`spinid.sim.flown`), given the identified prototype-II aerodynamic coefficients
 when it has none (:func:`spinid.sim.models.truth_airframe`); the controller's nominal model
 is the simulator's documented mismatch of it (:func:`spinid.sim.models.nominal_airframe`).
 """
@@ -66,7 +67,7 @@ def run_task(task: RunTask, uncertainty: UncertaintyProfile | None = None) -> Ru
     """
     spec = ScenarioSpec(airframe=truth_airframe(task.airframe), trajectory=task.key.task,
                         speed_mps=task.key.speed_mps, duration_s=task.duration_s,
-                        seed=task.seed, yaw_law=task.yaw_law)
+                        seed=task.seed, yaw_law=task.yaw_law, truth_rotor_aero=task.rotor_aero)
     result = run_scenario(apply_uncertainty(spec, uncertainty))
     metrics = {k: float(v) for k, v in result.metrics.items()
                if isinstance(v, int | float | np.floating | np.integer)}

@@ -49,6 +49,7 @@ from spinid.model.airframe import Airframe
 from spinid.model.yaw_damping import load_calibration_table
 from spinid.perception.metrics import perception_metrics
 from spinid.sim.budget import check_flight
+from spinid.sim.flown import CARRY_OVER
 from spinid.sim.metrics import spin_model_disagreement
 from spinid.sim.uncertainty import (  # noqa: F401 - re-exported (the sweep's profile names)
     CALIBRATED_PROFILE,
@@ -112,6 +113,7 @@ class SweepResult:
                                            ("simulated", self.sim_spin_model))},
             "spin_calibration": list(self.calibration),
             "calibration_statement": self.calibration_statement(),
+            "params": None if self.plan.flown is None else self.plan.flown.provenance(),
             "uncertainty": {"name": self.uncertainty.name, **self.uncertainty.values,
                             "yaw_law": (self.uncertainty.yaw_law.describe()
                                         if self.uncertainty.yaw_law else None),
@@ -147,6 +149,7 @@ class SweepResult:
                  fmt(self.table.drop(columns=list(PERCEPTION_COLUMNS))), "",
                  "Swept FoV at each alpha's simulated spin rate (spinid.perception):",
                  fmt(self.table[self.table["task"] == LEMNISCATE][perception]), "",
+                 "Truth aerodynamics: " + self.aero_statement(),
                  "Uncertainty profile: " + self.uncertainty.describe(), *self._unsteady(),
                  "",
                  "Selection: " + self.selection.reason,
@@ -164,6 +167,14 @@ class SweepResult:
                  f"{self.efficiency:.0%}"]
         return "\n".join(lines)
 
+
+    def aero_statement(self) -> str:
+        """Which aerodynamic coefficients the truth plant flew at every alpha."""
+        flown = self.plan.flown
+        if flown is None:
+            return (f"the coefficients of {self.plan.base.name} (or prototype II's identified "
+                    "ones when its file has none) at every alpha")
+        return f"the identified model of {flown.describe()}: {CARRY_OVER}"
 
     def _unsteady(self) -> list[str]:
         """A line naming the alphas whose hover never settled (spin figures from the gyro)."""
@@ -208,8 +219,10 @@ class SweepResult:
                 "independent of them.")
         fixed = ("the nominal/truth mismatch of spinid.sim.models (roll/pitch residual "
                  "unknown to the controller, inertia 10 % low), sensor noise levels "
-                 "(spinid.sim.sensors, stated typical values) and prototype II's identified "
-                 "aerodynamic coefficients at every alpha are not set from Table II.")
+                 "(spinid.sim.sensors, stated typical values) and "
+                 + ("prototype II's identified aerodynamic coefficients" if self.plan.flown
+                    is None else f"the aerodynamics identified in {self.plan.flown.path}")
+                 + " at every alpha are not set from Table II.")
         u = self.uncertainty
         if u.is_default():
             return (spin + " Uncertainty profile 'default': estimator latency, turbulence "

@@ -356,12 +356,18 @@ def load_airframe(path: str | Path, params: str | Path | None = None) -> Airfram
         path = PROTOTYPE_DIR / PROTOTYPES[path_s]
     doc = read_toml(path)
     if params is not None:
-        extra = read_toml(params)
-        if "aero" not in extra:
-            raise AirframeError(f"{params}: has no [aero] table to merge")
-        _parse_aero(_table(extra, "aero", str(params)), str(params))   # errors name the file
-        doc.setdefault("aero", {}).update(extra["aero"])
+        read_params_aero(params)                                       # errors name the file
+        doc.setdefault("aero", {}).update(read_toml(params)["aero"])
     return airframe_from_dict(doc, source=str(path))
+
+
+def read_params_aero(params: str | Path) -> AeroCoefficients:
+    """The ``[aero]`` table of a parameter file written by ``spinid fit logs``, checked
+    against the physical bounds (groups it does not give are ``None``)."""
+    extra = read_toml(params)
+    if "aero" not in extra:
+        raise AirframeError(f"{params}: has no [aero] table to merge")
+    return _parse_aero(_table(extra, "aero", str(params)), str(params))
 
 
 def read_toml(path: str | Path) -> dict:

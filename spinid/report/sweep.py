@@ -68,7 +68,10 @@ def sweep_report(result: SweepResult, command: list[str] | None = None) -> Repor
         inputs.insert(0, Path(plan.base.source))
     if result.uncertainty.source is not None:
         inputs.append(Path(result.uncertainty.source))
+    if plan.flown is not None:
+        inputs.append(Path(plan.flown.path))
     rep.inputs(inputs)
+    rep.summary("Truth aerodynamics: " + result.aero_statement() + ".")
 
     rep.section("Sweep table", "Simulated closed-loop runs in the layout of the paper's Table "
                 "II. The hover spin rate is measured by the spin-rate estimator on a "
