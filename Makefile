@@ -65,15 +65,33 @@ datasets-check: install
 datasets-sums:
 	cd datasets && sha256sum $(patsubst datasets/%,%,$(DATASET_FILES)) > SHA256SUMS
 
-# The main job on the bundled data: fit -> held-out validation -> alpha sweep, reports in reports/.
-# On your own logs: make reproduce AIRFRAME=my.toml FIT_LOGS="a.mcap b.mcap" HELDOUT_LOGS=c.mcap
+# The main job: fit -> held-out validation -> alpha sweep, reports in $(REPORTS)/.
+# `make reproduce` = the bundled prototype-II data: its fit and held-out logs AND its bench CSVs.
+# Your own logs (any format `spinid inspect` reads; bench CSVs only when you give them):
+#   make reproduce AIRFRAME=my.toml FIT_LOGS="hover.mcap lem.bag" HELDOUT_LOGS=c.ulg \
+#     [BENCH_CSVS=stand.csv] [SWEEP_AIRFRAME=tricopter.toml] REPORTS=out
+# Each step runs when its inputs exist, else it is skipped with one line naming what is missing
+# (`--if-ready`: the verdicts of `spinid inspect`); the sweep flies the fitted params.toml.
 AIRFRAME ?= II
 REPORTS ?= reports
-FIT_LOGS = $(wildcard datasets/fit/II/*.mcap)
-HELDOUT_LOGS = $(wildcard datasets/heldout/II/*.mcap)
-BENCH_CSVS = $(wildcard datasets/bench/*.csv)
+BUNDLED_FIT_LOGS = $(wildcard datasets/fit/II/*.mcap)
+BUNDLED_HELDOUT_LOGS = $(wildcard datasets/heldout/II/*.mcap)
+BUNDLED_BENCH_CSVS = $(wildcard datasets/bench/*.csv)
+FIT_LOGS = $(BUNDLED_FIT_LOGS)
+HELDOUT_LOGS = $(BUNDLED_HELDOUT_LOGS)
+# the bundled run fits the bundled bench CSVs; a run on your own FIT_LOGS fits none unless given
+ifeq ($(origin FIT_LOGS),file)
+BENCH_CSVS = $(BUNDLED_BENCH_CSVS)
+else
+BENCH_CSVS =
+endif
+SWEEP_AIRFRAME ?= $(AIRFRAME)
 SWEEP_ARGS ?= --alpha-range 0.40:0.90:0.05 --speeds 2,3,4,5 --uncertainty calibrated --jobs 2 \
   --no-progress
+SPINID = $(BIN)/spinid
+PARAMS = $(REPORTS)/params.toml
+#: what one run writes into $(REPORTS) (removed first, so a skipped step leaves no stale file)
+REPRODUCE_OUTPUTS = params.toml fit.html validate.csv validate.html sweep.csv sweep.html
 
 # Maintainers: re-calibrate the shipped default profile on every flown prototype of the bundled
 # table (I, II, III at once, then leave-one-out), ~15-30 min on 2 cores; `make reproduce` and
@@ -87,14 +105,32 @@ calibrated-profile: install
 	  --report $(REPORTS)/calibration.html
 
 reproduce: install
-	@mkdir -p $(REPORTS)
+	@mkdir -p $(REPORTS) && cd $(REPORTS) && rm -f $(REPRODUCE_OUTPUTS)
+	@echo "reproduce: $(if $(filter file,$(origin FIT_LOGS)),the bundled prototype-II data,your logs) -> $(REPORTS)/"
+	@$(if $(strip $(BENCH_CSVS)),true,echo "== skipped spinid fit bench: no BENCH_CSVS given (k_t and kappa_tau stay the airframe's)")
 	@for csv in $(BENCH_CSVS); do echo "== spinid fit bench $$csv"; \
-	  $(BIN)/spinid fit bench $$csv || exit 1; done
-	$(BIN)/spinid fit motor $(FIT_LOGS) --airframe $(AIRFRAME)
-	$(BIN)/spinid fit logs $(FIT_LOGS) --airframe $(AIRFRAME) -o $(REPORTS)/params.toml \
-	  --report $(REPORTS)/fit.html
-	$(BIN)/spinid validate held-out $(HELDOUT_LOGS) --airframe $(AIRFRAME) \
-	  --params $(REPORTS)/params.toml -o $(REPORTS)/validate.csv --report $(REPORTS)/validate.html
-	$(BIN)/spinid sweep-alpha --airframe $(AIRFRAME) $(SWEEP_ARGS) -o $(REPORTS)/sweep.csv \
-	  --report $(REPORTS)/sweep.html
-	@echo "reproduce: reports in $(REPORTS)/ (fit.html, validate.html, sweep.html)"
+	  $(SPINID) fit bench $$csv || exit 1; done
+	@if [ -z "$(strip $(FIT_LOGS))" ]; then \
+	  echo "== skipped spinid fit motor and fit logs: no FIT_LOGS given"; else \
+	  echo "== spinid fit motor $(FIT_LOGS) --airframe $(AIRFRAME)"; \
+	  $(SPINID) fit motor --if-ready $(FIT_LOGS) --airframe $(AIRFRAME) || exit 1; \
+	  echo "== spinid fit logs $(FIT_LOGS) --airframe $(AIRFRAME) -o $(PARAMS) --report $(REPORTS)/fit.html"; \
+	  $(SPINID) fit logs --if-ready $(FIT_LOGS) --airframe $(AIRFRAME) -o $(PARAMS) \
+	    --report $(REPORTS)/fit.html || exit 1; fi
+	@if [ -z "$(strip $(HELDOUT_LOGS))" ]; then \
+	  echo "== skipped spinid validate held-out: no HELDOUT_LOGS given"; \
+	elif [ ! -f $(PARAMS) ]; then \
+	  echo "== skipped spinid validate held-out: no $(PARAMS) (spinid fit logs did not run)"; else \
+	  echo "== spinid validate held-out $(HELDOUT_LOGS) --airframe $(AIRFRAME) --params $(PARAMS)"; \
+	  $(SPINID) validate held-out --if-ready $(HELDOUT_LOGS) --airframe $(AIRFRAME) \
+	    --params $(PARAMS) -o $(REPORTS)/validate.csv --report $(REPORTS)/validate.html \
+	    || exit 1; fi
+	@if [ -f $(PARAMS) ]; then params="--params $(PARAMS)"; else params=""; \
+	  echo "note: no $(PARAMS): the sweep flies the coefficients of $(SWEEP_AIRFRAME)"; fi; \
+	  echo "== spinid sweep-alpha --airframe $(SWEEP_AIRFRAME) $$params $(SWEEP_ARGS)"; \
+	  $(SPINID) sweep-alpha --if-ready --airframe $(SWEEP_AIRFRAME) $$params $(SWEEP_ARGS) \
+	    -o $(REPORTS)/sweep.csv --report $(REPORTS)/sweep.html || exit 1
+	@cd $(REPORTS) && set -- && for r in fit validate sweep; do \
+	  if [ -f $$r.html ]; then set -- "$$@" $$r.html; fi; done; \
+	  if [ $$# -gt 1 ]; then $(abspath $(SPINID)) link-reports "$$@"; fi
+	@echo "reproduce: reports in $(REPORTS)/:" $$(cd $(REPORTS) && ls $(REPRODUCE_OUTPUTS) 2>/dev/null)

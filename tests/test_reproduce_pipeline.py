@@ -26,6 +26,10 @@ SECTIONS = {
 }
 
 
+#: the reports of the job, each linked from the other two
+LINKED = {f"{name}.html" for name in SECTIONS}
+
+
 def _in_order(have: list[str], want: list[str]) -> bool:
     it = iter(have)
     return all(any(h == w for h in it) for w in want)
@@ -56,7 +60,10 @@ def test_make_reproduce_writes_the_three_reports_tables_and_params(tmp_path):
         assert not page.errors, (name, page.errors)
         titles = [title for _, title in page.sections]
         assert _in_order(titles, want), (name, titles)
-        assert page.images and all(u.startswith(("data:", "#")) for u in page.urls), name
+        assert page.images and all(u.startswith(("data:", "#")) or u in LINKED
+                                   for u in page.urls), name
+        # the reports link each other (spinid link-reports, run by make reproduce)
+        assert set(page.urls) & LINKED == LINKED - {f"{name}.html"}, name
 
     params = tomllib.loads((tmp_path / "params.toml").read_text())
     truth = tomllib.loads((ROOT / "datasets/truth/prototype_II.toml").read_text())["aero"]

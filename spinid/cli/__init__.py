@@ -46,6 +46,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "airframe": ("airframe", "Inspect and check airframe description files."),
     "fit": ("fit", "Identify model parameters (paper Sec. IV-B)."),
     "validate": ("fit", "Validate identified models on held-out logs (Sec. VI-C)."),
+    "link-reports": ("reports", "Link the HTML reports of one job to each other"),
 }
 #: settings of the root app and of every command module's commands
 _SETTINGS = {"pretty_exceptions_enable": False, "add_completion": False,

@@ -49,6 +49,10 @@ TimeOffsetOpt = Annotated[str, _fit_flag("time_offset")]
 ReportOpt = Annotated[Path | None, typer.Option("--report", help="Write an HTML report.")]
 RegressorsOpt = Annotated[str, _fit_flag("regressors")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
+IfReadyOpt = Annotated[bool, typer.Option(
+    "--if-ready", help="When a log lacks what this command needs (as `spinid inspect` judges "
+    "it), print one line naming the log and what is missing and exit 0 without writing "
+    "anything (make reproduce on your own logs).")]
 #: the parameters of fit/validate that name files read (spinid.cli.guard)
 _LOG_INPUTS = ("logs", "airframe", "profile", "topics", "msg_dir")
 
@@ -75,6 +79,18 @@ def _read(paths: list[Path], profile, topics, msg_dirs, rate) -> list:
             tables.append(read_log(p, profile=profile, topic_map=topics, msg_dirs=msg_dirs or (),
                                    rate_hz=rate))
     return tables
+
+
+def skipped(command: str, tables: list, paths: list[Path]) -> str | None:
+    """The one line saying why ``command`` cannot run on these tables (the first log that
+    lacks an input, by :func:`spinid.identify.readiness.command_readiness`), or ``None``."""
+    from spinid.identify.readiness import command_readiness
+
+    for tab, path in zip(tables, paths, strict=True):
+        verdict = command_readiness(tab.columns, tab.attrs["spinid"])[command]
+        if verdict.startswith("no: "):
+            return f"== skipped spinid {command}: {path}: {verdict[len('no: '):]}"
+    return None
 
 
 def _parse_window(text: str | None) -> tuple[float, float] | None:
@@ -136,6 +152,7 @@ def fit_logs_cmd(
     psd: Annotated[bool, typer.Option("--psd", help="Also list the spectral peaks of every "
                                       "flight (the hover over its steady window; spinid."
                                       "validate.spectra; --json: key psd).")] = False,
+    if_ready: IfReadyOpt = False,
 ) -> None:
     """Fit D/m (eq. 9), c, A_v, B_omega (eqs. 8, 10) and the steady spin rate.
 
@@ -159,6 +176,9 @@ def fit_logs_cmd(
 
         resolve_library(regressors, drag, af.n_rotors)     # bad --regressors fails here
     tables = _read(logs, profile, topics, msg_dir, rate)
+    if if_ready and (why := skipped("fit logs", tables, logs)):
+        typer.echo(why)
+        return
     rep = fit_logs(tables, af, opts)
     missing = [f"{k}: {g.reason}" for k, g in rep.groups.items() if not g.identified]
     if rep.spin is None:
@@ -266,13 +286,17 @@ def fit_bench_cmd(
 @guarded(inputs=_LOG_INPUTS, distinct=("logs",))
 def fit_motor_cmd(logs: Logs, airframe: AirframeOpt, profile: Profile = None,
                   topics: Topics = None, msg_dir: MsgDirs = None, rate: Rate = None,
-                  as_json: JsonOpt = False) -> None:
+                  as_json: JsonOpt = False, if_ready: IfReadyOpt = False) -> None:
     """Fit the motor time constant tau_m of eq. (11) from thrust commands vs rotor speeds."""
     from spinid.identify import MotorLagEstimator
     from spinid.model.airframe import load_airframe
 
     af = load_airframe(airframe)
-    res = MotorLagEstimator(af).fit(_read(logs, profile, topics, msg_dir, rate)).result_
+    tables = _read(logs, profile, topics, msg_dir, rate)
+    if if_ready and (why := skipped("fit motor", tables, logs)):
+        typer.echo(why)
+        return
+    res = MotorLagEstimator(af).fit(tables).result_
     if as_json:
         typer.echo(json.dumps(json_safe(res.as_dict())))
         return
@@ -305,6 +329,7 @@ def held_out_cmd(
         "params were fitted with).")] = None,
     report: ReportOpt = None,
     as_json: JsonOpt = False,
+    if_ready: IfReadyOpt = False,
 ) -> None:
     """Held-out a_B and omega_dot RMSE (per axis and pooled vector) for the tiers rigid body,
     + translational drag, + drag + rotational residual (paper Table III), and the regressor
@@ -321,6 +346,9 @@ def held_out_cmd(
     af = load_airframe(airframe, params)
     aero = _params_regressors(params, regressors, af.n_rotors)
     tables = _read(logs, profile, topics, msg_dir, rate)
+    if if_ready and (why := skipped("validate held-out", tables, logs)):
+        typer.echo(why)
+        return
     with np.errstate(over="ignore", invalid="ignore"):     # overflow is reported below
         res = held_out(tables, af, read_allocation(params), time_offset=offset,
                        aero_model=aero)

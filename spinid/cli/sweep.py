@@ -79,6 +79,9 @@ def sweep_alpha(
                                     "calibrated on prototypes I, II, III of the bundled table, "
                                     "in-sample, with its leave-one-out rows), default (the "
                                     "simulator's own settings) or a profile TOML."),
+    if_ready: bool = typer.Option(False, "--if-ready", help="When --airframe is not a "
+                                  "tricopter (no alpha to vary), print one line saying so and "
+                                  "exit 0 without writing anything (make reproduce)."),
 ) -> None:
     """Sweep the rear-arm parameter alpha and select it (paper Sec. VI-B, Table II)."""
     from spinid.atomic import atomic_write_bytes
@@ -100,7 +103,13 @@ def sweep_alpha(
     if output is None:
         raise DesignError("-o: missing; give the path of the sweep table CSV to write")
     output = Path(output)
-    plan = SweepPlan(load_airframe(airframe), alphas, parse_speeds(speeds), n_seeds=seeds,
+    base = load_airframe(airframe)
+    if if_ready and base.front_arm_m is None:
+        typer.echo(f"== skipped spinid sweep-alpha: {airframe}: rotors.layout is not "
+                   "'tricopter', so there is no rear-arm alpha to vary (eq. 1); give a "
+                   "tricopter airframe (make reproduce SWEEP_AIRFRAME=...)")
+        return
+    plan = SweepPlan(base, alphas, parse_speeds(speeds), n_seeds=seeds,
                      base_seed=base_seed, hover_duration_s=hover_duration,
                      flight_duration_s=duration, flown=_flown(params))
     config = ExecutorConfig(kind=executor, jobs=jobs, scheduler=scheduler, progress=progress)
@@ -110,6 +119,12 @@ def sweep_alpha(
     from spinid.design.sweep import resolve_uncertainty, run_sweep  # imports the simulator
 
     profile = resolve_uncertainty(uncertainty)
+    calibrated_on = profile.provenance.get("params")
+    if calibrated_on and calibrated_on.get("sha256") != getattr(plan.flown, "sha256", None):
+        flies = "the airframe's coefficients" if plan.flown is None else plan.flown.describe()
+        typer.echo(f"spinid: warning: --uncertainty {uncertainty} was calibrated flying "
+                   f"{calibrated_on.get('file')} (sha256 {calibrated_on.get('sha256', '')[:12]}); "
+                   f"this sweep flies {flies}", err=True)
     result = run_sweep(plan, sel_rule, config, gates=gates, spin_law=spin_law,
                        calibration=calibration, uncertainty=profile)
     for warning in result.spin_warnings():

@@ -26,6 +26,7 @@ nav.toc a {
   border: 1px solid rgba(255,255,255,.25); border-radius: 999px;
 }
 nav.toc a:hover { background: rgba(255,255,255,.12); }
+nav.toc a.related { border-style: dashed; }
 main { padding-top: 8px; padding-bottom: 24px; }
 section.section { padding: 18px 0 8px; border-bottom: 1px solid var(--line); }
 section.section:last-of-type { border-bottom: none; }
@@ -116,6 +117,7 @@ TEMPLATE = """<!DOCTYPE html>
 {%- if command %} &middot; <code>{{ command }}</code>{% endif %}</p>
 <nav class="toc">
 {%- for s in toc %}<a href="#{{ s.id }}">{{ s.title }}</a>{% endfor -%}
+<!--spinid:related--><!--/spinid:related-->
 </nav>
 </div></header>
 <main>
