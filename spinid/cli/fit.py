@@ -67,18 +67,10 @@ def register(app: typer.Typer) -> None:
 
 
 def _read(paths: list[Path], profile, topics, msg_dirs, rate) -> list:
-    from spinid.logs import read_log, read_table
+    from spinid.logs import read_any
 
-    tables = []
-    for p in paths:
-        if p.suffix == ".parquet":
-            tab = read_table(p)
-            tab.attrs["spinid"]["table_file"] = str(p)   # messages name the file given
-            tables.append(tab)
-        else:
-            tables.append(read_log(p, profile=profile, topic_map=topics, msg_dirs=msg_dirs or (),
-                                   rate_hz=rate))
-    return tables
+    return [read_any(p, profile=profile, topic_map=topics, msg_dirs=msg_dirs or (),
+                     rate_hz=rate) for p in paths]
 
 
 def skipped(command: str, tables: list, paths: list[Path]) -> str | None:
@@ -93,7 +85,8 @@ def skipped(command: str, tables: list, paths: list[Path]) -> str | None:
     return None
 
 
-def _parse_window(text: str | None) -> tuple[float, float] | None:
+def parse_window(text: str | None) -> tuple[float, float] | None:
+    """``--window t0:t1`` [s] as a pair (``None`` when not given)."""
     if text is None:
         return None
     try:
@@ -168,7 +161,7 @@ def fit_logs_cmd(
 
     opts = FitOptions(drag_structure=drag, nonnegative_drag=nonneg_drag, loss=loss,
                       uncertainty=uncertainty, allocation=allocation, select=select,
-                      window=_parse_window(window), seed=seed,
+                      window=parse_window(window), seed=seed,
                       time_offset=_parse_time_offset(time_offset), regressors=regressors)
     af = load_airframe(airframe)
     if regressors != "paper":

@@ -14,7 +14,9 @@ from spinid.cli.guard import guarded
 MSG_DIR_HELP = "Directory of extra .msg definitions laid out as <pkg>/msg/<Name>.msg."
 
 
-def _warn(lines: list[str]) -> None:
+def print_warnings(lines: list[str]) -> None:
+    """Print a table's repair warnings (``attrs["spinid"]["warnings"]``) to stderr, one line
+    each, as ``ingest`` prints them."""
     for line in lines:
         typer.echo(f"spinid: warning: {line}", err=True)
 
@@ -68,7 +70,7 @@ def ingest(
     for log in logs:
         df = read_log(log, profile=profile, topic_map=topics, msg_dirs=msg_dir or (), rate_hz=rate,
                       progress=sys.stderr is not None and sys.stderr.isatty())
-        _warn(df.attrs["spinid"]["warnings"])
+        print_warnings(df.attrs["spinid"]["warnings"])
         tables.append(df)
     table = concat_tables(tables)
     write_table(table, output)

@@ -39,6 +39,13 @@ def metrics(
         "[default: after the reference's speed ramp, max(2 s, v_peak x 1 s/(m/s))].")] = None,
     spin_window: Annotated[float, typer.Option(
         "--spin-window", help="Steady-hover window of hover logs [s].")] = SPIN_WINDOW_S,
+    window: Annotated[str | None, typer.Option(
+        "--window", help="Spin-rate window t0:t1 [s] of the hover logs (default: detect the "
+        "steadiest --spin-window hover).")] = None,
+    speed: Annotated[list[str] | None, typer.Option(
+        "--speed", metavar="LOG=V", help="Nominal reference speed [m/s] of a tracking log "
+        "(repeatable; LOG as given or its file name) [default: from the logged reference, "
+        "snapped to the table's speeds within 10 %].")] = None,
     profile: Annotated[str | None, typer.Option(
         "--profile", help="Topic profile name or .toml (default: detect).")] = None,
     topics: Annotated[Path | None, typer.Option(
@@ -57,9 +64,11 @@ def metrics(
 ) -> None:
     """Position RMSE, INDI correction, thrust utilisation and hover spin rate (Table II)."""
     from spinid.atomic import atomic_write_bytes
+    from spinid.cli.fit import parse_window
+    from spinid.cli.logs import print_warnings
     from spinid.design.compare import load_measured_table
     from spinid.jsonsafe import json_safe
-    from spinid.logs import read_log
+    from spinid.logs import read_any
     from spinid.model.airframe import PROTOTYPES, load_airframe
     from spinid.validate.flight_metrics import (
         check_columns,
@@ -69,6 +78,7 @@ def metrics(
         merge_into,
         prototype_row,
         read_reference,
+        table_speeds_of,
         with_reference,
     )
 
@@ -81,13 +91,23 @@ def metrics(
                           f"{spin_window:g})")
     af = load_airframe(airframe)
     ref = read_reference(reference) if reference is not None else None
+    hover_window = parse_window(window)
+    speeds = _speeds(speed, logs)
+    existing = None
+    if append and output is not None and output.is_file():
+        existing = load_measured_table(output)
+        check_columns(existing, str(output))
+    table_speeds = sorted({*table_speeds_of(), *table_speeds_of(
+        [] if existing is None else list(existing.columns))})
     results, kept, spectra = [], {}, []
     for log in logs:
-        table = read_log(log, profile=profile, topic_map=topics)
+        table = read_any(log, profile=profile, topic_map=topics)
+        print_warnings(table.attrs["spinid"]["warnings"])
         if ref is not None:
             table = with_reference(table, ref, str(log))
         results.append(log_metrics(table, af, str(log), metric_start_s=metric_start,
-                                   spin_window_s=spin_window))
+                                   spin_window_s=spin_window, speed_mps=speeds.get(log),
+                                   table_speeds=table_speeds, window=hover_window))
         if psd or report is not None:
             from spinid.validate.spectra import flight_spectra
 
@@ -99,10 +119,8 @@ def metrics(
     new = measured_table([row])
     if output is not None:
         out, header = new, ""
-        if append and output.is_file():
-            old = load_measured_table(output)
-            check_columns(old, str(output))
-            out, header = merge_into(old, new), comment_header(output)
+        if existing is not None:
+            out, header = merge_into(existing, new), comment_header(output)
         atomic_write_bytes(output, (header + out.to_csv(index=False)).encode())
     if report is not None:
         from spinid.report.metrics import metrics_report
@@ -118,10 +136,31 @@ def metrics(
     typer.echo(new.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
     for r in results:
         vals = ", ".join(f"{k} {v:.4g}" for k, v in r.values.items())
-        speed = "" if r.speed_mps is None else f" at {r.speed_mps:g} m/s"
-        typer.echo(f"  {r.source}: {r.kind}{speed}: {vals}"
+        at = "" if r.speed_mps is None else f" at {r.speed_mps:g} m/s ({r.speed_source})"
+        typer.echo(f"  {r.source}: {r.kind}{at}: {vals}"
                    + "".join(f" ({n})" for n in r.notes))
     for s in spectra if psd else ():
         typer.echo(s.text())
     if output is not None or report is not None:
         typer.echo("wrote " + " and ".join(str(p) for p in (output, report) if p is not None))
+
+
+def _speeds(items: list[str] | None, logs: list[Path]) -> dict[Path, float]:
+    """``--speed LOG=V`` as ``{log: V}``; LOG is a log as given or its file name."""
+    import math
+
+    out: dict[Path, float] = {}
+    for item in items or ():
+        name, sep, value = item.rpartition("=")
+        try:
+            v = float(value)
+        except ValueError:
+            v = math.nan
+        if not sep or not name or not (math.isfinite(v) and 0 < v <= 100):
+            raise SpinidError(f"--speed {item!r}: expected LOG=V with V a speed in (0, 100] m/s")
+        match = [p for p in logs if name in (str(p), p.name)]
+        if len(match) != 1:
+            raise SpinidError(f"--speed {item!r}: {name!r} names "
+                              f"{'no' if not match else 'more than one'} log given")
+        out[match[0]] = v
+    return out

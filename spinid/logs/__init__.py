@@ -6,6 +6,8 @@ Public API
     One log -> one :class:`pandas.DataFrame`, the *canonical flight table*.
 ``read_logs(paths, **same)``
     ``[read_log(p, **same) for p in paths]``.
+``read_any(path, **same)``
+    :func:`read_log`, or :func:`read_table` for a canonical ``.parquet`` (what commands read).
 ``inspect_log(path, msg_dirs=())``
     A :class:`LogInspection` (topics, types, counts, rates, duration, detected profile,
     available canonical signals, problems) - what ``spinid inspect`` prints.
@@ -64,7 +66,8 @@ from importlib import import_module
 #: public name -> the submodule defining it; imported on first use, so that importing one
 #: submodule (e.g. ``spinid.logs.typestore`` in the simulator's log writer) does not load the
 #: readers and scipy.signal
-_PUBLIC = {"read_log": "ingest", "read_logs": "ingest", "LogInspection": "inspection",
+_PUBLIC = {"read_log": "ingest", "read_logs": "ingest", "read_any": "ingest",
+           "LogInspection": "inspection",
            "inspect_log": "inspection", "concat_tables": "table", "read_table": "table",
            "write_table": "table"}
 __all__ = sorted(_PUBLIC)

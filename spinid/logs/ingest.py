@@ -302,6 +302,22 @@ def read_log(path: str | Path, *, profile: str | Path | None = None,
         src.close()
 
 
+def read_any(path: str | Path, *, profile: str | Path | None = None,
+             topic_map: str | Path | None = None, msg_dirs: Iterable[str | Path] = (),
+             rate_hz: float | None = None) -> pd.DataFrame:
+    """A raw log through :func:`read_log`, or a canonical ``.parquet`` table written by
+    ``spinid ingest`` through :func:`spinid.logs.table.read_table` (its messages then name
+    the file given: ``attrs["spinid"]["table_file"]``); what every command reads."""
+    if Path(path).suffix == ".parquet":
+        from spinid.logs.table import read_table
+
+        tab = read_table(path)
+        tab.attrs["spinid"]["table_file"] = str(path)
+        return tab
+    return read_log(path, profile=profile, topic_map=topic_map, msg_dirs=msg_dirs,
+                    rate_hz=rate_hz)
+
+
 def read_logs(paths: Iterable[str | Path], **kwargs) -> list[pd.DataFrame]:
     """:func:`read_log` for each path (same keyword arguments)."""
     return [read_log(p, **kwargs) for p in paths]

@@ -253,3 +253,49 @@ def make_trajectory(name: str, speed_mps: float = 2.0,
     if duration_s is not None:
         traj.duration_s = float(duration_s)
     return traj
+
+
+#: a logged reference within this distance of one of the closed paths lies on it [m]
+PATH_MATCH_M = 0.02
+#: points per sampled closed path of :func:`nominal_path_speed`
+_PATH_SAMPLES = 20001
+
+
+def _closed_paths() -> dict[str, _ClosedPath]:
+    return {"lemniscate": _Lemniscate(period=2 * math.pi), "gates": _SplineLoop(0.0)}
+
+
+def nominal_path_speed(position: np.ndarray, speed: np.ndarray,
+                       tolerance_m: float = PATH_MATCH_M) -> tuple[str, float] | None:
+    """The trajectory and nominal (peak) speed of a logged reference flown on one of this
+    module's closed paths, or ``None`` when it lies on none of them.
+
+    A closed path is flown at a constant phase rate ``th_dot`` chosen so that the peak path
+    speed is the nominal speed ``v = th_dot max|P'|`` (module docstring); a short log may
+    never reach the peak (the lemniscate's speed varies between 0.45 v and v). Each sample
+    ``(p, |v_ref|)`` with ``p`` within ``tolerance_m`` of the path gives
+    ``v = |v_ref| max|P'| / |P'(th(p))|`` at its nearest path point; the median over the
+    given samples is returned (pass the samples after the speed ramp).
+
+    Parameters
+    ----------
+    position : (n, 3) array
+        Reference positions [m, world z up].
+    speed : (n,) array
+        Reference speeds ``|v_ref|`` [m/s] at the same samples.
+    """
+    from scipy.spatial import cKDTree
+
+    position = np.asarray(position, dtype=float)
+    speed = np.asarray(speed, dtype=float)
+    if position.shape[0] == 0:
+        return None
+    for name, path in _closed_paths().items():
+        th = np.linspace(0.0, path.period, _PATH_SAMPLES)
+        P, dP, _ = path.derivs(th)
+        dist, idx = cKDTree(P).query(position)
+        if np.max(dist) > tolerance_m:
+            continue
+        rate = np.linalg.norm(dP, axis=1)
+        return name, float(np.median(speed * path.max_rate_m / rate[idx]))
+    return None

@@ -7,13 +7,20 @@ estimate_spin_rate`), so a simulated log gives the simulator's numbers:
 * a **tracking log** (its reference moves faster than :data:`HOVER_SPEED_MPS`) gives, over
   its metric window, ``e_RMSE`` against the logged reference (a ``ref_position`` profile
   signal) or a reference trajectory file, ``Delta f_RMS`` from the logged NMPC and INDI
-  thrust commands and ``U95`` from the rotor thrusts ``k_t varpi^2`` and ``u_max``. Its speed
-  is the reference's peak speed rounded to :data:`SPEED_RESOLUTION_MPS`. The metric window
-  starts, by default, after the reference's speed ramp: ``max(2 s, v_peak x 1 s/(m/s))``
-  after the reference starts moving, the timing law of :mod:`spinid.sim.trajectories`
-  (override with ``metric_start_s``);
+  thrust commands and ``U95`` from the rotor thrusts ``k_t varpi^2`` and ``u_max``. It is
+  labelled by its nominal reference speed (:func:`nominal_speed`): the speed given for the
+  log (``--speed LOG=V``), else, when the logged reference lies on one of the closed paths of
+  :mod:`spinid.sim.trajectories` (lemniscate, gates), the speed its phase rate gives (a short
+  log never reaches the peak: the bundled 2 and 3 m/s lemniscates peak at 1.84 and 2.30
+  m/s), else the reference's peak speed; the label is then snapped to the nearest of the
+  table's speeds (:func:`table_speeds_of`: the paper's, plus those of an ``--append``
+  target) within :data:`SPEED_SNAP_REL` (10 %) of it, otherwise rounded to
+  :data:`SPEED_RESOLUTION_MPS` with a note. The metric window starts, by default, after
+  the reference's speed ramp: ``max(2 s, v x 1 s/(m/s))`` after the reference starts moving
+  (``v`` the nominal speed), the timing law of :mod:`spinid.sim.trajectories` (override
+  with ``metric_start_s``);
 * a **hover log** gives ``Omega_z_bar +- sigma`` and ``T_s = 2 pi / |Omega_z_bar|`` on the
-  steadiest 12 s steady-hover window (paper Sec. VI-B).
+  steadiest 12 s steady-hover window (paper Sec. VI-B), or on an explicit window ``t0:t1``.
 
 :func:`prototype_row` aggregates a prototype's logs into one row of the measured table in the
 layout of ``spinid/data/reference/prototype_selection_paper.csv`` (several logs at one speed:
@@ -41,8 +48,11 @@ from spinid.sim import metrics as met
 
 #: a log whose reference never moves faster than this is a hover [m/s]
 HOVER_SPEED_MPS = 0.2
-#: reference peak speeds are rounded to this to label the speed columns [m/s]
+#: a speed not near a table speed is rounded to this to label the speed columns [m/s]
 SPEED_RESOLUTION_MPS = 0.1
+#: a nominal speed within this fraction of one of the table's speeds is labelled with it
+SPEED_SNAP_REL = 0.10
+
 #: the reference "starts moving" when its speed first exceeds this [m/s]
 MOTION_SPEED_MPS = 1e-3
 #: columns of the measured table, in the paper reference file's order
@@ -60,10 +70,13 @@ class LogMetrics:
     metric_window_s: tuple[float, float] | None = None
     values: dict[str, float] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    #: how a tracking log's speed label was found (:func:`nominal_speed`, snapping)
+    speed_source: str | None = None
 
     def as_dict(self) -> dict:
         """The log's entry of ``spinid metrics --json``."""
         return {"log": self.source, "kind": self.kind, "speed_mps": self.speed_mps,
+                "speed_source": self.speed_source,
                 "metric_window_s": None if self.metric_window_s is None
                 else list(self.metric_window_s),
                 **self.values, "notes": list(self.notes)}
@@ -126,16 +139,60 @@ def _reference_speed(table: pd.DataFrame) -> np.ndarray:
     return np.linalg.norm(np.gradient(p, t, axis=0), axis=1)
 
 
-def ramp_end_s(t: np.ndarray, speed: np.ndarray) -> float:
-    """Default metric-window start: ``max(2, v_peak)`` s after the reference starts moving."""
-    peak = float(np.max(speed))
+def ramp_end_s(t: np.ndarray, speed: np.ndarray, nominal_mps: float | None = None) -> float:
+    """Default metric-window start: ``max(2, v)`` s after the reference starts moving, ``v``
+    the nominal speed (default: the reference's peak speed)."""
+    v = float(np.max(speed)) if nominal_mps is None else float(nominal_mps)
     start = float(t[np.argmax(speed > MOTION_SPEED_MPS)])
-    return start + max(2.0, peak)
+    return start + max(2.0, v)
+
+
+def nominal_speed(table: pd.DataFrame, speed: np.ndarray) -> tuple[float, str]:
+    """A tracking log's nominal reference speed [m/s] and how it was found (module
+    docstring): on a closed path of :mod:`spinid.sim.trajectories`, the path speed of its
+    phase rate over the samples after the speed ramp (the ramp's end re-estimated once from
+    the first estimate); otherwise the reference's peak speed."""
+    from spinid.sim.trajectories import nominal_path_speed
+
+    t = table[schema.TIME].to_numpy()
+    pos = table[schema.REFERENCE_POSITION].to_numpy()
+    peak = float(np.max(speed))
+    v, found = peak, None
+    for _ in range(2):
+        after = t >= ramp_end_s(t, speed, v)
+        if not after.any():
+            break
+        found = nominal_path_speed(pos[after], speed[after])
+        if found is None:
+            break
+        v = found[1]
+    if found is None:
+        return peak, "peak speed of the logged reference"
+    return v, f"phase rate of the logged {found[0]} reference; the log peaks at {peak:.2f} m/s"
+
+
+def speed_label(nominal_mps: float, how: str, speeds: Sequence[float]
+                ) -> tuple[float, str, str | None]:
+    """``(label [m/s], how, note)``: ``nominal_mps`` snapped to the nearest of ``speeds``
+    within :data:`SPEED_SNAP_REL` of it, else rounded to :data:`SPEED_RESOLUTION_MPS` with
+    a note saying it joins no column of the table."""
+    near = [s for s in speeds if abs(nominal_mps - s) <= SPEED_SNAP_REL * s]
+    if near:
+        v = min(near, key=lambda s: abs(nominal_mps - s))
+        return float(v), f"{how}: {nominal_mps:.3g} m/s -> table speed {v:g}", None
+    v = round(round(nominal_mps / SPEED_RESOLUTION_MPS) * SPEED_RESOLUTION_MPS, 6)
+    listed = ", ".join(f"{s:g}" for s in sorted(speeds))
+    return v, f"{how}: {nominal_mps:.3g} m/s", (
+        f"speed {nominal_mps:.3g} m/s is not within {SPEED_SNAP_REL:.0%} of the table's "
+        f"speeds ({listed} m/s): labelled {v:g} m/s; give --speed LOG=V for its nominal speed")
 
 
 def log_metrics(table: pd.DataFrame, airframe: Airframe, source: str, *,
                 metric_start_s: float | None = None,
-                spin_window_s: float = SPIN_WINDOW_S) -> LogMetrics:
+                spin_window_s: float = SPIN_WINDOW_S,
+                speed_mps: float | None = None,
+                table_speeds: Sequence[float] | None = None,
+                window: tuple[float, float] | None = None) -> LogMetrics:
     """The Table II quantities of one canonical flight table (module docstring).
 
     Parameters
@@ -146,21 +203,33 @@ def log_metrics(table: pd.DataFrame, airframe: Airframe, source: str, *,
     metric_start_s : start of a tracking log's metric window [s since the log start]
         (``None``: after the reference's speed ramp, :func:`ramp_end_s`)
     spin_window_s : steady-hover window of a hover log [s]
+    speed_mps : nominal reference speed of a tracking log [m/s] (``None``:
+        :func:`nominal_speed`); snapped to ``table_speeds`` either way (:func:`speed_label`)
+    table_speeds : the measured table's speeds [m/s] (``None``: the paper's,
+        :func:`table_speeds_of`)
+    window : explicit spin-rate window ``(t0, t1)`` [s] of a hover log (``None``: the
+        steadiest ``spin_window_s`` window)
     """
     t = table[schema.TIME].to_numpy()
     has_ref = set(schema.REFERENCE_POSITION) <= set(table.columns)
     speed = _reference_speed(table) if has_ref else np.zeros_like(t)
     peak = float(np.max(speed)) if speed.size else 0.0
     if peak < HOVER_SPEED_MPS:
-        return _hover(table, source, spin_window_s, has_ref)
-    start = ramp_end_s(t, speed) if metric_start_s is None else float(metric_start_s)
+        if speed_mps is not None:
+            raise SpinidError(f"--speed {source}={speed_mps:g}: the log is a hover (its "
+                              f"reference never moves faster than {HOVER_SPEED_MPS:g} m/s)")
+        return _hover(table, source, spin_window_s, has_ref, window)
+    nominal, how = ((float(speed_mps), "--speed") if speed_mps is not None
+                    else nominal_speed(table, speed))
+    v, how, note = speed_label(nominal, how, table_speeds or table_speeds_of())
+    start = (ramp_end_s(t, speed, nominal) if metric_start_s is None
+             else float(metric_start_s))
     win = t >= start
     if not win.any():
         raise LogError(f"{source}: metric window starts at {start:g} s, after the log ends "
                        f"({t[-1]:g} s)")
-    v = round(peak / SPEED_RESOLUTION_MPS) * SPEED_RESOLUTION_MPS
     values = {"e_rmse_m": met.rms(met.position_error(table)[win])}
-    notes = []
+    notes = [] if note is None else [note]
     n_cmd = schema.count_rotors(table.columns, "thrust_cmd_")
     if n_cmd and set(schema.nmpc_command(n_cmd)) <= set(table.columns):
         values["df_rms_n"] = met.indi_correction_rms(table, win)
@@ -172,13 +241,14 @@ def log_metrics(table: pd.DataFrame, airframe: Airframe, source: str, *,
             u_max=airframe.thrust_max_n)
     else:
         notes.append("no rotor speeds or no k_t in the airframe: U95 not available")
-    return LogMetrics(source, "tracking", round(v, 6), (start, float(t[-1])), values,
-                      tuple(notes))
+    return LogMetrics(source, "tracking", v, (start, float(t[-1])), values, tuple(notes),
+                      how)
 
 
-def _hover(table: pd.DataFrame, source: str, window_s: float, has_ref: bool) -> LogMetrics:
+def _hover(table: pd.DataFrame, source: str, window_s: float, has_ref: bool,
+           window: tuple[float, float] | None = None) -> LogMetrics:
     try:
-        est = estimate_spin_rate(table, window_s=window_s)
+        est = estimate_spin_rate(table, window, window_s=window_s)
     except IdentificationError as exc:
         raise LogError(f"{source}: a hover log (reference "
                        f"{'still' if has_ref else 'absent'}) but {exc}") from None
@@ -213,6 +283,18 @@ def speed_of_column(name: str) -> float | None:
                                  "positive number of m/s")
             return speed
     return None
+
+
+def table_speeds_of(columns: Sequence[str] | None = None) -> tuple[float, ...]:
+    """The speeds [m/s] of a measured table's ``e_rmse_<v>_m`` columns (default: those of
+    the paper's Table II, ``spinid/data/reference/prototype_selection_paper.csv``)."""
+    if columns is None:
+        from spinid.resources import data_path
+
+        columns = pd.read_csv(data_path("reference", "prototype_selection_paper.csv"),
+                              comment="#", nrows=0).columns
+    return tuple(sorted({v for c in columns if c.startswith("e_rmse_")
+                         and (v := speed_of_column(c)) is not None}))
 
 
 def check_columns(table: pd.DataFrame, where: str) -> None:
