@@ -117,7 +117,8 @@ def _check_chain(tmp: Path, out: str, fit_motor_ran: bool) -> None:
 
 
 @pytest.mark.slow
-def test_reproduce_on_a_ros2_mavros_bag_and_a_ros1_bag(tmp_path, flights):
+@pytest.mark.parametrize("fmt", ["ros2", "ros1"])
+def test_reproduce_on_a_ros2_mavros_bag_and_a_ros1_bag(tmp_path, flights, fmt):
     """ROS 2 (MAVROS + FAST-LIVO2 topics, rosbags' mcap writer): no thrust commands, so fit
     motor is skipped with one line; ROS 1 (the simulator's topics, rosbags' ROS 1 writer):
     every step runs. Both fit D/m within 15 % of the truth and the sweep flies it."""
@@ -126,21 +127,22 @@ def test_reproduce_on_a_ros2_mavros_bag_and_a_ros1_bag(tmp_path, flights):
 
     from spinid.sim.logwriter import write_log
 
-    ros2, ros1 = tmp_path / "ros2", tmp_path / "ros1"
-    ros2.mkdir(), ros1.mkdir()
+    bags = tmp_path / fmt
+    bags.mkdir()
     store = make_typestore(ros1=False)
     for name, result in flights.items():
-        msgs = mavros_messages(TableFlight(result.table), store, esc_order=(0, 1, 2))
-        msgs["/mavros/esc_status/status"] = msgs.pop("/mavros/esc_status")    # ROS 2 name
-        write_rosbag(ros2 / name, msgs, store, storage="mcap")
-        write_log(result, ros1 / f"{name}.bag", fmt="ros1")
-
-    for bags, suffix, motor in ((ros2, "", False), (ros1, ".bag", True)):
-        fit = " ".join(str(bags / f"{n}{suffix}") for n in ("hover", "lem_3", "lem_5"))
-        out_dir = tmp_path / f"out_{bags.name}"
-        proc = _make(out_dir, "AIRFRAME=II", f"FIT_LOGS={fit}",
-                     f"HELDOUT_LOGS={bags / ('lem_4' + suffix)}", SWEEP)
-        _check_chain(out_dir, proc.stdout, fit_motor_ran=motor)
+        if fmt == "ros2":
+            msgs = mavros_messages(TableFlight(result.table), store, esc_order=(0, 1, 2))
+            msgs["/mavros/esc_status/status"] = msgs.pop("/mavros/esc_status")   # ROS 2 name
+            write_rosbag(bags / name, msgs, store, storage="mcap")
+        else:
+            write_log(result, bags / f"{name}.bag", fmt="ros1")
+    suffix = ".bag" if fmt == "ros1" else ""
+    fit = " ".join(str(bags / f"{n}{suffix}") for n in ("hover", "lem_3", "lem_5"))
+    out_dir = tmp_path / "out"
+    proc = _make(out_dir, "AIRFRAME=II", f"FIT_LOGS={fit}",
+                 f"HELDOUT_LOGS={bags / ('lem_4' + suffix)}", SWEEP)
+    _check_chain(out_dir, proc.stdout, fit_motor_ran=fmt == "ros1")
 
 
 @pytest.mark.slow

@@ -54,7 +54,7 @@ def _commands(group, prefix=()):
 #: options whose help mentions files or logs but that take no path
 NOT_FILES = {"fmt", "compress", "keep_diverged", "readings", "metric_start", "spin_window",
              "spin_calibration", "max_evaluations", "note", "rate", "window", "allocation",
-             "fix", "append"}
+             "fix", "append", "speed", "if_ready"}
 #: how a file-taking option is recognised: a Path annotation, or its help naming a file
 FILE_HELP = re.compile(r"TOML|CSV|\.csv|\bfile|FILE|\.parquet|\blogs?\b|profile", re.I)
 
