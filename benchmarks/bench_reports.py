@@ -1,7 +1,7 @@
 """Interactive reports: size and load time of the bundled fit report, and `spinid plot` of an
 hour of flight, whole-process (issue 23).
 
-    .venv/bin/python benchmarks/bench_reports.py [--minutes 60] [--keep DIR] [--skip-hour]
+    .venv/bin/python benchmarks/bench_reports.py [--minutes 10] [--keep DIR] [--skip-hour]
 
 Each case is a fresh process, as a user runs it:
 
@@ -9,7 +9,8 @@ Each case is a fresh process, as a user runs it:
 * the same with ``--report fit.html``: wall time, size, and in headless Chromium the load
   event (ms after navigation start, real time, :func:`spinid.report.browser.load_time`) and
   the browser process's wall time; a report with a summary only is the browser baseline;
-* the hour (:func:`bench_fit_hour.make_hour`: the bundled fit logs tiled to ``--minutes``),
+* the hour (:func:`bench_fit_hour.make_hour`: the bundled fit logs tiled to ``--minutes``;
+  10 by default so that ``make bench`` stays short, ``--minutes 60`` for the target),
   ingested once to a canonical table; baseline: a process that reads that table
   (``read_table``); then ``spinid plot table.parquet -s position -s velocity -s gyro -s rotors
   -o plot.html`` (12 signals) and the same from the raw ``.mcap`` (which ingests it).
@@ -86,7 +87,7 @@ def hour_plot(tmp: Path, minutes: float) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--minutes", type=float, default=60.0)
+    ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--keep", type=Path, help="directory for the outputs")
     ap.add_argument("--skip-hour", action="store_true", help="only the fit report")
     args = ap.parse_args()

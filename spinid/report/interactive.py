@@ -245,6 +245,7 @@ def scatter_labelled(x, y, labels: Sequence[str], *, xlabel: str, ylabel: str, t
 
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     p = _figure(title, xlabel, ylabel, height=height)
+    p.x_range.range_padding = p.y_range.range_padding = 0.2     # room for markers and labels
     order = np.argsort(x)
     p.line(x[order], y[order], color="#9aa5b1", line_width=1)
     data = {"x": x, "y": y, "label": [str(s) for s in labels],
@@ -271,6 +272,7 @@ def lines_over(x, series: Mapping[str, np.ndarray], *, xlabel: str, ylabel: str,
 
     x = np.asarray(x, dtype=float)
     p = _figure(title, xlabel, ylabel, height=height)
+    p.x_range.range_padding = p.y_range.range_padding = 0.1
     rends = []
     for i, (label, y) in enumerate(series.items()):
         src = ColumnDataSource({"x": x, "y": np.asarray(y, dtype=float)})
