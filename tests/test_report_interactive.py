@@ -127,3 +127,15 @@ def test_plot_bounds_the_bucket_count(buckets, tmp_path, capsys):
     rc = main(["plot", str(DATA / "hover.mcap"), "--buckets", buckets,
                "-o", str(tmp_path / "p.html")])
     assert rc == 2 and "--buckets" in capsys.readouterr().err
+
+
+def test_plot_reads_a_real_px4_ulog(shared_data, tmp_path, capsys):
+    """Any format spinid reads: a real PX4 ULog's gyro, motor commands and battery."""
+    out = tmp_path / "ulg.html"
+    rc = main(["plot", str(shared_data / "px4" / "quadrotor_local.ulg"), "-s", "gyro",
+               "-s", "motor_cmd", "-s", "battery", "-o", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    html = out.read_text(encoding="utf-8")
+    assert html.count('data-interactive="bokeh"') == 1
+    for title in ('"text":"gyro"', '"text":"motor_cmd"', '"text":"battery"'):
+        assert title in html
