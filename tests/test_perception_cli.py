@@ -78,7 +78,8 @@ def test_fov_report(tmp_path, capsys):
                       "--report", str(out_html))
     assert rc == 0 and str(out_html) in out
     page = parse(out_html.read_text())
-    assert not page.errors and len(page.images) == 4
+    assert not page.errors and len(page.images) == 4      # the coverage curve's print version
+    assert out_html.read_text().count('data-interactive="bokeh"') == 1
     ids = [s[0] for s in page.sections]
     assert {"summary", "swept-envelope", "obstacle-capture", "provenance"} <= set(ids)
     assert any("rear cube" in t for t in page.text)

@@ -51,7 +51,7 @@ class Panel:
     """One time-series panel of :func:`time_panels`.
 
     ``bands`` are shaded ``(x0, x1, label)`` spans (e.g. the steady-hover window),
-    ``hlines`` horizontal ``(y, label)`` references.
+    ``hlines`` horizontal and ``vlines`` vertical ``(value, label)`` references.
     """
 
     title: str
@@ -59,6 +59,7 @@ class Panel:
     lines: list[Line] = field(default_factory=list)
     bands: list[tuple[float, float, str]] = field(default_factory=list)
     hlines: list[tuple[float, str]] = field(default_factory=list)
+    vlines: list[tuple[float, str]] = field(default_factory=list)
 
 
 def _plain(text: str):
@@ -156,6 +157,10 @@ def time_panels(panels: Sequence[Panel], *, xlabel: str = "time [s]",
         for y0, _label in pn.hlines:
             p.add_layout(Span(location=y0, dimension="width", line_color="#888888",
                               line_width=1))
+        for x0, label in pn.vlines:
+            p.add_layout(Span(location=x0, dimension="height", line_color="#555555",
+                              line_width=1, line_dash="dotted"))
+            p.title.text += f"  (dotted: {label})"
         rends = []
         for ln in pn.lines:
             x, y = np.asarray(ln.x, dtype=float), np.asarray(ln.y, dtype=float)

@@ -28,7 +28,7 @@ from spinid.perception.coverage import (
 )
 from spinid.perception.scene import Scene, scan
 from spinid.perception.trajectory import hover_spin
-from spinid.report import Report, plots
+from spinid.report import Report, interactive, plots
 
 _SKY = fov.DirectionGrid(180, 360)
 
@@ -61,20 +61,28 @@ def _mount_table(res: FovAnalysis) -> pd.DataFrame:
     return pd.DataFrame.from_dict(rows, orient="index").rename_axis("mount")
 
 
-def _fraction_over_time(res: FovAnalysis, af: Airframe) -> Figure:
+def _fraction_curves(res: FovAnalysis, af: Airframe
+                     ) -> tuple[np.ndarray, dict[str, np.ndarray], float]:
+    """Time [s], the fraction of the sphere each reference mount has seen by then (closed
+    form), and the spinning mount's refresh period ``T_s`` (NaN when it does not spin)."""
     spin = res.mounts[0]
-    mounts = reference_mounts(af, res.spin_rate_radps)
     T = spin.refresh_period_s if math.isfinite(spin.refresh_period_s) else 1.0
     t = np.linspace(0.0, 1.25 * T, 151)
+    curves = {m.name: np.array([fov.solid_angle_after_sweep_sr(m.lidar, p) / fov.FULL_SPHERE_SR
+                                for p in abs(m.spin_rate_radps) * t])
+              for m in reference_mounts(af, res.spin_rate_radps)}
+    return t, curves, spin.refresh_period_s
+
+
+def _fraction_over_time(res: FovAnalysis, af: Airframe) -> Figure:
+    t, curves, T = _fraction_curves(res, af)
     with matplotlib.rc_context(plots.STYLE):
         fig = _figure(7.5, 3.6)
         ax = fig.add_subplot()
-        for i, m in enumerate(mounts):
-            psi = abs(m.spin_rate_radps) * t
-            frac = [fov.solid_angle_after_sweep_sr(m.lidar, p) / fov.FULL_SPHERE_SR for p in psi]
-            ax.plot(t, frac, color=plots.PALETTE[i], label=m.name, lw=1.6 if i == 0 else 1.3,
+        for i, (name, frac) in enumerate(curves.items()):
+            ax.plot(t, frac, color=plots.PALETTE[i], label=name, lw=1.6 if i == 0 else 1.3,
                     ls="-" if i == 0 else (0, (4, 2 + i)))
-        if math.isfinite(spin.refresh_period_s):
+        if math.isfinite(T):
             ax.axvline(T, color="#555555", lw=0.9, ls=":")
             ax.text(T, 0.97, " T_s = 2π/Ω", color="#555555", va="top", fontsize=9)
         ax.set_xlabel("time since start of hover [s]")
@@ -82,6 +90,18 @@ def _fraction_over_time(res: FovAnalysis, af: Airframe) -> Figure:
         ax.set_ylim(0.0, 1.0)
         ax.legend(loc="lower right")
     return fig
+
+
+def _fraction_interactive(res: FovAnalysis, af: Airframe):
+    t, curves, T = _fraction_curves(res, af)
+    panel = interactive.Panel("fraction of the sphere seen since the start of the hover",
+                              "fraction of the sphere", [
+                                  interactive.Line(name, t, frac, color=plots.PALETTE[i],
+                                                   dash=interactive.DASHES[min(i, 1)])
+                                  for i, (name, frac) in enumerate(curves.items())],
+                              vlines=[(T, "T_s = 2 pi / Omega")] if math.isfinite(T) else [])
+    return interactive.time_panels([panel], xlabel="time since start of hover [s]",
+                                   height=300)[0]
 
 
 def _sky_maps(res: FovAnalysis, af: Airframe) -> Figure:
@@ -178,8 +198,9 @@ def fov_report(res: FovAnalysis, af: Airframe, inputs: Sequence[str | Path] = ()
     rep.figure(plots.fov_envelope(env, marks), caption="Vertical coverage (elevation) of each "
                "mount; dashed: the depression an obstacle needs")
     rep.section("Sphere coverage over time")
-    rep.figure(_fraction_over_time(res, af), caption="Fraction of the full sphere seen since "
-               "the start of the hover (closed form)")
+    rep.interactive(_fraction_interactive(res, af), caption="Fraction of the full sphere seen "
+                    "since the start of the hover (closed form); dotted: T_s = 2 pi / Omega",
+                    fallback=_fraction_over_time(res, af))
     rep.figure(_sky_maps(res, af), caption="Directions seen within one rotation (direction "
                "grid, 1° class)")
     if res.obstacles:
