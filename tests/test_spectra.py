@@ -59,8 +59,9 @@ def test_noise_alone_rarely_gives_a_peak():
     thr = peak_threshold(3, nper // 2 + 1)
     hits = 0
     for j in range(trials):
-        ks = [k for k in find_peaks(p[:, j])[0] if k >= 2]
-        hits += any(p[k, j] / local_floor(p[:, j], k, f[1])[0] >= thr for k in ks)
+        ks = find_peaks(p[:, j])[0]
+        ks = ks[ks >= 2]
+        hits += bool(np.any(p[ks, j] / local_floor(p[:, j], ks, f[1])[:, 0] >= thr))
     assert hits / trials <= 0.05, hits
 
 
