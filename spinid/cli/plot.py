@@ -53,13 +53,14 @@ def plot(
     import tempfile
     import uuid
 
-    from spinid.cli.fit import _read
     from spinid.errors import OptionError
+    from spinid.logs import read_any
     from spinid.report.flightplot import FLIGHT_VIEW, plot_report, present, resolve_signals
 
     if not 0 <= buckets <= MAX_BUCKETS:
         raise OptionError(f"--buckets {buckets}: must be in 0..{MAX_BUCKETS:,}")
-    tables = _read(logs, profile, topics, msg_dir, rate)
+    tables = [read_any(p, profile=profile, topic_map=topics, msg_dirs=msg_dir or (),
+                       rate_hz=rate) for p in logs]
     columns = set().union(*(set(t.columns) for t in tables))
     names = resolve_signals(signal, columns) if signal else present(FLIGHT_VIEW, columns)
     dest = output if output is not None else (
