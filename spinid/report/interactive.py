@@ -292,7 +292,10 @@ def lines_over(x, series: Mapping[str, np.ndarray], *, xlabel: str, ylabel: str,
 
 def top_view(ref_xy: np.ndarray | None, paths: Mapping[str, np.ndarray], *, title: str,
              height: int = 420):
-    """Flown x-y paths (world frame, equal axes) over the dashed reference; hover reads x, y."""
+    """Flown x-y paths (world frame, equal axes) over the dashed reference; hover reads x, y.
+
+    A path longer than ``4 * BUCKETS`` points is drawn at that many evenly spaced samples (a
+    path is smooth at the simulator's rates; min/max per bucket has no meaning in 2-D)."""
     p = _figure(title, "x [m]", "y [m]", height=height)
     p.match_aspect = True
     rends = []
@@ -301,8 +304,8 @@ def top_view(ref_xy: np.ndarray | None, paths: Mapping[str, np.ndarray], *, titl
         rends.append(p.line(xd, yd, color=MEASURED_COLOR, line_dash="dashed", line_width=1.3,
                             legend_label="reference", name="reference"))
     for i, (label, xy) in enumerate(paths.items()):
-        keep = np.unique(np.r_[np.linspace(0, len(xy) - 1, min(len(xy), 4 * BUCKETS))
-                               .astype(int)])
+        xy = np.asarray(xy, dtype=float)
+        keep = np.unique(np.linspace(0, len(xy) - 1, min(len(xy), 4 * BUCKETS)).astype(int))
         rends.append(p.line(xy[keep, 0], xy[keep, 1], color=PALETTE[i % len(PALETTE)],
                             line_width=1.2, legend_label=label, name=str(label)))
     _hover(p, rends, "x", "{0.000}", mode="mouse")
