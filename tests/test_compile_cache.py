@@ -219,3 +219,31 @@ def test_files_written_under_umask_000_are_still_private_to_the_builder(cache):
         os.umask(old)
     assert cc.is_valid(lib)
     assert all(p.stat().st_mode & 0o022 == 0 for p in cache.iterdir() if p.is_file())
+
+
+def test_group_write_is_refused_unless_the_group_is_the_users_private_one(cache, monkeypatch):
+    """Under umask 002 (Debian/Ubuntu user-private groups) directories are group-writable
+    for a group holding only the user: accepted, as Debian's ssh does; any other group
+    writing the cache is refused."""
+    shared = cache / "g"
+    shared.mkdir(mode=0o700)
+    shared.chmod(0o770)
+    monkeypatch.setenv("SPINID_CACHE_DIR", str(shared))
+    monkeypatch.setattr(cc, "_private_group", lambda gid: True)
+    assert cc.trusted_cache_dir() == shared
+    monkeypatch.setattr(cc, "_private_group", lambda gid: False)
+    with pytest.raises(cc.UnsafeCacheError, match=r"writable by others \(mode 0770\)"):
+        cc.trusted_cache_dir()
+
+
+def test_the_private_group_is_named_as_the_user_without_other_members():
+    import grp
+    import pwd
+
+    user = pwd.getpwuid(os.geteuid()).pw_name
+    mine = [g for g in grp.getgrall() if g.gr_name == user and set(g.gr_mem) <= {user}]
+    others = [g for g in grp.getgrall() if g.gr_name != user]
+    if not mine or not others:
+        pytest.skip("no user-private group, or no other group, on this machine")
+    assert cc._private_group(mine[0].gr_gid)
+    assert not cc._private_group(others[0].gr_gid)

@@ -24,13 +24,15 @@ Trust rule (as ssh's ``StrictModes`` and git's ``safe.directory``): a cached lib
 that runs as the invoking user, so it is loaded only from a cache nobody else can write.
 The cache directory and every existing directory above it must be owned by the invoking
 user or root and writable by nobody else (a directory above it may be world-writable with
-the sticky bit, as ``/tmp``); otherwise :func:`trusted_cache_dir` refuses the cache with one
-line naming the directory and the fix (:class:`UnsafeCacheError`, exit 2) and nothing in it
-is read. Inside a trusted directory every entry (library, manifest, recipe index) must be a
-regular file owned by the invoking user or root and not writable by group or others; any
-other entry is ignored and rebuilt. A library's manifest digest is thus kept where only its
-builder can write. A library found through a recipe must export the symbols its caller
-asks for; one that does not (an index pointing at another valid library) is rebuilt.
+the sticky bit, as ``/tmp``; group write is allowed for the user's private group, a group
+named as the user with no other members, as Debian's ssh allows under umask 002);
+otherwise :func:`trusted_cache_dir` refuses the cache with one line naming the directory
+and the fix (:class:`UnsafeCacheError`, exit 2) and nothing in it is read. Inside a trusted
+directory every entry (library, manifest, recipe index) must be a regular file owned by the
+invoking user or root that nobody else can write; any other entry is ignored and rebuilt.
+A library's manifest digest is thus kept where only its builder can write. A library found
+through a recipe must export the symbols its caller asks for; one that does not (an index
+pointing at another valid library) is rebuilt.
 """
 
 from __future__ import annotations
@@ -79,6 +81,27 @@ def _trusted_owner(st: os.stat_result) -> bool:
     return st.st_uid in (os.geteuid(), 0)
 
 
+def _private_group(gid: int) -> bool:
+    """Whether ``gid`` is the invoking user's private group (named as the user, no other
+    members): group write then gives nobody else access."""
+    import grp
+    import pwd
+
+    try:
+        user, group = pwd.getpwuid(os.geteuid()).pw_name, grp.getgrgid(gid)
+    except KeyError:
+        return False
+    return group.gr_name == user and set(group.gr_mem) <= {user}
+
+
+def _others_can_write(st: os.stat_result) -> bool:
+    """Write permission for someone other than the owner (group write of the user's private
+    group excepted)."""
+    if st.st_mode & stat.S_IWOTH:
+        return True
+    return bool(st.st_mode & stat.S_IWGRP) and not _private_group(st.st_gid)
+
+
 def trusted_cache_dir() -> Path:
     """:func:`cache_dir`, created if absent, after checking nobody else can write it.
 
@@ -104,7 +127,7 @@ def trusted_cache_dir() -> Path:
             raise UnsafeCacheError(f"compile cache {directory}{where}: owned by uid "
                                    f"{st.st_uid}, not by you (uid {os.geteuid()}); {fix}")
         sticky = level != real and st.st_mode & stat.S_ISVTX
-        if st.st_mode & _OTHERS_WRITE and not sticky:
+        if _others_can_write(st) and not sticky:
             raise UnsafeCacheError(f"compile cache {directory}{where}: writable by others "
                                    f"(mode {stat.S_IMODE(st.st_mode):04o}); {fix}")
     return directory
@@ -116,8 +139,7 @@ def _trusted_file(path: Path) -> bool:
         st = path.lstat()
     except OSError:
         return False
-    return (stat.S_ISREG(st.st_mode) and _trusted_owner(st)
-            and not st.st_mode & _OTHERS_WRITE)
+    return stat.S_ISREG(st.st_mode) and _trusted_owner(st) and not _others_can_write(st)
 
 
 def compiler() -> str | None:
