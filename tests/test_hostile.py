@@ -197,6 +197,8 @@ CASES = [
     C25("calibrate-history-over-airframe-file", 2, "calibrate-uncertainty --measured m.csv "
         "--prototype II --airframe-file II=af.toml -o c.toml --history-csv af.toml",
         r"--history-csv af\.toml: would overwrite the input --airframe-file af\.toml"),
+    C25("screen-points-csv-over-airframe", 2, "screen-mechanisms --airframe af.toml -o s.csv "
+        "--points-csv af.toml", r"--points-csv af\.toml: would overwrite the input --airframe"),
     C25("calibrate-o-over-measured", 2, "calibrate-uncertainty --measured m.csv --prototype II "
         "-o m.csv", r"-o m\.csv: would overwrite the input --measured m\.csv"),
     # issue 25 item 3: silently wrong data, now refused naming the file

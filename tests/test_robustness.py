@@ -54,7 +54,7 @@ def _commands(group, prefix=()):
 #: options whose help mentions files or logs but that take no path
 NOT_FILES = {"fmt", "compress", "keep_diverged", "readings", "metric_start", "spin_window",
              "spin_calibration", "max_evaluations", "note", "rate", "window", "allocation",
-             "fix", "append", "speed", "if_ready"}
+             "fix", "append", "speed", "if_ready", "trajectories"}
 #: how a file-taking option is recognised: a Path annotation, or its help naming a file
 FILE_HELP = re.compile(r"TOML|CSV|\.csv|\bfile|FILE|\.parquet|\blogs?\b|profile", re.I)
 
@@ -71,7 +71,7 @@ def _file_options(cmd) -> set[str]:
 def test_every_command_that_writes_is_guarded_on_all_its_file_options():
     """Every option that takes a file (``--regressors R.toml``, ``--airframe-file P=A.toml``
     included) of a command that writes is a declared input or output of the guard."""
-    outputs = {"output", "report", "grid_csv", "history_csv"}
+    outputs = {"output", "report", "grid_csv", "history_csv", "points_csv"}
     writers, seen = 0, set()
     for name, cmd in _commands(typer.main.get_command(app)):
         params = {p.name for p in cmd.params}

@@ -18,7 +18,7 @@ def register(app: typer.Typer) -> None:
     app.command("screen-mechanisms")(screen_mechanisms)
 
 
-@guarded(inputs=("airframe",), outputs=("output", "report"))
+@guarded(inputs=("airframe",), outputs=("output", "report", "points_csv"))
 def screen_mechanisms(
     output: str = typer.Option(..., "-o", "--output", help="Per-mechanism table CSV to "
                                "write."),
