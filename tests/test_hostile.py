@@ -260,9 +260,11 @@ CASES = [
     C25("fov-trajectory-binary-csv", 5, "fov --airframe II --trajectory rnd.csv",
         r"rnd\.csv: not a readable CSV table \(UnicodeDecodeError: "),
     C25("ingest-topics-binary-toml", 5, "ingest a.mcap --topics rnd.toml -o x.parquet",
-        r"rnd\.toml: invalid TOML \(not UTF-8 text at offset \d+; a binary file\?\)"),
+        r"rnd\.toml: not valid TOML \(not UTF-8 text: byte 0x[0-9a-f]{2} at offset \d+; a "
+        r"binary file\?\)"),
     C25("sweep-uncertainty-binary-toml", 5, "sweep-alpha --uncertainty rnd.toml -o s.csv",
-        r"rnd\.toml: not valid TOML \(not UTF-8 text at offset \d+; a binary file\?\)"),
+        r"rnd\.toml: not valid TOML \(not UTF-8 text: byte 0x[0-9a-f]{2} at offset \d+; a "
+        r"binary file\?\)"),
     # issue 25 item 6: misleading messages
     C25("inspect-binary-shown-as-hex", 6, "inspect rnd.mcap", r"rnd\.mcap: not a valid MCAP "
         r"file \(its first bytes are hex ([0-9a-f]{2} ){11}[0-9a-f]{2}; corrupted or "

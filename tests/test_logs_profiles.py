@@ -269,7 +269,7 @@ def test_unknown_profile_and_bad_map_keys(tmp_path, flight):
                                        r"'angular_velocity' \(fields: header, angles"):
         read_log(bag, topic_map=tmap)
     tmap.write_text("[signals\n")
-    with pytest.raises(LogError, match="bad.toml: invalid TOML"):
+    with pytest.raises(LogError, match="bad.toml: not valid TOML"):
         read_log(bag, topic_map=tmap)
 
 

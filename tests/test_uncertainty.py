@@ -83,7 +83,7 @@ def test_toml_round_trip_and_bad_files(tmp_path):
     bad.write_text("not = [toml")
     with pytest.raises(SpinidError, match="not valid TOML"):
         load_profile(bad)
-    with pytest.raises(SpinidError, match="cannot read"):
+    with pytest.raises(SpinidError, match=r"missing\.toml: no such file"):
         load_profile(tmp_path / "missing.toml")
 
 

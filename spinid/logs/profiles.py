@@ -43,10 +43,10 @@ they say ``required = false``).
 from __future__ import annotations
 
 import copy
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from spinid import tomlfile
 from spinid.errors import LogError
 from spinid.logs import derivatives
 from spinid.logs.canonical import QUAT_FRAMES, SIGNALS, TIME_UNITS, UNITS
@@ -205,20 +205,8 @@ def parse_profile(data: dict, origin: str) -> Profile:
 
 
 def read_toml(path: str | Path) -> dict:
-    """Parse a TOML file; a missing or malformed file raises :class:`LogError`."""
-    path = Path(path)
-    try:
-        with path.open("rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise LogError(f"{path}: no such file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise LogError(f"{path}: invalid TOML ({exc})") from None
-    except UnicodeDecodeError as exc:
-        raise LogError(f"{path}: invalid TOML (not UTF-8 text at offset {exc.start}; a "
-                       "binary file?)") from None
-    except OSError as exc:
-        raise LogError(f"{path}: cannot read ({exc.strerror})") from None
+    """Parse a TOML file (:func:`spinid.tomlfile.read_toml`), raising :class:`LogError`."""
+    return tomlfile.read_toml(path, LogError)
 
 
 def shipped_profiles() -> list[Profile]:

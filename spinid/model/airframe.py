@@ -40,13 +40,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from spinid import tomlfile
 from spinid.errors import AirframeError
 from spinid.model.allocation import allocation_matrix
 from spinid.model.lidar import LidarModel
@@ -371,18 +371,5 @@ def read_params_aero(params: str | Path) -> AeroCoefficients:
 
 
 def read_toml(path: str | Path) -> dict:
-    """Parse a TOML file, turning I/O and syntax problems into one-line errors."""
-    p = Path(path)
-    if not p.exists():
-        raise AirframeError(f"{p}: no such file")
-    if not p.is_file():
-        raise AirframeError(f"{p}: not a regular file (a directory or device); give a TOML file")
-    try:
-        with p.open("rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise AirframeError(f"{p}: not valid TOML ({exc})") from None
-    except UnicodeDecodeError as exc:
-        byte = exc.object[exc.start]
-        raise AirframeError(f"{p}: not valid TOML (not UTF-8 text: byte 0x{byte:02x} at "
-                            f"offset {exc.start}; a binary file?)") from None
+    """Parse a TOML file (:func:`spinid.tomlfile.read_toml`), raising :class:`AirframeError`."""
+    return tomlfile.read_toml(path, AirframeError)

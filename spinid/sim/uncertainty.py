@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -38,6 +37,7 @@ from spinid.resources import data_path
 from spinid.sim import mechanisms as mech
 from spinid.sim.mechanisms import TURBULENCE_TIME_S  # noqa: F401 - re-exported
 from spinid.sim.runner import ScenarioSpec
+from spinid.tomlfile import read_toml
 
 #: the profile's required parameters, in order (always written; positional in the constructor)
 PARAMETERS = ("estimator_latency_s", "turbulence_mps", "drag_ratio")
@@ -189,15 +189,7 @@ def save_profile(profile: UncertaintyProfile, path: str | Path) -> Path:
 def load_profile(path: str | Path) -> UncertaintyProfile:
     """Read a profile written by :func:`save_profile`."""
     p = Path(path)
-    try:
-        doc = tomllib.loads(p.read_text())
-    except OSError as exc:
-        raise SpinidError(f"{p}: cannot read uncertainty profile ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SpinidError(f"{p}: not valid TOML ({exc})") from None
-    except UnicodeDecodeError as exc:
-        raise SpinidError(f"{p}: not valid TOML (not UTF-8 text at offset {exc.start}; a "
-                          "binary file?)") from None
+    doc = read_toml(p)
     table = doc.get("uncertainty")
     if not isinstance(table, dict):
         raise SpinidError(f"{p}: missing [uncertainty] table")
