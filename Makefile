@@ -86,7 +86,7 @@ else
 BENCH_CSVS =
 endif
 SWEEP_AIRFRAME ?= $(AIRFRAME)
-SWEEP_ARGS ?= --alpha-range 0.40:0.90:0.05 --speeds 2,3,4,5 --uncertainty calibrated --jobs 2 \
+SWEEP_ARGS ?= --alpha-range 0.40:0.90:0.05 --speeds 2,3,4,5 --uncertainty calibrated --next --jobs 2 \
   --no-progress
 SPINID = $(BIN)/spinid
 PARAMS = $(REPORTS)/params.toml
@@ -94,14 +94,16 @@ PARAMS = $(REPORTS)/params.toml
 REPRODUCE_OUTPUTS = params.toml fit.html validate.csv validate.html sweep.csv sweep.html
 
 # Maintainers: re-calibrate the shipped default profile on every flown prototype of the bundled
-# table (I, II, III at once, then leave-one-out), ~15-30 min on 2 cores; `make reproduce` and
-# the default `spinid sweep-alpha` read the committed file, they never run this.
+# table (I, II, III at once, then leave-one-out): the emulator's design of experiments (600
+# closed-loop runs, cached by recipe under ~/.cache/spinid/emulator) ~24 min on 2 shared cores,
+# then under a minute for the posterior and its leave-one-out; `make reproduce` and the default
+# `spinid sweep-alpha` read the committed file (posterior and emulator inside), never this.
 CALIBRATED_PROFILE = spinid/data/uncertainty/prototypes_I_II_III.toml
 calibrated-profile: install
 	@mkdir -p $(REPORTS)
 	nice $(BIN)/spinid calibrate-uncertainty --prototype I,II,III --leave-one-out --jobs 2 \
 	  --no-progress --note "written by make calibrated-profile" -o $(CALIBRATED_PROFILE) \
-	  --history-csv $(REPORTS)/calibration_history.csv \
+	  --history-csv $(REPORTS)/calibration_posterior.csv \
 	  --report $(REPORTS)/calibration.html
 
 reproduce: install

@@ -120,4 +120,5 @@ def test_one_yaw_damping_truth_for_simulate_sweep_and_datasets():
     profile = resolve_uncertainty("calibrated")
     assert tuple(profile.provenance["prototypes"]) == paper_prototypes()
     assert truth_yaw_model(base, profile, "auto", paper_prototypes()).law == profile.yaw_law
-    assert profile.yaw_law.kind == bare.kind
+    assert profile.yaw_law.kind == "by_alpha"                     # one coefficient per alpha
+    assert all(profile.yaw_law.at(a).kind == bare.kind for a in (0.5, 0.65, 0.75))

@@ -270,7 +270,7 @@ CASES = [
         r"file \(its first bytes are hex ([0-9a-f]{2} ){11}[0-9a-f]{2}; corrupted or "
         r"mislabelled\)"),
     C25("calibrate-names-the-run-failure", 6, "calibrate-uncertainty --measured m.csv "
-        "--prototype II --airframe-file II=tiny.toml -o c.toml --max-evaluations 1 --passes 1 "
+        "--prototype II --airframe-file II=tiny.toml -o c.toml "
         "--jobs 1 --no-progress", r"calibration: no candidate profile gave measurable runs: "
         r"\d+ of \d+ runs failed, e\.g\. hover alpha=0\.65 seed#0: \S"),
     C25("library-nan-expression", 6, "fit logs a.mcap --airframe II --regressors Rnan.toml "
@@ -650,7 +650,7 @@ PROFILE_CASES = [
 
 @pytest.mark.parametrize("case", PROFILE_CASES, ids=[c.id for c in PROFILE_CASES])
 def test_hostile_profile_values(case: Case, workdir: Path, capsys) -> None:
-    text = (workdir / "prof.toml").read_text()
+    text = re.sub(r"(?m)^command_delay_s = .*\n", "", (workdir / "prof.toml").read_text())
     (workdir / "delay.toml").write_text(text.replace("[uncertainty]\n",
                                                      "[uncertainty]\ncommand_delay_s = 1e6\n"))
     (workdir / "gusty.toml").write_text(text.replace("turbulence_mps = 0.0",

@@ -76,11 +76,21 @@ def test_calibration_search_and_fixed_come_from_the_registry():
 
 
 def test_old_profile_files_load(tmp_path):
-    shipped = load_profile(data_path("uncertainty", "prototypes_I_II_III.toml"))
+    # the profile shipped before the Bayesian calibration (issue 22): no [posterior]
+    before = tmp_path / "before.toml"
+    before.write_text('[uncertainty]\nname = "calibrated on prototypes I, II, III"\n'
+                      "estimator_latency_s = 0.008\nturbulence_mps = 0.0\ndrag_ratio = 2.75\n"
+                      "attitude_latency_s = 0.004\nrotor_thrust_noise = 0.09\n"
+                      "inertia_xz_kg_m2 = -0.0007\nimu_lever_arm_x_m = 0.015\n"
+                      "lever_arm_compensated = false\n\n[yaw_law]\nkind = \"linear\"\n"
+                      "a_n_m = 0.0\nb_n_m_s = 0.0033672\nk = 0.0\nn = 1.0\n")
+    shipped = load_profile(before)
     assert shipped.values == {"estimator_latency_s": 0.008, "turbulence_mps": 0.0,
                               "drag_ratio": 2.75, "attitude_latency_s": 0.004,
                               "rotor_thrust_noise": 0.09, "inertia_xz_kg_m2": -0.0007,
                               "imu_lever_arm_x_m": 0.015, "lever_arm_compensated": False}
+    assert shipped.yaw_law.kind == "linear" and shipped.posterior == {}
+    assert load_profile(data_path("uncertainty", "prototypes_I_II_III.toml")).posterior
     three = tmp_path / "three.toml"
     three.write_text('[uncertainty]\nname = "old"\nestimator_latency_s = 0.02\n'
                      "turbulence_mps = 0.3\ndrag_ratio = 2\n")

@@ -82,6 +82,10 @@ def sweep_alpha(
     if_ready: bool = typer.Option(False, "--if-ready", help="When --airframe is not a "
                                   "tricopter (no alpha to vary), print one line saying so and "
                                   "exit 0 without writing anything (make reproduce)."),
+    next_flight: bool = typer.Option(False, "--next", help="Also name the alpha whose flight "
+                                     "would most reduce the uncertainty of the selection "
+                                     "(expected information gain; needs an --uncertainty "
+                                     "calibrated with a posterior)."),
 ) -> None:
     """Sweep the rear-arm parameter alpha and select it (paper Sec. VI-B, Table II)."""
     from spinid.atomic import atomic_write_bytes
@@ -126,7 +130,7 @@ def sweep_alpha(
                    f"{calibrated_on.get('file')} (sha256 {calibrated_on.get('sha256', '')[:12]}); "
                    f"this sweep flies {flies}", err=True)
     result = run_sweep(plan, sel_rule, config, gates=gates, spin_law=spin_law,
-                       calibration=calibration, uncertainty=profile)
+                       calibration=calibration, uncertainty=profile, next_flight=next_flight)
     for warning in result.spin_warnings():
         typer.echo(f"spinid: warning: {warning}", err=True)
     output.parent.mkdir(parents=True, exist_ok=True)
@@ -188,24 +192,28 @@ def calibrate_uncertainty(
     fix: Annotated[list[str] | None, typer.Option(
         "--fix", metavar="NAME=VALUE", help="Hold a profile setting fixed (repeatable), e.g. "
         "imu_lever_arm_x_m=0.04 or lever_arm_compensated=true.")] = None,
-    max_evaluations: int = typer.Option(30, "--max-evaluations", help="Most candidate "
-                                        "profiles to simulate."),
-    passes: int = typer.Option(2, "--passes", help="Coordinate-search passes (steps halve "
-                               "after each)."),
-    leave_one_out: bool = typer.Option(False, "--leave-one-out", help="Also calibrate on all "
-                                       "rows but one and predict the held-out row, for each."),
-    seeds: int = typer.Option(1, "--seeds", help="Seeds per run (as in sweep-alpha)."),
+    leave_one_out: bool = typer.Option(False, "--leave-one-out", help="Also predict each "
+                                       "row from the posterior of the others: median, 90 % "
+                                       "interval and whether the measured value is inside."),
     base_seed: int = typer.Option(0, "--base-seed", help="Folded into every run's seed."),
-    duration: float = typer.Option(None, "--duration", help="Lemniscate run length [s] "
-                                   "[default: the simulator's]."),
     hover_duration: float = typer.Option(HOVER_DURATION_S, "--hover-duration",
                                          help="Hover run length [s]."),
+    design_points: int = typer.Option(96, "--design-points", help="Emulator design: Sobol "
+                                      "points to fit on (5 runs each; cached by recipe)."),
+    design_test: int = typer.Option(24, "--design-test", help="Emulator design: held-out "
+                                    "points its error is measured on."),
+    mcmc_steps: int = typer.Option(1000, "--mcmc-steps", help="emcee steps per walker (the "
+                                   "first half discarded)."),
+    walkers: int = typer.Option(None, "--walkers", help="emcee walkers [default: max(32, 2 x "
+                                "parameters + 2)]."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the design, the sampler and the "
+                             "predictive draws."),
     jobs: int = typer.Option(None, "--jobs", help="Worker processes [default: CPU count]."),
     output: str = typer.Option(..., "-o", "--output", help="Profile TOML to write (the "
                                "all-prototype profile; pass it to sweep-alpha as "
                                "--uncertainty PATH)."),
-    history_csv: str = typer.Option(None, "--history-csv", help="Also write every evaluated "
-                                    "profile and its loss as CSV."),
+    history_csv: str = typer.Option(None, "--history-csv", help="Also write the posterior "
+                                    "samples and their log density as CSV."),
     report: str = typer.Option(None, "--report", help="Also write an HTML report."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
     note: str = typer.Option(None, "--note", help="Free text stored in the profile's "
@@ -214,7 +222,6 @@ def calibrate_uncertainty(
                                   "stderr [default: when stderr is a terminal]."),
 ) -> None:
     """Fit ONE uncertainty profile to several prototypes' measured Table II rows at once."""
-    import dataclasses
 
     from spinid.atomic import atomic_write_bytes
     from spinid.design import calibration as cal
@@ -223,8 +230,6 @@ def calibrate_uncertainty(
     from spinid.jsonsafe import json_safe
     from spinid.sim.uncertainty import save_profile
 
-    if max_evaluations < 1 or passes < 1:
-        raise DesignError("--max-evaluations and --passes must be >= 1")
     table = measured or str(PAPER_TABLE)
     # provenance names the bundled table by its place in the package, not this machine's path
     source = measured or f"spinid/data/reference/{PAPER_TABLE.name}"
@@ -246,16 +251,12 @@ def calibrate_uncertainty(
     rows = cal.measured_rows(names, table, _assignments(airframe_file, "--airframe-file"),
                              base=airframe)
     flown = _flown(params)
-    settings = cal.RunSettings(seeds, base_seed, hover_duration, duration, flown=flown)
+    settings = cal.RunSettings(1, base_seed, hover_duration, None, flown=flown)
+    bayes = cal.BayesSettings(design_points, design_test, walkers, mcmc_steps, seed)
     executor = ExecutorConfig(jobs=jobs, progress=progress)
-    search_kw = {"max_evaluations": max_evaluations, "max_passes": passes}
-    result = cal.calibrate(rows, space, settings, executor, source=source, **search_kw)
-    profile = result.profile
-    loo = None
-    if leave_one_out:
-        loo = cal.leave_one_out(rows, space, settings, executor, source=source, **search_kw)
-        profile = dataclasses.replace(profile, provenance={**profile.provenance,
-                                                           "leave_one_out": loo})
+    result = cal.calibrate(rows, space, settings, executor, bayes=bayes, base=airframe,
+                           source=source, leave_one_out=leave_one_out)
+    profile, loo = result.profile, result.loo
     if note:
         profile.provenance["note"] = note
     if flown is not None:
@@ -263,25 +264,31 @@ def calibrate_uncertainty(
     target = Path(output)
     save_profile(profile, target)
     if history_csv:
-        atomic_write_bytes(Path(history_csv), result.history_table().to_csv(index=False).encode())
+        atomic_write_bytes(Path(history_csv), result.posterior.table().to_csv(index=False)
+                           .encode())
     if report:
         from spinid.report.calibration import calibration_report
 
         calibration_report(result, loo, Path(table)).write(report)
+    posterior = {k: {"mean": v["mean"], "ci90": v["ci90"]}
+                 for k, v in result.posterior.summary().items()}
     if as_json:
         typer.echo(json.dumps(json_safe({
             "profile": {"name": profile.name, **profile.values,
                         "yaw_law": profile.yaw_law.describe() if profile.yaw_law else None},
-            "prototypes": list(result.prototypes), "loss": result.best.loss,
+            "prototypes": list(result.prototypes), "posterior": posterior,
             "fit": result.fit_table().to_dict(orient="records"),
+            "emulator": {"held_out": result.emulator.held_out,
+                         "design_points": result.design_runs,
+                         "diverged": result.emulator.n_diverged},
             "leave_one_out": loo, "output": str(target),
-            "timing": {"elapsed_s": result.elapsed_s, "runs": result.n_runs,
-                       "profiles": len(result.history)}})))
+            "timing": {"elapsed_s": result.elapsed_s, "runs": result.n_runs}})))
         return
     typer.echo(result.text())
     if loo is not None:
         from spinid.report.calibration import loo_table
 
-        typer.echo("Leave-one-out (calibrated on the others, simulated / measured):")
-        typer.echo(loo_table(loo).to_string(float_format=lambda v: f"{v:.2f}"))
+        typer.echo("Leave-one-out (posterior of the others; predicted median [90 % interval] "
+                   "vs measured, * = measured outside):")
+        typer.echo(loo_table(loo).to_string())
     typer.echo(f"wrote {target}" + "".join(f" and {p}" for p in (history_csv, report) if p))

@@ -1,47 +1,31 @@
 """Calibrate the simulator's uncertainty profile against SEVERAL measured prototype rows.
 
 A designer flies the prototypes they have, measures them (``spinid metrics``, or the paper's
-bundled Table II) and fits ONE :class:`~spinid.sim.uncertainty.UncertaintyProfile` to all
-rows at once. Each row is simulated with the sweep's own runs at that prototype's alpha (a
-steady hover and the lemniscate at every measured speed, seeded as :mod:`spinid.design.plan`
-seeds the sweep), on that prototype's own airframe file when it has one.
+bundled Table II) and fits ONE posterior over the mechanisms of the search space to all rows
+at once (Bayesian calibration, :mod:`spinid.design.posterior`):
 
-Loss (a negative log posterior up to a constant)::
+1. a design of experiments of closed-loop runs over alpha, the yaw damping and the
+   mechanisms within their bounds, flown on the sweep's runner and cached by recipe, and a
+   Gaussian-process emulator of it with its error measured on held-out points
+   (:mod:`spinid.design.emulator`);
+2. the posterior of the mechanisms (priors of :data:`SEARCH`), each prototype's yaw-damping
+   scale (issue 21.4) and the model discrepancy, sampled with emcee on the emulator; the
+   likelihood scores every row jointly, so ratios between prototypes count (a discrepancy
+   common to all rows is one term, not one per row);
+3. the point estimate (the posterior sample of highest density, snapped to the mechanisms'
+   grids) confirmed with real closed-loop runs of every row on its own airframe;
+4. leave-one-out (:func:`calibrate` with ``leave_one_out``, :func:`held_out_entry`): the
+   posterior of all rows but one predicts the held-out row's quantities as a median and a
+   90 % interval of its measured value.
 
-    L = sum_rows sum_q ( ln(sim_q / meas_q) / LOG_SD )^2  +  sum_k ( (theta_k - mu_k) / s_k )^2
-
-over the quantities ``q`` a row has among e_RMSE at each speed, Delta f_RMS and U95 at the
-highest speed and the hover mean and sigma of Omega_z; :data:`LOG_SD` is the stated
-model-error scale of one quantity. The second sum is the prior of each searched parameter
-(:class:`Parameter`: physical bounds, prior mean and spread a user can measure or look up).
-
-Yaw damping is re-fitted with the mechanisms present, to a fixed point: the mechanisms add a
-yaw torque ``tau_x(Omega)`` that changes where a hover settles, and it grows with the spin
-(the uncompensated lever arm's does), so a law re-fitted at one hover's rate misses the
-measured rate. For every candidate the hovers are flown under the current law ``D_k`` (the
-law fitted to the measured rates, :mod:`spinid.model.yaw_damping`, kind chosen by
-leave-one-out, or the incumbent's law for a neighbour); each settled rate ``Omega_k`` gives a
-sample ``tau_x(Omega_k) = D_k(Omega_k) - tau_res`` per row; ``tau_x`` at the measured rate is
-the secant through the two samples nearest to it (the one sample at first), and ``D_{k+1}``
-is fitted to ``tau_res + tau_x(Omega_meas)`` at the measured rates. Iterations stop when
-``D`` moves by less than :data:`LAW_TOLERANCE` at every measured rate (the last flown law is
-kept) or after :data:`LAW_ITERATIONS` hovers (the flown law whose hovers are nearest to the
-measured rates is kept); the residual miss is in the loss through Omega_z. The re-fitted law
-travels in the profile (``[yaw_law]``).
-
-Search: coordinate descent on the parameters of :data:`SEARCH` (each step: all neighbours
-``theta_k +- step_k`` of the incumbent, every run of every neighbour in one parallel batch,
-each neighbour's law iteration starting from the incumbent's law; steps halve after each
-pass), at most ``max_evaluations`` profiles. A run already flown (same profile, law and task)
-is reused, so the hovers of a law's last iteration are the candidate's hovers. Runs whose
-flight diverges make a candidate's loss infinite.
-
-:func:`leave_one_out` calibrates on all rows but one and predicts the held-out row.
+The profile TOML keeps the point estimate (``[uncertainty]``, ``[yaw_law]``), the posterior
+samples (``[posterior]``) and the emulator (``[emulator]``) it was sampled on.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import time
 from collections.abc import Mapping, Sequence
@@ -54,25 +38,17 @@ import pandas as pd
 from spinid.config import DEFAULT_AIRFRAME, HOVER_DURATION_S
 from spinid.design.compare import PAPER_TABLE, load_measured_table
 from spinid.design.executor import ExecutorConfig, TaskRunner
-from spinid.design.plan import HOVER, LEMNISCATE, SweepPlan
+from spinid.design.plan import LEMNISCATE, SweepPlan
 from spinid.design.runs import run_task
 from spinid.design.table import sweep_table
 from spinid.errors import DesignError, SpinidError
 from spinid.model.airframe import PROTOTYPES, Airframe, load_airframe
-from spinid.model.allocation import residual_yaw_torque
-from spinid.model.yaw_damping import YawDampingLaw, compare_laws, fit_yaw_damping
+from spinid.model.yaw_damping import PrototypeYawLaw, YawDampingLaw
 from spinid.sim import mechanisms
 from spinid.sim.flown import FlownModel
 from spinid.sim.mechanisms import Mechanism
 from spinid.sim.uncertainty import UncertaintyProfile
 
-#: model-error scale of one quantity in log space (a 25 % miss costs one unit)
-LOG_SD = 0.25
-#: most hovers per candidate in the yaw-law fixed-point iteration (module docstring)
-LAW_ITERATIONS = 5
-#: the iteration has converged when the law's torque at every measured rate moves by less
-#: than this (relative; about the same relative change of the hover rate)
-LAW_TOLERANCE = 0.02
 #: quantities of a leave-one-out prediction (the sweep table's columns)
 PREDICTED = ("e_rmse_2_m", "e_rmse_3_m", "e_rmse_4_m", "e_rmse_5_m", "df_rms_5_n", "u95_5",
              "omega_z_mean_radps", "omega_z_std_radps", "T_s_s")
@@ -135,25 +111,11 @@ class SearchSpace:
         """The prior means (snapped to the search grid)."""
         return {p.name: p.snap(p.prior_mean) for p in self.parameters}
 
-    def profile(self, point: Mapping[str, float], law: YawDampingLaw | None = None,
+    def profile(self, point: Mapping[str, float],
+                law: YawDampingLaw | PrototypeYawLaw | None = None,
                 name: str = "candidate") -> UncertaintyProfile:
         """The profile of a point of the search."""
         return UncertaintyProfile(**self.fixed, **point, yaw_law=law, name=name)
-
-    def prior_penalty(self, point: Mapping[str, float]) -> float:
-        """``sum_k ((theta_k - mu_k) / s_k)^2``."""
-        return float(sum(((point[p.name] - p.prior_mean) / p.prior_sd) ** 2
-                         for p in self.parameters))
-
-    def neighbours(self, point: Mapping[str, float], p: Parameter,
-                   step: float) -> list[dict[str, float]]:
-        """``point`` with ``p`` moved by ``-step`` and ``+step`` (snapped; new points only)."""
-        out = []
-        for v in (point[p.name] - step, point[p.name] + step):
-            v = p.snap(v)
-            if v != point[p.name] and all(v != q[p.name] for q in out):
-                out.append({**point, p.name: v})
-        return out
 
 
 @dataclass(frozen=True)
@@ -264,73 +226,14 @@ class RunSettings:
 
 
 @dataclass(frozen=True)
-class Evaluation:
-    """One candidate profile: its point, re-fitted law, simulated rows and loss."""
-
-    point: dict[str, float]
-    law: YawDampingLaw | None
-    simulated: dict[str, dict[str, float]]
-    data_loss: float
-    prior_loss: float
-
-    @property
-    def loss(self) -> float:
-        """Data plus prior term."""
-        return self.data_loss + self.prior_loss
-
-
-def measured_law(rows: Sequence[MeasuredRow]) -> YawDampingLaw:
-    """The yaw-damping law of the rows' measured hover rates (eq. 3 per row's airframe; kind
-    by leave-one-out with >= 3 rows, else linear)."""
-    tau, omega = _pairs(rows)
-    if len(rows) >= 3:
-        return compare_laws(tau, omega).law
-    return fit_yaw_damping(tau, omega, "linear")
-
-
-def _pairs(rows: Sequence[MeasuredRow]) -> tuple[np.ndarray, np.ndarray]:
-    return (np.array([residual_yaw_torque(r.airframe) for r in rows]),
-            np.array([r.values["omega_z_mean_radps"] for r in rows]))
-
-
-def mechanism_torque(samples: Sequence[tuple[float, float]], omega_target: float) -> float:
-    """The mechanisms' extra yaw torque [N m] at ``omega_target`` from ``(Omega_sim, tau_x)``
-    samples of one row: the secant through the two samples nearest to the target (the nearest
-    one alone when they are closer than 2 % of it in rate, or there is one)."""
-    near = sorted(samples, key=lambda s: abs(s[0] - omega_target))
-    (w1, t1) = near[0]
-    if len(near) < 2 or abs(near[1][0] - w1) < 0.02 * abs(omega_target):
-        return float(t1)
-    (w2, t2) = near[1]
-    return float(t1 + (t2 - t1) / (w2 - w1) * (omega_target - w1))
-
-
-def refit_law(kind: str, rows: Sequence[MeasuredRow],
-              samples: Sequence[Sequence[tuple[float, float]]]) -> YawDampingLaw:
-    """One fixed-point step: the law of ``kind`` balancing each row's eq.-(3) torque plus the
-    mechanisms' torque at its measured rate, ``tau_res + tau_x(Omega_meas) = D(Omega_meas)``;
-    ``samples[j]`` are row ``j``'s ``(Omega_sim, D_k(Omega_sim) - tau_res)`` (module
-    docstring)."""
-    tau, omega = _pairs(rows)
-    extra = np.array([mechanism_torque(s, w) for s, w in zip(samples, omega, strict=True)])
-    return fit_yaw_damping(tau + extra, omega, kind)
-
-
-def _moved(new: YawDampingLaw, old: YawDampingLaw, omega: np.ndarray) -> float:
-    """Largest relative change of the law's torque at the measured rates."""
-    d_old = np.asarray(old.torque(omega), dtype=float)
-    return float(np.max(np.abs(np.asarray(new.torque(omega)) / d_old - 1.0)))
-
-
-@dataclass(frozen=True)
 class RunFailure:
-    """A run that cannot be measured, and why (named when no candidate gives a loss)."""
+    """A run that cannot be measured, and why."""
 
     task: str
     cause: str
 
 
-def _run(item):
+def run_measurable(item):
     """Worker: ``(tag, profile, task) -> RunOutcome``, or a :class:`RunFailure` if it cannot
     be measured (a diverged flight, an error of the run). A hover that never settles keeps
     the sweep's flagged gyro statistics of its last 12 s (:func:`spinid.design.runs.run_task`),
@@ -345,154 +248,151 @@ def _run(item):
     return out
 
 
-class Evaluator:
-    """Simulates candidate profiles on the measured rows, every batch on one runner; a run
-    already flown (same profile, law, row and task) is taken from the cache."""
+@dataclass(frozen=True)
+class BayesSettings:
+    """Sizes of the design of experiments and of the sampler.
 
-    def __init__(self, rows: Sequence[MeasuredRow], space: SearchSpace, settings: RunSettings,
-                 runner: TaskRunner) -> None:
-        self.rows, self.space, self.settings, self.runner = list(rows), space, settings, runner
-        self.law0 = measured_law(self.rows)
-        self.n_runs = 0
-        self.law_iterations: list[int] = []
-        self._cache: dict = {}
+    ``design_points`` Sobol points to fit the emulator on and ``design_test`` held-out ones
+    (five runs each); ``walkers`` (None: ``max(32, 2 dim + 2)``) and ``steps`` of emcee, the
+    first half discarded; ``seed`` of the sampler and of the predictive draws;
+    ``samples`` kept in the profile TOML.
+    """
 
-    def _plan(self, row: MeasuredRow, law: YawDampingLaw) -> SweepPlan:
-        s = self.settings
-        return SweepPlan(row.airframe, (row.alpha,), row.speeds_mps, n_seeds=s.n_seeds,
-                         base_seed=s.base_seed, hover_duration_s=s.hover_duration_s,
-                         flight_duration_s=s.flight_duration_s, yaw_law=law, flown=s.flown)
+    design_points: int = 96
+    design_test: int = 24
+    walkers: int | None = None
+    steps: int = 1000
+    seed: int = 0
+    samples: int = 400
 
-    def _batch(self, items: list, desc: str) -> dict:
-        """``{(tag, run key): outcome}`` of ``items = [((i, j), profile, task)]``."""
-        def cache_key(it):
-            return (it[1], it[0][1], it[2].key)
+    def __post_init__(self) -> None:
+        from spinid.limits import check_count
 
-        todo = [it for it in items if cache_key(it) not in self._cache]
-        if todo:
-            self.n_runs += len(todo)
-            done = self.runner.run(_run, todo, key=lambda it: (it[0], it[2].key),
-                                   desc=desc).results
-            self._cache.update({cache_key(it): done[it[0], it[2].key] for it in todo})
-        return {(it[0], it[2].key): self._cache[cache_key(it)] for it in items}
-
-    def failures(self) -> list[RunFailure]:
-        """Every run flown so far that could not be measured."""
-        return [o for o in self._cache.values() if isinstance(o, RunFailure)]
-
-    def simulate(self, profiles: Sequence[UncertaintyProfile]) -> list[dict | None]:
-        """Each profile (with its law) on every row: ``{prototype: sweep-table row}`` or
-        ``None`` when a run is unusable."""
-        items, plans = [], {}
-        for i, prof in enumerate(profiles):
-            for j, row in enumerate(self.rows):
-                plans[i, j] = self._plan(row, prof.yaw_law)
-                items += [((i, j), prof, t) for t in plans[i, j].survey_tasks()]
-        done = self._batch(items, "calibration runs")
-        out = []
-        for i in range(len(profiles)):
-            sims = {}
-            for j, row in enumerate(self.rows):
-                got = {k: o for (tag, k), o in done.items() if tag == (i, j)}
-                if any(isinstance(o, RunFailure) for o in got.values()):
-                    break
-                sims[row.prototype] = sweep_table(got, plans[i, j]).iloc[0].to_dict()
-            out.append(sims if len(sims) == len(self.rows) else None)
-        return out
-
-    def _hover_rates(self, points: Sequence[Mapping[str, float]], laws: Mapping[int, YawDampingLaw]
-                     ) -> dict[int, np.ndarray | None]:
-        """Mean hover rate per row of each point ``i`` flown under ``laws[i]``."""
-        items = []
-        for i, law in laws.items():
-            prof = self.space.profile(points[i], law)
-            for j, row in enumerate(self.rows):
-                items += [((i, j), prof, t) for t in self._plan(row, law).survey_tasks()
-                          if t.key.task == HOVER]
-        done = self._batch(items, "yaw-law hovers")
-        out = {}
-        for i in laws:
-            spins = [[o for (tag, _), o in done.items() if tag == (i, j)]
-                     for j in range(len(self.rows))]
-            out[i] = (None if any(isinstance(o, RunFailure) for s in spins for o in s) else
-                      np.array([np.mean([o.spin["omega_z_mean_radps"] for o in s])
-                                for s in spins]))
-        return out
-
-    def refit(self, points: Sequence[Mapping[str, float]],
-              starts: Sequence[YawDampingLaw] | None = None) -> list[YawDampingLaw | None]:
-        """Each point's yaw law iterated to its fixed point (module docstring), all points'
-        hovers of one iteration in one batch; ``starts``: first laws (default: the
-        measured-rate law)."""
-        tau, measured = _pairs(self.rows)
-        laws = dict(enumerate(starts or [self.law0] * len(points)))
-        samples = {i: [[] for _ in self.rows] for i in laws}
-        flown: dict[int, list[tuple[float, YawDampingLaw]]] = {i: [] for i in laws}
-        final: dict[int, YawDampingLaw | None] = {}
-        for _ in range(LAW_ITERATIONS):
-            for i, omega in self._hover_rates(points, laws).items():
-                law = laws.pop(i)
-                if omega is None:
-                    final[i] = None
-                    continue
-                flown[i].append((float(np.sqrt(np.mean(np.log(omega / measured) ** 2))), law))
-                for j, w in enumerate(omega):
-                    samples[i][j].append((float(w), float(law.torque(w)) - float(tau[j])))
-                try:
-                    new = refit_law(law.kind, self.rows, samples[i])
-                except SpinidError:
-                    new = None
-                if new is None or _moved(new, law, measured) < LAW_TOLERANCE:
-                    final[i] = law
-                else:
-                    laws[i] = new
-            if not laws:
-                break
-        for i in laws:                       # not converged: the flown law nearest the rates
-            final[i] = min(flown[i], key=lambda f: f[0])[1]
-        self.law_iterations += [len(flown[i]) for i in sorted(flown)]
-        return [final[i] for i in range(len(points))]
-
-    def evaluate(self, points: Sequence[Mapping[str, float]],
-                 starts: Sequence[YawDampingLaw] | None = None) -> list[Evaluation]:
-        """Loss of every point (module docstring)."""
-        laws = self.refit(points, starts)
-        profiles = [self.space.profile(pt, law) for pt, law in zip(points, laws, strict=True)]
-        ok = [k for k, law in enumerate(laws) if law is not None]
-        sims = dict(zip(ok, self.simulate([profiles[k] for k in ok]), strict=True))
-        out = []
-        for k, pt in enumerate(points):
-            sim = sims.get(k)
-            data = math.inf if sim is None else data_loss(sim, self.rows)
-            out.append(Evaluation(dict(pt), laws[k], sim or {}, data,
-                                  self.space.prior_penalty(pt)))
-        return out
+        check_count(self.design_points, "--design-points", 8, 2048)
+        check_count(self.design_test, "--design-test", 0, 512)
+        check_count(self.steps, "--mcmc-steps", 50, 100_000)
+        if self.walkers is not None:
+            check_count(self.walkers, "--walkers", 8, 1024)
+        check_count(self.samples, "posterior samples kept", 10, 5000)
 
 
-def data_loss(simulated: Mapping[str, Mapping[str, float]],
-              rows: Sequence[MeasuredRow]) -> float:
-    """``sum_rows sum_q (ln(sim/meas) / LOG_SD)^2`` (``inf`` if any value is unusable)."""
-    total = 0.0
-    for row in rows:
-        sim = simulated.get(row.prototype, {})
-        for q, m in row.targets().items():
-            s = sim.get(q, math.nan)
-            if not (np.isfinite(s) and s > 0 and m > 0):
-                return math.inf
-            total += (math.log(s / m) / LOG_SD) ** 2
-    return total
+def design_spec(space: SearchSpace, settings: RunSettings, bayes: BayesSettings,
+                base: str = DEFAULT_AIRFRAME, speeds_mps: Sequence[float] | None = None):
+    """The design of experiments of a search space (:class:`~spinid.design.emulator.
+    DesignSpec`): its continuous mechanisms emulated, the rest held; the rows' speeds
+    (default: the paper's 2-5 m/s)."""
+    from spinid.design.emulator import DesignSpec, mechanism_inputs, reference_damping
+
+    if settings.flight_duration_s is not None or settings.n_seeds != 1:
+        raise DesignError("calibration: the emulator's design flies one seed of the "
+                          "simulator's default flights (no --duration, --seeds 1)")
+    mech, held = mechanism_inputs(space.parameters)
+    return DesignSpec(mech, {**space.fixed, **held}, n_train=bayes.design_points,
+                      n_test=bayes.design_test, seed=bayes.seed,
+                      b_ref_n_m_s=reference_damping(), airframe=base,
+                      **({"speeds_mps": tuple(speeds_mps)} if speeds_mps else {}),
+                      hover_duration_s=settings.hover_duration_s,
+                      base_seed=settings.base_seed, flown=settings.flown)
+
+
+def emulator_for(spec, executor: ExecutorConfig | None = None):
+    """The design's runs (cached) and the emulator fitted on them (cached beside them as
+    JSON: the fit is deterministic, seeded restarts)."""
+    from spinid.atomic import atomic_write_bytes
+    from spinid.design.emulator import Emulator, design_runs, fit_emulator
+    from spinid.sim.compile_cache import cache_dir
+
+    runs = design_runs(spec, executor)
+    path = cache_dir() / "emulator" / f"{spec.key()}-gp.json"
+    if path.is_file():
+        try:
+            return runs, Emulator.from_dict(json.loads(path.read_text()))
+        except (DesignError, ValueError):
+            pass                                        # a broken entry is refitted
+    emu = fit_emulator(runs, spec.inputs, seed=spec.seed, outputs=spec.outputs)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(path, json.dumps(emu.to_dict()).encode())
+    return runs, emu
+
+
+def _row_plan(row: MeasuredRow, settings: RunSettings, law) -> SweepPlan:
+    return SweepPlan(row.airframe, (row.alpha,), row.speeds_mps, n_seeds=settings.n_seeds,
+                     base_seed=settings.base_seed, hover_duration_s=settings.hover_duration_s,
+                     flight_duration_s=settings.flight_duration_s,
+                     yaw_law=law.at(row.alpha) if law is not None else None,
+                     flown=settings.flown)
+
+
+def fly_rows(profile: UncertaintyProfile, rows: Sequence[MeasuredRow], settings: RunSettings,
+             runner: TaskRunner) -> dict[str, dict[str, float]]:
+    """Real closed-loop runs of every row under ``profile`` (its law at each row's alpha):
+    ``{prototype: sweep-table row}``; a run that cannot be measured is a one-line error."""
+    items, plans = [], {}
+    for j, row in enumerate(rows):
+        plans[j] = _row_plan(row, settings, profile.yaw_law)
+        items += [(j, profile, t) for t in plans[j].survey_tasks()]
+    done = runner.run(run_measurable, items, key=lambda it: (it[0], it[2].key),
+                      desc="confirmation runs").results
+    _refuse_failures(done)
+    out = {}
+    for j, row in enumerate(rows):
+        got = {k: o for (tag, k), o in done.items() if tag == j}
+        out[row.prototype] = {q: float(v) for q, v in sweep_table(got, plans[j]).iloc[0]
+                              .to_dict().items() if isinstance(v, int | float)}
+    return out
+
+
+def preflight(rows: Sequence[MeasuredRow], profile: UncertaintyProfile, settings: RunSettings,
+              runner: TaskRunner) -> None:
+    """One hover of every row under ``profile`` before the design is flown: a row whose
+    airframe cannot fly at all is refused at once, naming the failed run and its cause."""
+    from spinid.design.plan import HOVER
+
+    items = [(j, profile, t) for j, row in enumerate(rows)
+             for t in _row_plan(row, settings, profile.yaw_law).survey_tasks()
+             if t.key.task == HOVER]
+    _refuse_failures(runner.run(run_measurable, items, key=lambda it: (it[0], it[2].key),
+                                desc="pre-flight hovers").results)
+
+
+def _refuse_failures(done: Mapping) -> None:
+    """A one-line error naming the first run that could not be measured, if any."""
+    failed = [o for o in done.values() if isinstance(o, RunFailure)]
+    if failed:
+        raise DesignError(f"calibration: no candidate profile gave measurable runs: "
+                          f"{len(failed)} of {len(done)} runs failed, e.g. {failed[0].task}: "
+                          f"{failed[0].cause}")
+
+
+def point_profile(space: SearchSpace, model, phi: np.ndarray, b_ref: float,
+                  name: str) -> UncertaintyProfile:
+    """The profile of one posterior sample: its mechanisms snapped to their grids, the held
+    ones at their values, and the per-prototype yaw law of its ``ln s``."""
+    theta, log_s, _ = model.split(np.atleast_2d(phi))
+    by_name = {p.name: p for p in space.parameters}
+    point = {p.name: by_name[p.name].snap(float(v)) for p, v in zip(model.priors, theta[0],
+                                                                     strict=True)}
+    point.update({n: by_name[n].snap(v) if n in by_name else v for n, v in model.fixed.items()})
+    point.update({n: p.snap(p.prior_mean) for n, p in by_name.items()
+                  if n not in point and n not in model.emulator.names})
+    law = PrototypeYawLaw(b_ref, tuple(float(a) for a in model.data.alpha),
+                          tuple(float(v) for v in log_s[0]))
+    return space.profile(point, law, name=name)
 
 
 @dataclass(frozen=True)
 class CalibrationResult:
-    """The best profile, the rows, every evaluation and the wall time."""
+    """The point-estimate profile, the posterior it came from and its confirmation."""
 
     profile: UncertaintyProfile
     rows: tuple[MeasuredRow, ...]
-    best: Evaluation
-    history: tuple[Evaluation, ...] = field(repr=False)
+    posterior: object = field(repr=False)
+    emulator: object = field(repr=False)
+    fit: pd.DataFrame = field(repr=False)
     elapsed_s: float = 0.0
     n_runs: int = 0
+    design_runs: int = 0
+    loo: list | None = field(default=None, repr=False)
 
     @property
     def prototypes(self) -> tuple[str, ...]:
@@ -500,137 +400,176 @@ class CalibrationResult:
         return tuple(r.prototype for r in self.rows)
 
     def fit_table(self) -> pd.DataFrame:
-        """Measured vs simulated at the optimum, one line per (prototype, quantity)."""
-        lines = []
-        for row in self.rows:
-            sim = self.best.simulated.get(row.prototype, {})
-            for q in dict.fromkeys((*row.targets(), "omega_z_mean_radps")):
-                m, s = row.values.get(q, math.nan), sim.get(q, math.nan)
-                lines.append({"prototype": row.prototype, "quantity": q, "measured": m,
-                              "simulated": s, "ratio": s / m if m else math.nan})
-        return pd.DataFrame(lines)
-
-    def history_table(self) -> pd.DataFrame:
-        """Every evaluated point with its losses."""
-        return pd.DataFrame([{**e.point, "data_loss": e.data_loss, "prior_loss": e.prior_loss,
-                              "loss": e.loss} for e in self.history])
+        """Per (prototype, quantity): measured, posterior-predictive median and 90 %
+        interval of the measured value (in-sample), and at the point estimate the emulated
+        and the really simulated value (the confirmation)."""
+        return self.fit
 
     def text(self) -> str:
-        """Plain-text summary: rows, optimum, fit."""
-        b = self.best
-        return "\n".join([
-            f"Calibration of one uncertainty profile against the MEASURED rows of prototype(s) "
-            f"{', '.join(self.prototypes)} at once:",
-            f"  best: {self.profile.describe()}",
-            f"  loss {b.loss:.3f} = data {b.data_loss:.3f} + prior {b.prior_loss:.3f} "
-            f"({len(self.history)} profiles, {self.n_runs} runs in {self.elapsed_s:.0f} s)",
-            self.fit_table().to_string(index=False, float_format=lambda v: f"{v:.3f}")])
+        """Plain-text summary: posterior, point estimate, in-sample fit and confirmation."""
+        post = self.posterior
+        lines = [f"Bayesian calibration of the simulator against the MEASURED rows of "
+                 f"prototype(s) {', '.join(self.prototypes)} at once (emcee, "
+                 f"{post.n_walkers} walkers x {post.n_steps} steps, acceptance "
+                 f"{post.acceptance:.2f}; emulator on {self.design_runs} design runs):",
+                 "  posterior (mean, 90 % credible interval):"]
+        for k, v in post.summary().items():
+            lines.append(f"    {k:28s} {v['mean']:+.4g}  [{v['ci90'][0]:+.4g}, "
+                         f"{v['ci90'][1]:+.4g}]")
+        lines += [f"  point estimate (highest posterior density): {self.profile.describe()}",
+                  f"  {self.n_runs} confirmation runs; {self.elapsed_s:.0f} s in all",
+                  self.fit.to_string(index=False, float_format=lambda v: f"{v:.3f}")]
+        return "\n".join(lines)
 
 
-def coordinate_search(evaluator: Evaluator, max_evaluations: int = 30,
-                      max_passes: int = 2) -> tuple[Evaluation, list[Evaluation]]:
-    """Coordinate descent from the prior means (module docstring)."""
-    space = evaluator.space
-    best = evaluator.evaluate([space.start()])[0]
-    history = [best]
-    steps = {p.name: p.step for p in space.parameters}
-    for _ in range(max_passes):
-        for p in space.parameters:
-            cands = space.neighbours(best.point, p, steps[p.name])
-            cands = cands[:max(0, max_evaluations - len(history))]
-            if not cands:
+def _fit_frame(rows, pred, emulated, simulated) -> pd.DataFrame:
+    from spinid.design.posterior import interval
+
+    lines = []
+    for j, row in enumerate(rows):
+        for q in PREDICTED:
+            m = row.values.get(q)
+            if m is None and q != "T_s_s":
                 continue
-            evals = evaluator.evaluate(cands, [best.law or evaluator.law0] * len(cands))
-            history += evals
-            top = min(evals, key=lambda e: e.loss)
-            if top.loss < best.loss:
-                best = top
-        steps = {k: max(v / 2, next(p.quantum for p in space.parameters if p.name == k))
-                 for k, v in steps.items()}
-    return best, history
+            med, lo, hi = interval(pred[q][:, j])
+            meas = m if m is not None else math.nan
+            lines.append({"prototype": row.prototype, "quantity": q, "measured": meas,
+                          "median": med, "lo90": lo, "hi90": hi,
+                          "inside": bool(lo <= meas <= hi) if m is not None else None,
+                          "emulated_at_point": emulated.get(q, [math.nan] * len(rows))[j],
+                          "simulated_at_point": simulated.get(row.prototype, {}).get(
+                              q, math.nan)})
+    return pd.DataFrame(lines)
 
 
 def calibrate(rows: Sequence[MeasuredRow], space: SearchSpace | None = None,
               settings: RunSettings | None = None, executor: ExecutorConfig | None = None, *,
-              max_evaluations: int = 30, max_passes: int = 2,
-              source: str = str(PAPER_TABLE)) -> CalibrationResult:
-    """Fit one profile to all ``rows`` (module docstring)."""
-    space, settings = space or SearchSpace(), settings or RunSettings()
+              bayes: BayesSettings | None = None, base: str = DEFAULT_AIRFRAME,
+              source: str = str(PAPER_TABLE), leave_one_out: bool = False
+              ) -> CalibrationResult:
+    """The posterior of all ``rows`` and its confirmed point estimate (module docstring);
+    ``leave_one_out``: also each row predicted from the posterior of the others
+    (:func:`held_out_entry`; every chain sampled in one batch on the runner)."""
+    space, settings, bayes = space or SearchSpace(), settings or RunSettings(), \
+        bayes or BayesSettings()
     if not rows:
         raise DesignError("calibration: no measured rows")
     t0 = time.perf_counter()
-    with TaskRunner(executor or ExecutorConfig()) as runner:
-        ev = Evaluator(rows, space, settings, runner)
-        best, history = coordinate_search(ev, max_evaluations, max_passes)
-    if not math.isfinite(best.loss):
-        failed = ev.failures()
-        why = (f": {len(failed)} of {ev.n_runs} runs failed, e.g. {failed[0].task}: "
-               f"{failed[0].cause}" if failed else "")
-        raise DesignError(f"calibration: no candidate profile gave measurable runs{why}")
+    speeds = sorted({v for r in rows for v in r.speeds_mps})
+    spec = design_spec(space, settings, bayes, base, speeds if speeds != [2.0, 3.0, 4.0, 5.0]
+                       else None)
+    start = space.profile(space.start(), PrototypeYawLaw(
+        spec.b_ref_n_m_s, tuple(r.alpha for r in rows), tuple(0.0 for _ in rows)))
+    with TaskRunner(executor or ExecutorConfig()) as runner:       # one pool for all
+        return _calibrate(rows, space, settings, executor, bayes, source, leave_one_out,
+                          spec, start, runner, t0)
+
+
+def _calibrate(rows, space, settings, executor, bayes, source, leave_one_out, spec, start,
+               runner, t0) -> CalibrationResult:
+    """:func:`calibrate` on an open runner."""
+    from spinid.design.emulator import is_cached
+    from spinid.design.posterior import Data, Model, Prior, predict
+
+    if not is_cached(spec):           # before minutes of design runs (confirmation checks too)
+        preflight(rows, start, settings, runner)
+    runs, emu = emulator_for(spec, executor)
+    model = Model(emu, [Prior.of(p) for p in space.parameters],
+                  Data.from_rows(rows, list(emu.gps)),
+                  fixed={n: v for n, v in spec.fixed.items() if isinstance(v, int | float)
+                         and not isinstance(v, bool)})
+    if leave_one_out and len(rows) < 2:
+        raise DesignError("--leave-one-out: needs at least two prototypes")
+    held = [Model(emu, model.priors, model.data.subset([j for j in range(len(rows)) if j != h]),
+                  model.fixed) for h in range(len(rows))] if leave_one_out else []
+    post, *held_posts = sample_chains([model, *held], bayes, runner)
+    loo = [held_out_entry(rows, h, p, bayes) for h, p in enumerate(held_posts)] or None
     names = ", ".join(r.prototype for r in rows)
+    profile = point_profile(space, model, post.map, spec.b_ref_n_m_s,
+                            f"calibrated on prototypes {names}")
+    simulated = fly_rows(profile, rows, settings, runner)
+    n_runs = sum(len(_row_plan(r, settings, None).survey_tasks()) for r in rows)
+    theta, log_s, _ = model.split(post.map[None, :])
+    emulated = {q: np.exp(v[0]).tolist() for q, v in model.emulate_rows(post.map[None, :])[0]
+                .items()}
+    emulated["T_s_s"] = [2 * math.pi / v for v in emulated["omega_z_mean_radps"]]
+    pred = predict(model, post.thinned(bayes.samples), model.data.alpha,
+                   np.random.default_rng(bayes.seed), measured=True)
+    fit = _fit_frame(rows, pred, emulated, simulated)
     elapsed = time.perf_counter() - t0
     provenance = {
         "prototypes": [r.prototype for r in rows],
-        "method": f"coordinate search ({len(history)} profiles, {max_passes} passes), loss = "
-                  f"sum over rows and quantities of (ln(sim/measured)/{LOG_SD:g})^2 + "
-                  "sum of squared prior z-scores; yaw damping re-fitted with the mechanisms "
-                  "present, iterated to a fixed point of the hover rates",
+        "method": "Bayesian calibration (emcee) on a Gaussian-process emulator of "
+                  f"{len(runs)} design points (scrambled Sobol); likelihood with a stated "
+                  "measurement noise per quantity, a spin-dependent multiplicative model "
+                  "discrepancy (GP in ln Omega) and per-prototype yaw damping (GP in alpha); "
+                  "point estimate = the sample of highest posterior density, confirmed with "
+                  "real closed-loop runs (spinid.design.posterior)",
         "calibrated_against": f"measured lemniscate rows of prototype(s) {names} "
                               f"({source}); all are in-sample",
         "reference_file": str(source),
         "targets": {r.prototype: r.targets() for r in rows},
-        "simulated_at_best": {p: {q: float(v) for q, v in s.items()
-                                  if isinstance(v, int | float) and q != "alpha"}
-                              for p, s in best.simulated.items()},
-        "loss": best.loss, "data_loss": best.data_loss, "prior_loss": best.prior_loss,
+        "simulated_at_best": simulated,
         "search": {p.name: {"bounds": [p.lower, p.upper], "prior_mean": p.prior_mean,
                             "prior_sd": p.prior_sd, "basis": p.basis}
                    for p in space.parameters},
-        "fixed": dict(space.fixed), "n_seeds": settings.n_seeds,
-        "base_seed": settings.base_seed, "hover_duration_s": settings.hover_duration_s,
-        "flight_duration_s": settings.flight_duration_s if settings.flight_duration_s
-        is not None else "simulator default (ramp + one lap)",
-        "yaw_law": best.law.describe(), "elapsed_s": elapsed, "runs": ev.n_runs,
-        "law_hovers_per_candidate": float(np.mean(ev.law_iterations)),
+        "fixed": {k: v for k, v in spec.fixed.items()},
+        "n_seeds": settings.n_seeds, "base_seed": settings.base_seed,
+        "hover_duration_s": settings.hover_duration_s,
+        "flight_duration_s": "simulator default (ramp + one lap)",
+        "yaw_law": profile.yaw_law.describe(), "elapsed_s": elapsed, "runs": n_runs,
+        "design": {"recipe": spec.key(), "points": len(runs),
+                   "diverged": int(runs["diverged"].sum())},
+        "emulator_held_out": {q: dict(v) for q, v in emu.held_out.items()},
+        "posterior_summary": post.summary(),
+        "fit": fit.to_dict(orient="records"),
     }
-    profile = dataclasses.replace(space.profile(best.point, best.law,
-                                                name=f"calibrated on prototypes {names}"),
-                                  provenance=provenance)
-    return CalibrationResult(profile, tuple(rows), best, tuple(history), elapsed, ev.n_runs)
+    if loo is not None:
+        provenance["leave_one_out"] = loo
+    profile = dataclasses.replace(profile, provenance=provenance,
+                                  posterior={"samples": post.to_dict(bayes.samples),
+                                             "emulator": emu.to_dict()})
+    return CalibrationResult(profile, tuple(rows), post, emu, fit, elapsed, n_runs, len(runs),
+                             loo)
 
 
-def predict_row(profile: UncertaintyProfile, row: MeasuredRow,
-                settings: RunSettings | None = None,
-                executor: ExecutorConfig | None = None) -> dict[str, float]:
-    """The simulated row of ``row``'s prototype under ``profile`` (its law included)."""
-    with TaskRunner(executor or ExecutorConfig()) as runner:
-        ev = Evaluator([row], SearchSpace((), {}), settings or RunSettings(), runner)
-        sim = ev.simulate([profile])[0]
-    if sim is None:
-        raise DesignError(f"prototype {row.prototype}: a flight under the profile diverged")
-    return {q: float(v) for q, v in sim[row.prototype].items()
-            if isinstance(v, int | float) and q in PREDICTED}
+def _sample_chain(item):
+    """Worker: ``(index, (model, seed, walkers, steps)) -> Posterior``."""
+    from spinid.design.posterior import sample
+
+    model, seed, walkers, steps = item[1]
+    return sample(model, seed, walkers, steps)
 
 
-def leave_one_out(rows: Sequence[MeasuredRow], space: SearchSpace | None = None,
-                  settings: RunSettings | None = None, executor: ExecutorConfig | None = None,
-                  **search) -> list[dict]:
-    """For each row: calibrate on the others, predict it; ``{held_out, predicted, measured,
-    log_ratio}`` keyed by the sweep table's columns."""
-    if len(rows) < 2:
-        raise DesignError("--leave-one-out: needs at least two prototypes")
-    out = []
-    for held in rows:
-        others = [r for r in rows if r is not held]
-        fit = calibrate(others, space, settings, executor, **search)
-        pred = predict_row(fit.profile, held, settings, executor)
-        meas = {q: held.values[q] for q in PREDICTED if q in held.values}
-        if "omega_z_mean_radps" in meas:
-            meas.setdefault("T_s_s", 2 * math.pi / abs(meas["omega_z_mean_radps"]))
-        pred = {q: v for q, v in pred.items() if q in meas}
-        out.append({"held_out": held.prototype, "calibrated_on": fit.prototypes,
-                    "predicted": pred, "measured": meas,
-                    "log_ratio": {q: math.log(pred[q] / meas[q]) for q in pred
-                                  if pred[q] > 0 and meas[q] > 0},
-                    "profile": fit.profile.describe(), "elapsed_s": fit.elapsed_s})
-    return out
+def sample_chains(models: Sequence, bayes: BayesSettings, runner: TaskRunner) -> list:
+    """The posterior of every model, each chain seeded alike, one chain per worker."""
+    items = [(k, (m, bayes.seed, bayes.walkers, bayes.steps)) for k, m in enumerate(models)]
+    done = runner.run(_sample_chain, items, key=lambda it: it[0],
+                      desc="posterior sampling").results
+    return [done[k] for k in range(len(models))]
+
+
+def held_out_entry(rows: Sequence[MeasuredRow], h: int, post, bayes: BayesSettings) -> dict:
+    """Row ``h`` predicted by ``post``, the posterior of the other rows (no new runs, the
+    same emulator): ``held_out``, ``calibrated_on``, ``predicted`` (medians), ``measured``,
+    ``log_ratio``, ``interval_90`` {q: [lo, hi]}, ``inside`` {q: bool} and ``posterior``
+    (its summary)."""
+    from spinid.design.posterior import interval, predict
+
+    held = rows[h]
+    pred = predict(post.model, post.thinned(bayes.samples), [held.alpha],
+                   np.random.default_rng(bayes.seed), measured=True)
+    meas = {q: held.values[q] for q in PREDICTED if q in held.values}
+    if "omega_z_mean_radps" in meas:
+        meas.setdefault("T_s_s", 2 * math.pi / abs(meas["omega_z_mean_radps"]))
+    stats = {q: interval(pred[q][:, 0]) for q in meas if q in pred}
+    return {"held_out": held.prototype,
+            "calibrated_on": [r.prototype for j, r in enumerate(rows) if j != h],
+            "predicted": {q: st[0] for q, st in stats.items()},
+            "measured": meas,
+            "log_ratio": {q: math.log(st[0] / meas[q]) for q, st in stats.items()
+                          if st[0] > 0 and meas[q] > 0},
+            "interval_90": {q: [st[1], st[2]] for q, st in stats.items()},
+            "inside": {q: bool(st[1] <= meas[q] <= st[2]) for q, st in stats.items()},
+            "posterior": {k: {"mean": v["mean"], "ci90": v["ci90"]}
+                          for k, v in post.summary().items()}}

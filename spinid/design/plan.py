@@ -17,7 +17,7 @@ from spinid.design.grid import airframes_for
 from spinid.errors import DesignError
 from spinid.limits import check_count
 from spinid.model.airframe import Airframe
-from spinid.model.yaw_damping import YawDampingLaw
+from spinid.model.yaw_damping import PrototypeYawLaw, YawDampingLaw
 from spinid.sim.flown import FlownModel
 from spinid.sim.trajectories import make_trajectory
 
@@ -91,8 +91,9 @@ class SweepPlan:
         Length of each lemniscate/gate run [s]; None = the simulator's default for the task.
     spin_window_s : float
         Steady-hover window of the spin-rate estimator (paper: 12 s).
-    yaw_law : YawDampingLaw or None
-        The truth plant's yaw damping (None: the simulator's default calibration).
+    yaw_law : YawDampingLaw, PrototypeYawLaw or None
+        The truth plant's yaw damping (None: the simulator's default calibration); a
+        per-prototype law gives each alpha its own.
     flown : FlownModel or None
         An identified model (``--params``, :mod:`spinid.sim.flown`) the truth flies at every
         alpha: its paper terms replace the base's, its rotor-level terms are added (carry-over
@@ -107,7 +108,7 @@ class SweepPlan:
     hover_duration_s: float = HOVER_DURATION_S
     flight_duration_s: float | None = None
     spin_window_s: float = SPIN_WINDOW_S
-    yaw_law: YawDampingLaw | None = None
+    yaw_law: YawDampingLaw | PrototypeYawLaw | None = None
     flown: FlownModel | None = None
 
     def __post_init__(self) -> None:
@@ -151,8 +152,9 @@ class SweepPlan:
     def _task(self, task: str, alpha: float, speed: float, index: int,
               duration: float | None) -> RunTask:
         key = RunKey(task, alpha, speed, index)
+        law = self.yaw_law.at(alpha) if self.yaw_law is not None else None
         return RunTask(key, self.airframe(alpha), duration, derive_seed(key, self.base_seed),
-                       self.spin_window_s, self.yaw_law,
+                       self.spin_window_s, law,
                        () if self.flown is None else self.flown.rotor_terms)
 
     def survey_tasks(self) -> list[RunTask]:

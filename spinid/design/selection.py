@@ -101,17 +101,44 @@ def _columns(table: pd.DataFrame, speed: str) -> tuple[np.ndarray, ...]:
     return arrays
 
 
-def _first(order_keys: tuple[np.ndarray, ...], mask: np.ndarray) -> int:
-    """Index of the lexicographic minimum among ``mask`` (keys given most significant last)."""
-    idx = np.flatnonzero(mask)
-    return int(idx[np.lexsort(tuple(k[idx] for k in order_keys))[0]])
+def margin_limits(e: np.ndarray, u: np.ndarray, rule: SelectionRule
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The margin rule's limits and qualified mask over the last axis (alphas): ``(e_lim,
+    u_lim, ok)``, any leading batch shape (one table per row)."""
+    e_lim = e.min(-1, keepdims=True) * (1.0 + rule.e_rmse_margin)
+    u_lim = u.min(-1, keepdims=True) + rule.u95_margin
+    return e_lim, u_lim, (e <= e_lim + 1e-12) & (u <= u_lim + 1e-12)
+
+
+def choose(alpha: np.ndarray, ts: np.ndarray, e: np.ndarray, u: np.ndarray,
+           rule: SelectionRule) -> np.ndarray:
+    """Index of the alpha ``rule`` selects in each row of ``(n, a)`` arrays of T_s, e_RMSE
+    and U95 over the grid ``alpha`` (module docstring; ties to the smaller alpha). The one
+    implementation of the choice: :func:`select_alpha` calls it on its one table, the
+    selection-probability study on thousands of posterior draws."""
+    order = np.argsort(alpha, kind="stable")
+    ts, e, u = (np.atleast_2d(x)[:, order] for x in (ts, e, u))
+    if rule.kind == "margin":
+        _, _, ok = margin_limits(e, u, rule)
+        pick = np.where(ok.any(1), np.argmin(np.where(ok, ts, np.inf), axis=1),
+                        np.argmin(e, axis=1))
+    else:
+        front = pareto_front(ts, e)
+        dist = np.hypot(_unit(ts), _unit(e))
+        pick = np.argmin(np.where(front, dist, np.inf), axis=1)
+    return order[pick]
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    """Min-max normalised over the last axis (zeros where it is constant)."""
+    lo, span = v.min(-1, keepdims=True), np.ptp(v, axis=-1, keepdims=True)
+    return np.where(span > 0, (v - lo) / np.where(span > 0, span, 1.0), 0.0)
 
 
 def _margin(table: pd.DataFrame, rule: SelectionRule, speed: str) -> Selection:
     alpha, ts, e, u = _columns(table, speed)
-    e_lim = e.min() * (1.0 + rule.e_rmse_margin)
-    u_lim = u.min() + rule.u95_margin
-    ok = (e <= e_lim + 1e-12) & (u <= u_lim + 1e-12)
+    e_lim, u_lim, ok = margin_limits(e, u, rule)
+    e_lim, u_lim = float(e_lim[0]), float(u_lim[0])
     head = (f"rule 'margin': {rule.describe(speed)} (e_RMSE <= {e_lim:.3f} m, best "
             f"{e.min():.3f} m; U95 <= {u_lim:.3f}, best {u.min():.3f}). ")
     excluded = []
@@ -125,8 +152,8 @@ def _margin(table: pd.DataFrame, rule: SelectionRule, speed: str) -> Selection:
             excluded.append(f"{a:g} ({', '.join(why)})")
     out = "; ".join(excluded) if excluded else "none"
     intervals = grid_intervals(alpha, ok)
+    i = int(choose(alpha, ts, e, u, rule)[0])
     if ok.any():
-        i = _first((alpha, ts), ok)
         sel = Selection(float(alpha[i]), "", tuple(float(a) for a in alpha[ok]), rule,
                         intervals)
         reason = (head + f"Qualified: {', '.join(f'{a:g}' for a in alpha[ok])}; excluded: "
@@ -134,7 +161,6 @@ def _margin(table: pd.DataFrame, rule: SelectionRule, speed: str) -> Selection:
                   f"T_s = {ts[i]:.2f} s among the qualified, with e_RMSE {e[i]:.3f} m and U95 "
                   f"{u[i]:.3f} at {speed} m/s.")
         return dataclasses.replace(sel, reason=reason)
-    i = _first((alpha, e), np.ones_like(ok))
     reason = (head + f"No alpha meets both margins (excluded: {out}). Selected alpha = "
               f"{alpha[i]:g} by the fallback, the lowest e_RMSE ({e[i]:.3f} m, T_s "
               f"{ts[i]:.2f} s).")
@@ -142,23 +168,19 @@ def _margin(table: pd.DataFrame, rule: SelectionRule, speed: str) -> Selection:
 
 
 def pareto_front(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Boolean mask of the points not dominated in (x, y), both minimised."""
+    """Boolean mask of the points not dominated in (x, y), both minimised (last axis; any
+    leading batch shape)."""
     x, y = np.asarray(x, float), np.asarray(y, float)
-    dominated = ((x[None, :] <= x[:, None]) & (y[None, :] <= y[:, None])
-                 & ((x[None, :] < x[:, None]) | (y[None, :] < y[:, None])))
-    return ~dominated.any(axis=1)
+    dominated = ((x[..., None, :] <= x[..., :, None]) & (y[..., None, :] <= y[..., :, None])
+                 & ((x[..., None, :] < x[..., :, None]) | (y[..., None, :] < y[..., :, None])))
+    return ~dominated.any(axis=-1)
 
 
 def _pareto(table: pd.DataFrame, rule: SelectionRule, speed: str) -> Selection:
     alpha, ts, e, _ = _columns(table, speed)
     front = pareto_front(ts, e)
-
-    def unit(v: np.ndarray) -> np.ndarray:
-        span = v.max() - v.min()
-        return (v - v.min()) / span if span > 0 else np.zeros_like(v)
-
-    dist = np.hypot(unit(ts), unit(e))
-    i = _first((alpha, dist), front)
+    dist = np.hypot(_unit(ts), _unit(e))
+    i = int(choose(alpha, ts, e, e, rule)[0])
     dominated = ", ".join(f"{a:g}" for a in alpha[~front]) or "none"
     reason = (f"rule 'pareto': {rule.describe(speed)}. Front: "
               + ", ".join(f"{a:g} (T_s {t:.2f} s, e_RMSE {v:.3f} m, distance {d:.2f})"

@@ -75,7 +75,7 @@ class SpinRateModel:
     def predict(self, alpha: float | Sequence[float]) -> float | np.ndarray:
         """Predicted steady hover spin rate [rad/s] at one or several alphas."""
         a = np.atleast_1d(np.asarray(alpha, dtype=float))
-        out = np.asarray(self.law.steady_rate(np.array([self.tau_res_n_m(x) for x in a])))
+        out = np.array([self.law.at(x).steady_rate(self.tau_res_n_m(x)) for x in a])
         return float(out[0]) if np.ndim(alpha) == 0 else out
 
     @property

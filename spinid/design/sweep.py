@@ -32,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from spinid.design.compare import compare_with_paper, format_comparison, load_paper_table
+from spinid.design.decision import SelectionStudy, next_alpha, probability_line, profile_study
 from spinid.design.executor import Execution, ExecutorConfig, TaskRunner
 from spinid.design.plan import GATES, LEMNISCATE, RunKey, RunOutcome, SweepPlan
 from spinid.design.runs import run_task
@@ -45,6 +46,7 @@ from spinid.design.spin_model import (
     spin_model_from_paper,
 )
 from spinid.design.table import criterion_label, spin_statistics, sweep_table, table_json
+from spinid.errors import DesignError
 from spinid.model.airframe import Airframe
 from spinid.model.yaw_damping import load_calibration_table
 from spinid.perception.metrics import perception_metrics
@@ -79,6 +81,15 @@ class SweepResult:
     outcomes: dict[RunKey, RunOutcome] = field(repr=False)
     executions: tuple[Execution, ...] = field(repr=False)
     uncertainty: UncertaintyProfile = DEFAULT_UNCERTAINTY
+    #: the profile posterior's selection study (None: no posterior, reason in study_note)
+    study: SelectionStudy | None = field(default=None, repr=False)
+    study_note: str = ""
+    #: the ``--next`` advice (:func:`spinid.design.decision.next_alpha`)
+    next_flight: dict | None = None
+
+    def selection_probability(self) -> dict[float, float]:
+        """``{alpha: P(the rule selects it)}`` under the profile's posterior (empty without)."""
+        return self.study.probabilities() if self.study is not None else {}
 
     @property
     def elapsed_s(self) -> float:
@@ -96,8 +107,20 @@ class SweepResult:
         """The CLI's ``--json`` document."""
         lem = self.table[self.table["task"] == LEMNISCATE]
         gates = self.table[self.table["task"] == GATES]
+        rows = table_json(lem, self.plan)
+        prob = self.selection_probability()
+        if self.study is not None:
+            iv = self.study.intervals()
+            for r in rows:
+                r["interval_90"] = {q: [lo, hi] for q, (_, lo, hi) in iv[r["alpha"]].items()}
         return {
-            "rows": table_json(lem, self.plan),
+            "rows": rows,
+            "selection_probability": {f"{a:g}": p for a, p in prob.items()} or None,
+            "selected_probability": prob.get(self.selection.alpha),
+            "selection_uncertainty": self.uncertainty_line() or self.study_note or None,
+            "next_alpha": self.next_flight["next_alpha"] if self.next_flight else None,
+            "next": ({k: ({f"{a:g}": v for a, v in d.items()} if isinstance(d, dict) else d)
+                      for k, d in self.next_flight.items()} if self.next_flight else None),
             "gates": table_json(gates, self.plan),
             "selected_alpha": self.selection.alpha,
             "reason": self.selection.reason,
@@ -153,7 +176,7 @@ class SweepResult:
                  "Uncertainty profile: " + self.uncertainty.describe(), *self._unsteady(),
                  "",
                  "Selection: " + self.selection.reason,
-                 self.sensitivity(), *self._leave_one_out(), "",
+                 self.sensitivity(), *self._uncertain(), *self._leave_one_out(), "",
                  "Spin-rate model Omega_z(alpha) (eq. 3 against the yaw-damping law):",
                  "  simulator truth: " + self.truth_spin_model.describe(),
                  _indent(held_out_check(self.truth_spin_model).to_string(
@@ -176,6 +199,40 @@ class SweepResult:
                     "ones when its file has none) at every alpha")
         return f"the identified model of {flown.describe()}: {CARRY_OVER}"
 
+    def uncertainty_line(self) -> str:
+        """One line: the selection probabilities under the profile's posterior."""
+        if self.study is None:
+            return ""
+        prob = self.selection_probability()
+        return (f"Selection under uncertainty ({len(self.study.selected)} posterior draws of "
+                f"the profile, same rule): {probability_line(prob)}; the simulated table's "
+                f"choice {self.selection.alpha:g} has probability "
+                f"{prob.get(self.selection.alpha, 0.0):.2f}.")
+
+    def _uncertain(self) -> list[str]:
+        """The probability line, the 90 % intervals per alpha and the ``--next`` advice."""
+        if self.study is None:
+            return [f"Selection under uncertainty: not available ({self.study_note})."
+                    ] if self.study_note else []
+        top = criterion_label(self.plan)
+        cols = (f"e_rmse_{top}_m", f"u95_{top}", f"df_rms_{top}_n", "T_s_s")
+        iv = self.study.intervals()
+        table = pd.DataFrame({f"{a:g}": {c: f"{iv[a][c][0]:.3g} [{iv[a][c][1]:.3g}, "
+                                            f"{iv[a][c][2]:.3g}]" for c in cols if c in iv[a]}
+                              for a in self.study.alphas}).T.rename_axis("alpha")
+        lines = [self.uncertainty_line(),
+                 "Posterior-predictive median [90 % interval] of the true quantities:",
+                 table.to_string()]
+        if self.next_flight:
+            n = self.next_flight
+            a = n["next_alpha"]
+            lines.append(f"Fly next: alpha = {a:g} (expected information gain about the "
+                         f"selection {n['expected_information_gain_nats'][a]:.3f} nats of "
+                         f"{n['entropy_nats']:.3f}; expected change of the top selection "
+                         "probability "
+                         f"{n['expected_selected_probability_change'][a]:+.3f}).")
+        return ["", *lines]
+
     def _unsteady(self) -> list[str]:
         """A line naming the alphas whose hover never settled (spin figures from the gyro)."""
         bad = sorted({k.alpha for k, o in self.outcomes.items()
@@ -194,9 +251,12 @@ class SweepResult:
         table = pd.DataFrame({r["held_out"]: {q: r["predicted"][q] / r["measured"][q]
                                               for q in r["predicted"] if r["measured"].get(q)}
                               for r in loo}).T
+        inside = [v for r in loo for v in r.get("inside", {}).values()]
+        count = (f"; measured inside the 90 % predictive interval: {sum(inside)} of "
+                 f"{len(inside)}" if inside else "")
         return ["", "Out-of-sample check of the profile, beside the in-sample rows above: each "
-                "prototype predicted by the profile calibrated on the others (simulated / "
-                "measured):", table.to_string(float_format=lambda v: f"{v:.2f}")]
+                "prototype predicted by the posterior of the others (predicted median / "
+                f"measured{count}):", table.to_string(float_format=lambda v: f"{v:.2f}")]
 
     def sensitivity(self) -> str:
         """What the other selection rules would pick from the same table."""
@@ -269,7 +329,8 @@ def run_sweep(plan: SweepPlan, rule: SelectionRule | None = None,
               executor: ExecutorConfig | None = None, gates: bool = True,
               spin_law: str = "auto",
               calibration: tuple[str, ...] | None = None,
-              uncertainty: UncertaintyProfile | None = None) -> SweepResult:
+              uncertainty: UncertaintyProfile | None = None,
+              next_flight: bool = False) -> SweepResult:
     """Run a sweep plan and select alpha.
 
     Parameters
@@ -289,7 +350,12 @@ def run_sweep(plan: SweepPlan, rule: SelectionRule | None = None,
         (default: all of them; a profile with its own law names its own).
     uncertainty : UncertaintyProfile, optional
         Simulator imperfections of every run (:mod:`spinid.sim.uncertainty`); ``None`` =
-        :data:`~spinid.sim.uncertainty.DEFAULT`, the simulator's own settings.
+        :data:`~spinid.sim.uncertainty.DEFAULT`, the simulator's own settings. A calibrated
+        profile's posterior adds each alpha's 90 % intervals and the selection
+        probabilities (:mod:`spinid.design.decision`).
+    next_flight : bool
+        Also name the alpha whose flight would most reduce the selection's uncertainty
+        (needs a profile with a posterior).
     """
     rule = rule or SelectionRule()
     executor = executor or ExecutorConfig()
@@ -329,13 +395,18 @@ def run_sweep(plan: SweepPlan, rule: SelectionRule | None = None,
             outcomes = dict(sorted({**outcomes, **gate.results}.items()))
             table = sweep_table(outcomes, plan, extra)
             executions += (gate,)
+    study, note = profile_study(uncertainty, plan.alphas, rule, criterion_label(plan))
+    if next_flight and study is None:
+        raise DesignError(f"--next: needs a profile whose posterior covers the sweep ({note})")
+    advice = next_alpha(study, rule, criterion_label(plan)) if next_flight else None
     calibrated = {"omega_z_mean_radps": calibration, "T_s_s": calibration}
     for proto, quantities in uncertainty.provenance.get("targets", {}).items():
         for q in quantities:
             calibrated[q] = (*calibrated.get(q, ()), proto)
     comparison = compare_with_paper(table, load_paper_table(), calibrated)
     return SweepResult(plan, table, selection, alternatives, comparison, tuple(calibration),
-                       truth_model, paper_model, sim_model, outcomes, executions, uncertainty)
+                       truth_model, paper_model, sim_model, outcomes, executions, uncertainty,
+                       study, note, advice)
 
 
 def truth_yaw_model(base: Airframe, uncertainty: UncertaintyProfile, spin_law: str,

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import csv
 import functools
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -83,6 +84,10 @@ class YawDampingLaw:
         out = damping_moment(np.asarray(omega_z_radps, dtype=float),
                              (self.a_n_m, self.b_n_m_s, self.k, self.n))
         return out if out.ndim else float(out)
+
+    def at(self, alpha: float) -> YawDampingLaw:
+        """The law of the airframe at ``alpha``: this one (it holds at every alpha)."""
+        return self
 
     def coefficients(self) -> tuple[float, float, float, float]:
         """``(a, b, k, n)`` of the canonical form, the argument of :func:`damping_moment`."""
@@ -135,6 +140,85 @@ class YawDampingLaw:
         if self.kind == "quadratic":
             return f"D(Omega) = {self.k:.4e} N m s^2 * Omega |Omega|"
         return f"D(Omega) = sign(Omega) {self.k:.4e} * |Omega|^{self.n:.3f}"
+
+
+#: per-prototype yaw damping (issue 21.4): prior sd of ``ln s`` (the coefficient over the
+#: reference law) and its correlation length in alpha. 0.2: the bare law fitted to each
+#: prototype alone lies within 10 % of the all-prototype law, the mechanisms' own yaw torques
+#: another 10 %; 0.15 in alpha: the rear arm's geometry (rotor positions, hence the rotor
+#: drag moments' lever arms) changes by a third over that span
+YAW_PRIOR_SD = 0.2
+YAW_LENGTH_ALPHA = 0.15
+
+
+def interpolate_log_scale(alphas, anchor_alphas, anchor_log_scales):
+    """The stated interpolation in alpha of per-prototype yaw-damping scales (issue 21.4).
+
+    ``ln s(alpha)`` is a Gaussian process (mean 0, i.e. the reference law; sd
+    :data:`YAW_PRIOR_SD`; squared-exponential kernel of length :data:`YAW_LENGTH_ALPHA`);
+    given the flown prototypes' ``ln s_k`` at ``alpha_k`` the value at any alpha is its
+    conditional: mean ``k_*^T K^-1 ln s`` (through every anchor, reverting to the reference
+    law far from them), covariance ``K_** - k_*^T K^-1 k_*``.
+
+    Parameters
+    ----------
+    alphas : array (a,)
+        Where to interpolate.
+    anchor_alphas : array (n,)
+        The flown prototypes' alphas.
+    anchor_log_scales : array (..., n)
+        Their ``ln s`` (any leading batch shape).
+
+    Returns
+    -------
+    mean : array (..., a)
+    cov : array (a, a)
+    """
+    x = np.asarray(alphas, dtype=float)
+    xa = np.asarray(anchor_alphas, dtype=float)
+
+    def k(u, v):
+        d = (u[:, None] - v[None, :]) / YAW_LENGTH_ALPHA
+        return YAW_PRIOR_SD ** 2 * np.exp(-0.5 * d ** 2)
+
+    kaa = k(xa, xa) + 1e-8 * np.eye(len(xa))
+    w = np.linalg.solve(kaa, k(xa, x))                       # (n, a)
+    mean = np.asarray(anchor_log_scales, dtype=float) @ w
+    return mean, k(x, x) - k(x, xa) @ w
+
+
+@dataclass(frozen=True)
+class PrototypeYawLaw:
+    """Linear yaw damping whose coefficient depends on the airframe (issue 21.4):
+    ``D_alpha(Omega) = s(alpha) b_ref Omega`` with ``ln s(alpha)`` the conditional mean of
+    :func:`interpolate_log_scale` through the flown prototypes' ``(alpha_k, ln s_k)``."""
+
+    b_ref_n_m_s: float
+    alphas: tuple[float, ...]
+    log_scales: tuple[float, ...]
+    kind: str = "by_alpha"
+
+    def __post_init__(self) -> None:
+        if not (self.b_ref_n_m_s > 0 and len(self.alphas) == len(self.log_scales) >= 1
+                and np.all(np.isfinite(self.log_scales))):
+            raise SpinidError("per-prototype yaw law: needs b_ref > 0 and one finite log "
+                              "scale per prototype alpha")
+
+    def scale(self, alpha: float) -> float:
+        """``s(alpha)``."""
+        mean, _ = interpolate_log_scale([alpha], self.alphas, self.log_scales)
+        return float(np.exp(mean[0]))
+
+    def at(self, alpha: float) -> YawDampingLaw:
+        """The linear law of the airframe at ``alpha``."""
+        return YawDampingLaw("linear", b_n_m_s=self.scale(alpha) * self.b_ref_n_m_s)
+
+    def describe(self) -> str:
+        """One line: reference law and each prototype's coefficient."""
+        return (f"D_alpha(Omega) = s(alpha) {self.b_ref_n_m_s:.4e} N m s * Omega, s = "
+                + ", ".join(f"{math.exp(v):.3f} at alpha {a:g}"
+                            for a, v in zip(self.alphas, self.log_scales, strict=True))
+                + f" (GP interpolation in alpha, length {YAW_LENGTH_ALPHA:g})")
 
 
 def _law(kind: str, theta: np.ndarray) -> YawDampingLaw:

@@ -106,10 +106,25 @@ def sweep_report(result: SweepResult, command: list[str] | None = None) -> Repor
         from spinid.report.calibration import loo_table
 
         rep.table(loo_table(u.provenance["leave_one_out"]), caption="Leave-one-out, beside "
-                  "the in-sample rows: each prototype predicted by the profile calibrated on "
-                  "the others (simulated / measured).", float_fmt="{:.2f}")
+                  "the in-sample rows: each prototype predicted by the posterior of the "
+                  "others, median [90 % interval] / measured (* = outside).")
 
     rep.section("Selection", sel.reason + " " + result.sensitivity())
+    if result.study is not None:
+        from spinid.report.intervals import interval_panels
+
+        rep.text(result.uncertainty_line())
+        quantities = [(f"e_rmse_{top}_m", f"e_RMSE {top} m/s [m]"), (f"u95_{top}", "U95"),
+                      ("T_s_s", "T_s [s]")]
+        rep.figure(interval_panels(plan.alphas, result.study.intervals(), quantities,
+                                   result.selection_probability(),
+                                   {q: lem[q].to_numpy() for q, _ in quantities},
+                                   sel.alpha),
+                   caption="Posterior-predictive median and 90 % interval of the true "
+                   "quantities against alpha (crosses: the simulated table of the point "
+                   "estimate) and the probability that the rule selects each alpha.")
+    elif result.study_note:
+        rep.text(f"Selection under uncertainty: not available ({result.study_note}).")
     labels = [f"α={a:g}" for a in lem["alpha"]]
     rep.interactive(interactive.scatter_labelled(
         lem["T_s_s"], lem[f"e_rmse_{top}_m"], labels, xlabel="T_s [s]",

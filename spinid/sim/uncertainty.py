@@ -32,7 +32,7 @@ import tomli_w
 
 from spinid.atomic import atomic_write_bytes
 from spinid.errors import DesignError, SpinidError
-from spinid.model.yaw_damping import KINDS, YawDampingLaw
+from spinid.model.yaw_damping import KINDS, PrototypeYawLaw, YawDampingLaw
 from spinid.resources import data_path
 from spinid.sim import mechanisms as mech
 from spinid.sim.mechanisms import TURBULENCE_TIME_S  # noqa: F401 - re-exported
@@ -57,8 +57,9 @@ class UncertaintyProfile:
     ----------
     settings : tuple of (str, object)
         The values set away from their mechanism's default, in registry order.
-    yaw_law : YawDampingLaw or None
-        Truth yaw damping re-fitted with the mechanisms present (``None``: the sweep's).
+    yaw_law : YawDampingLaw, PrototypeYawLaw or None
+        Truth yaw damping with the mechanisms present (``None``: the sweep's); a
+        :class:`~spinid.model.yaw_damping.PrototypeYawLaw` has one coefficient per alpha.
     name : str
         Short label printed by the sweep (``default``, ``calibrated``, ...).
     provenance : dict
@@ -66,17 +67,23 @@ class UncertaintyProfile:
     source : str or None
         The TOML file the profile was loaded from (``None`` when built in code); reports list
         it among their inputs.
+    posterior : dict
+        A Bayesian calibration's record (:mod:`spinid.design.posterior`): ``samples`` (the
+        ``[posterior]`` table: parameter names, samples, sampler settings, summary) and
+        ``emulator`` (the ``[emulator]`` table it was sampled on); empty otherwise.
     """
 
     settings: tuple[tuple[str, object], ...]
-    yaw_law: YawDampingLaw | None
+    yaw_law: YawDampingLaw | PrototypeYawLaw | None
     name: str
     provenance: dict = field(compare=False, hash=False)
     source: str | None = field(compare=False, hash=False)
+    posterior: dict = field(compare=False, hash=False)
 
     def __init__(self, *positional, settings: tuple | None = None,
-                 yaw_law: YawDampingLaw | None = None, name: str = "default",
-                 provenance: dict | None = None, source: str | None = None, **values) -> None:
+                 yaw_law: YawDampingLaw | PrototypeYawLaw | None = None, name: str = "default",
+                 provenance: dict | None = None, source: str | None = None,
+                 posterior: dict | None = None, **values) -> None:
         if len(positional) > len(PARAMETERS):
             raise TypeError(f"UncertaintyProfile takes at most {len(PARAMETERS)} positional "
                             "values")
@@ -96,6 +103,7 @@ class UncertaintyProfile:
         object.__setattr__(self, "name", name)
         object.__setattr__(self, "provenance", {} if provenance is None else provenance)
         object.__setattr__(self, "source", source)
+        object.__setattr__(self, "posterior", {} if posterior is None else posterior)
 
     def __getitem__(self, key: str):
         """The value of mechanism ``key`` (its default when unset)."""
@@ -143,7 +151,7 @@ def apply_uncertainty(spec: ScenarioSpec, profile: UncertaintyProfile | None) ->
     if profile is None or profile.is_default():
         return spec
     if profile.yaw_law is not None:
-        spec = dataclasses.replace(spec, yaw_law=profile.yaw_law)
+        spec = dataclasses.replace(spec, yaw_law=profile.yaw_law.at(spec.airframe.alpha))
     spec = dataclasses.replace(spec, nominal=spec.resolved_nominal())
     for key, value in profile.settings:
         spec = mech.REGISTRY[key].apply(spec, value)
@@ -177,10 +185,16 @@ def save_profile(profile: UncertaintyProfile, path: str | Path) -> Path:
     p = Path(path)
     doc = {"uncertainty": {"name": profile.name, **profile.values},
            "provenance": _plain(profile.provenance)}
-    if profile.yaw_law is not None:
-        law = profile.yaw_law
+    law = profile.yaw_law
+    if isinstance(law, PrototypeYawLaw):
+        doc["yaw_law"] = {"kind": law.kind, "b_ref_n_m_s": law.b_ref_n_m_s,
+                          "alphas": list(law.alphas), "log_scales": list(law.log_scales)}
+    elif law is not None:
         doc["yaw_law"] = {"kind": law.kind, "a_n_m": law.a_n_m, "b_n_m_s": law.b_n_m_s,
                           "k": law.k, "n": law.n}
+    if profile.posterior:
+        doc["posterior"] = _plain(profile.posterior["samples"])
+        doc["emulator"] = _plain(profile.posterior["emulator"])
     p.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(p, tomli_w.dumps(doc).encode("utf-8"))
     return p
@@ -204,14 +218,33 @@ def load_profile(path: str | Path) -> UncertaintyProfile:
         return UncertaintyProfile(**{k: v for k, v in table.items() if k != "name"},
                                   yaw_law=_read_law(doc.get("yaw_law"), p),
                                   name=str(table.get("name", p.stem)),
-                                  provenance=doc.get("provenance", {}), source=str(p))
+                                  provenance=doc.get("provenance", {}), source=str(p),
+                                  posterior=_read_posterior(doc, p))
     except SpinidError as exc:
         raise SpinidError(f"{p}: [uncertainty] {exc}") from None
 
 
-def _read_law(table, path: Path) -> YawDampingLaw | None:
+def _read_posterior(doc: dict, path: Path) -> dict:
+    """The ``[posterior]`` and ``[emulator]`` tables (both or neither)."""
+    post, emu = doc.get("posterior"), doc.get("emulator")
+    if post is None and emu is None:
+        return {}
+    if not (isinstance(post, dict) and isinstance(emu, dict)):
+        raise SpinidError(f"{path}: [posterior] and [emulator] come together")
+    return {"samples": post, "emulator": emu}
+
+
+def _read_law(table, path: Path) -> YawDampingLaw | PrototypeYawLaw | None:
     if table is None:
         return None
+    if isinstance(table, dict) and table.get("kind") == "by_alpha":
+        try:
+            return PrototypeYawLaw(float(table["b_ref_n_m_s"]),
+                                   tuple(float(a) for a in table["alphas"]),
+                                   tuple(float(v) for v in table["log_scales"]))
+        except (KeyError, TypeError, ValueError):
+            raise SpinidError(f"{path}: [yaw_law] kind by_alpha needs b_ref_n_m_s and "
+                              "equally long lists alphas and log_scales") from None
     if not isinstance(table, dict) or table.get("kind") not in KINDS:
         raise SpinidError(f"{path}: [yaw_law] needs kind = one of {', '.join(KINDS)}")
     unknown = sorted(set(table) - {"kind", "a_n_m", "b_n_m_s", "k", "n"})
