@@ -3,7 +3,7 @@ PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: install test test-all test-slow lint bench bench-hour clean datasets dataset-files datasets-check datasets-sums reproduce \
+.PHONY: install test test-all test-slow lint bench bench-hour bench-calibration clean datasets dataset-files datasets-check datasets-sums reproduce \
   calibrated-profile
 
 install: $(BIN)/spinid
@@ -27,15 +27,20 @@ test-slow: install
 lint: install
 	$(BIN)/ruff check spinid tests benchmarks
 
-# Every benchmark but the hour of flight (about 3 min and 2 GB of memory): `make bench-hour`.
+# Every benchmark but the hour of flight (about 3 min and 2 GB of memory): `make bench-hour`,
+# and the calibration's (a cold design of experiments, 10-15 min): `make bench-calibration`.
 BENCH_HOUR = benchmarks/bench_fit_hour.py
+BENCH_CAL = benchmarks/bench_calibration.py
 
 bench: install
-	@for b in $(filter-out $(BENCH_HOUR),$(wildcard benchmarks/bench_*.py)); do \
+	@for b in $(filter-out $(BENCH_HOUR) $(BENCH_CAL),$(wildcard benchmarks/bench_*.py)); do \
 	  echo "== $$b"; $(BIN)/python $$b || exit 1; done
 
 bench-hour: install
 	$(BIN)/python $(BENCH_HOUR)
+
+bench-calibration: install
+	$(BIN)/python $(BENCH_CAL)
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache
