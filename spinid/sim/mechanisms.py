@@ -32,12 +32,20 @@ its TOML, ``describe``, the calibration's search space and the screen are built 
 
 API for the calibration and the screen
 --------------------------------------
-``REGISTRY[name]`` / :func:`mechanisms` (registration order) give the objects;
-``m.bounds``, ``m.prior``, ``m.step``, ``m.quantum``, ``m.source``, ``m.default``;
-``m.searched`` (in the default calibration search), ``m.calibration_fixed`` (the value the
-calibration holds fixed when not searched, or :data:`NOT_FIXED`); :func:`searched` and
-:func:`calibration_fixed` collect them. ``m.validate(value)`` returns the checked value.
-A profile is ``UncertaintyProfile(**{name: value})`` (``profile[name]`` reads one).
+``REGISTRY[name]`` / :func:`mechanisms` (registration order) give the objects; each has
+``bounds`` (physical; the profile refuses values outside), ``prior`` ``(mean, sd)``,
+``step``, ``quantum`` (grid), ``source``, ``default``, ``side``, ``stream``,
+``omega_scaling``, ``flag``; ``searched`` (in the default calibration search) and
+``calibration_fixed`` (the value the calibration holds when not searched, or
+:data:`NOT_FIXED`), collected by :func:`searched` and :func:`calibration_fixed`
+(``spinid.design.calibration.SEARCH = tuple(Parameter.of(m) for m in searched())``,
+``FIXED = calibration_fixed()``). ``m.validate(value, where)`` returns the checked value or
+raises a one-line error. A profile is ``UncertaintyProfile(**{name: value}, yaw_law=...,
+name=..., provenance=...)``; ``profile[name]`` reads a value (its default when unset),
+``profile.settings`` the ``(name, value)`` pairs set, ``profile.values`` what its TOML
+holds; ``UncertaintyProfile(settings=p.settings, **changes)`` is ``p`` with changes.
+:func:`spinid.sim.uncertainty.apply_uncertainty` turns a profile into a
+:class:`~spinid.sim.runner.ScenarioSpec`.
 """
 
 from __future__ import annotations
