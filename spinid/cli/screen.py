@@ -34,6 +34,11 @@ def screen_mechanisms(
                                      "(r (k + 1) profiles, each flown at every alpha)."),
     levels: int = typer.Option(4, "--levels", help="Morris grid levels p."),
     seed: int = typer.Option(0, "--seed", help="Seed of the Morris design."),
+    full_range: bool = typer.Option(False, "--full-range", help="Morris over each "
+                                    "mechanism's whole physical range [default: its prior "
+                                    "mean +- one prior sd, clipped to the bounds]."),
+    extremes: bool = typer.Option(True, "--extremes/--no-extremes", help="Also fly each "
+                                  "mechanism alone at each of its physical bounds."),
     duration: float = typer.Option(None, "--duration", help="Lemniscate run length [s] "
                                    "[default: the simulator's]."),
     hover_duration: float = typer.Option(HOVER_DURATION_S, "--hover-duration",
@@ -48,6 +53,8 @@ def screen_mechanisms(
                                   "stderr [default: when stderr is a terminal]."),
 ) -> None:
     """Screen the registered mechanisms: which make tracking depend on spin (Morris, SALib)."""
+    import pandas as pd
+
     from spinid.atomic import atomic_write_bytes
     from spinid.design.executor import ExecutorConfig
     from spinid.design.grid import parse_alpha_list, parse_speeds
@@ -62,13 +69,16 @@ def screen_mechanisms(
     design = ScreenDesign(load_airframe(airframe),
                           parse_alpha_list(alpha) if alpha else default_alphas(),
                           parse_speeds(speeds), names, trajectories, levels, seed,
-                          hover_duration_s=hover_duration, flight_duration_s=duration)
+                          hover_duration_s=hover_duration, flight_duration_s=duration,
+                          prior_width=None if full_range else 1.0, extremes=extremes)
     result = run_screen(design, ExecutorConfig(kind=executor, jobs=jobs, scheduler=scheduler,
                                                progress=progress))
     out = Path(output)
     atomic_write_bytes(out, result.table.to_csv().encode())
     if points_csv:
-        atomic_write_bytes(Path(points_csv), result.points.to_csv(index=False).encode())
+        both = pd.concat([result.points.assign(kind="morris"),
+                          result.extremes.assign(kind="alone at a bound")], ignore_index=True)
+        atomic_write_bytes(Path(points_csv), both.to_csv(index=False).encode())
     if report:
         from spinid.report.screen import screen_report
 
@@ -82,8 +92,6 @@ def screen_mechanisms(
             "profiles": len(result.points), "runs": result.n_runs,
             "elapsed_s": result.elapsed_s})))
         return
-    import pandas as pd
-
     with pd.option_context("display.width", 200, "display.max_columns", 30):
         typer.echo(result.table.to_string(float_format=lambda v: f"{v:.3g}"))
     typer.echo(result.verdict())

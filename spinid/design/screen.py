@@ -1,7 +1,13 @@
 """A global screen of the registered mechanisms: which of them can make tracking depend on spin?
 
-Morris's elementary-effects method (SALib) over every numeric mechanism of the registry
-(:mod:`spinid.sim.mechanisms`) within its physical bounds. Each design point is one
+Two designs over every numeric mechanism of the registry (:mod:`spinid.sim.mechanisms`):
+Morris's elementary-effects method (SALib) over the plausible box (each mechanism's prior
+mean +- one prior standard deviation, clipped to its physical bounds; ``--full-range``: the
+whole physical range), and each mechanism alone at each of its physical bounds (the largest
+effect it can have by itself, and whether it alone destabilises the loop). Over the whole
+joint range the loop does not survive: in an r = 4 Morris design of 20 mechanisms over their
+full physical ranges, all 84 profiles had a diverged flight or an unsettled hover. Each design
+point is one
 uncertainty profile; it is flown at the flown prototypes' alphas (the paper table's I, II,
 III rows: 0.5, 0.65, 0.75) with the sweep's own runs and seeds (:mod:`spinid.design.plan`,
 :func:`spinid.design.runs.run_task`, one process pool or Dask cluster): a steady hover
@@ -80,6 +86,12 @@ class ScreenDesign:
     settings : dict
         Values every screened profile carries besides the factors.
     hover_duration_s, flight_duration_s, spin_window_s : run lengths, as in the sweep.
+    prior_width : float or None
+        The Morris box: each factor over its prior mean +- ``prior_width`` prior standard
+        deviations, clipped to its physical bounds (``None``: the whole physical range).
+    extremes : bool
+        Also fly each mechanism alone at each of its physical bounds (the others at their
+        defaults): the largest effect each can have, and where it alone loses stability.
     """
 
     base: Airframe = field(repr=False)
@@ -93,6 +105,8 @@ class ScreenDesign:
     hover_duration_s: float = HOVER_DURATION_S
     flight_duration_s: float | None = None
     spin_window_s: float = 12.0
+    prior_width: float | None = 1.0
+    extremes: bool = True
 
     def __post_init__(self) -> None:
         names = self.mechanisms or tuple(m.name for m in mech.mechanisms() if not m.flag)
@@ -123,10 +137,31 @@ class ScreenDesign:
                          flight_duration_s=self.flight_duration_s,
                          spin_window_s=self.spin_window_s)
 
+    def factor_range(self, name: str) -> tuple[float, float]:
+        """The Morris range of one mechanism (``prior_width``)."""
+        m = mech.REGISTRY[name]
+        lo, hi = m.bounds
+        if self.prior_width is None:
+            return lo, hi
+        mean, sd = m.prior
+        return max(lo, mean - self.prior_width * sd), min(hi, mean + self.prior_width * sd)
+
     def problem(self) -> dict:
-        """The SALib problem: one factor per mechanism, over its physical bounds."""
+        """The SALib problem: one factor per mechanism, over :meth:`factor_range`."""
         return {"num_vars": len(self.mechanisms), "names": list(self.mechanisms),
-                "bounds": [list(mech.REGISTRY[n].bounds) for n in self.mechanisms]}
+                "bounds": [list(self.factor_range(n)) for n in self.mechanisms]}
+
+    def extreme_profiles(self) -> list[tuple[str, float, UncertaintyProfile]]:
+        """``(mechanism, bound, profile)``: each mechanism alone at each physical bound that
+        is not its default."""
+        out = []
+        for n in self.mechanisms:
+            m = mech.REGISTRY[n]
+            for b in m.bounds:
+                if b != m.default:
+                    out.append((n, float(b), UncertaintyProfile(**self.settings, **{n: b},
+                                                                name=f"{n} = {b:g}")))
+        return out
 
     def sample(self) -> np.ndarray:
         """The Morris design ``(r (k + 1), k)`` (unsnapped)."""
@@ -193,28 +228,39 @@ class ScreenResult:
     measured: dict[str, float]
     elapsed_s: float
     n_runs: int
+    extremes: pd.DataFrame = field(default_factory=pd.DataFrame)
 
     def verdict(self) -> str:
         """Whether any physically bounded mechanism makes tracking depend on spin as
         measured (the e_RMSE ratio of the fastest to the next prototype and the slope)."""
-        pts = self.points[self.points["stable"] == 1.0]
         top = self.design.top
         a = sorted(self.design.alphas)
         key = f"slope_e_rmse_{top}_m"
+        pts = pd.concat([self.points, self.extremes], ignore_index=True)
+        pts = pts[pts["stable"] == 1.0]
+        if pts.empty:
+            return "no stable design point"
         ratio = pts[f"e_rmse_{top}_at_{a[0]:g}"] / pts[f"e_rmse_{top}_at_{a[1]:g}"]
         m = self.measured
         best = int(np.argmax(ratio.to_numpy())) if len(pts) else None
-        reach = best is not None and ratio.iloc[best] >= m["ratio_first_second"] / 1.3
+        # the measured level of the slower prototype within x1.3, and the ratio within x1.3
+        level = pts[f"e_rmse_{top}_at_{a[1]:g}"] / m["e_second"]
+        near = ratio[(level > 1 / 1.3) & (level < 1.3)]
+        reach = bool(len(near)) and near.max() >= m["ratio_first_second"] / 1.3
         lines = [f"measured at {top} m/s: e_RMSE ratio alpha {a[0]:g} / {a[1]:g} = "
                  f"{m['ratio_first_second']:.2f}, slope d ln e / d ln Omega = "
                  f"{m['slope']:.2f} over {', '.join(f'{x:g}' for x in a)}"]
         if best is None:
             return lines[0] + "; no stable design point"
-        lines.append(f"simulated over {len(pts)} stable profiles: ratio "
+        lines.append(f"simulated over {len(pts)} stable profiles (Morris box and each "
+                     f"mechanism alone at its bounds): ratio "
                      f"{ratio.min():.2f}-{ratio.max():.2f}, slope {pts[key].min():.2f} to "
                      f"{pts[key].max():.2f} (all mechanisms at their defaults: ratio "
                      f"{self.base_point.get('ratio', float('nan')):.2f}, slope "
                      f"{self.base_point.get(key, float('nan')):.2f})")
+        lines.append(f"among the {len(near)} with alpha {a[1]:g}'s e_RMSE within x1.3 of the "
+                     f"measured {m['e_second']:.3f} m the largest ratio is "
+                     + (f"{near.max():.2f}" if len(near) else "-"))
         lines.append("a physically bounded combination reaches the measured ratio within x1.3"
                      if reach else "no physically bounded mechanism (nor combination in the "
                      "design) makes tracking depend on spin as measured")
@@ -229,11 +275,12 @@ def measured_reference(design: ScreenDesign) -> dict[str, float]:
     rows = rows.sort_values("alpha")
     top = design.top
     if len(rows) < 2 or f"e_rmse_{top}_m" not in rows:
-        return {"slope": float("nan"), "ratio_first_second": float("nan")}
+        return {"slope": float("nan"), "ratio_first_second": float("nan"),
+                "e_second": float("nan")}
     e = rows[f"e_rmse_{top}_m"].to_numpy(dtype=float)
     w = rows["omega_z_mean_radps"].to_numpy(dtype=float)
     return {"slope": float(np.polyfit(np.log(w), np.log(e), 1)[0]),
-            "ratio_first_second": float(e[0] / e[1])}
+            "ratio_first_second": float(e[0] / e[1]), "e_second": float(e[1])}
 
 
 def elementary_effects(design: ScreenDesign, X: np.ndarray,
@@ -242,8 +289,7 @@ def elementary_effects(design: ScreenDesign, X: np.ndarray,
     step in the unit hypercube (the factor's share of its physical range), over every step of
     the design whose two ends have a finite output (an unstable end has none)."""
     k = len(design.mechanisms)
-    lo, hi = (np.array([mech.REGISTRY[n].bounds[j] for n in design.mechanisms])
-              for j in (0, 1))
+    lo, hi = np.array(design.problem()["bounds"]).T
     unit = (X - lo) / (hi - lo)
     out: list[list[float]] = [[] for _ in range(k)]
     for t in range(len(X) // (k + 1)):
@@ -335,24 +381,56 @@ def run_screen(design: ScreenDesign, executor: ExecutorConfig | None = None) -> 
     tasks = plan.survey_tasks()
     profiles = [design.profile(x, name=f"screen point {i}") for i, x in enumerate(X)]
     base = UncertaintyProfile(**design.settings, name="screen base")
-    items = [(i, p, t) for i, p in enumerate([*profiles, base]) for t in tasks]
+    extremes = design.extreme_profiles() if design.extremes else []
+    flown = [*profiles, base, *(p for _, _, p in extremes)]
+    items = [(i, p, t) for i, p in enumerate(flown) for t in tasks]
     with TaskRunner(executor or ExecutorConfig(), max_tasks=len(items)) as runner:
         done = runner.run(_fly, items, key=lambda it: (it[0], it[2].key),
                           desc="screen").results
-    per_point = [{t.key: done[i, t.key] for t in tasks} for i in range(len(profiles) + 1)]
-    outs = [point_outputs(o, plan) for o in per_point]
-    points = pd.DataFrame(outs[:-1])
-    for c in points.columns:
-        points[c] = points[c].astype(float)
+    outs = [point_outputs({t.key: done[i, t.key] for t in tasks}, plan)
+            for i in range(len(flown))]
+    points = pd.DataFrame(outs[:len(profiles)], dtype=float)
     points = pd.concat([pd.DataFrame(X, columns=list(design.mechanisms)), points], axis=1)
-    base_point = outs[-1]
+    base_point = outs[len(profiles)]
+    extreme_rows = pd.DataFrame([{"mechanism": n, "value": b, **o} for (n, b, _), o
+                                 in zip(extremes, outs[len(profiles) + 1:], strict=True)])
     a = sorted(design.alphas)
     if base_point["stable"]:
         base_point["ratio"] = (base_point[f"e_rmse_{design.top}_at_{a[0]:g}"]
                                / base_point[f"e_rmse_{design.top}_at_{a[1]:g}"])
     table = mechanism_table(design, X, points)
+    if len(extreme_rows):
+        table = table.join(extreme_table(design, extreme_rows, base_point))
     return ScreenResult(design, X, points, base_point, table, measured_reference(design),
-                        time.perf_counter() - t0, len(items))
+                        time.perf_counter() - t0, len(items), extreme_rows)
+
+
+def extreme_table(design: ScreenDesign, rows: pd.DataFrame,
+                  base: Mapping[str, float]) -> pd.DataFrame:
+    """Per mechanism alone at its physical bounds: the change of ``ln e_RMSE_top`` and of
+    the spin slope against the all-defaults point, the e_RMSE ratio of the two fastest
+    spinners, and the bounds at which it alone is unstable."""
+    top = design.top
+    a = sorted(design.alphas)
+    out = {}
+    for n, grp in rows.groupby("mechanism", sort=False):
+        rec = {}
+        for side, b in zip(("lower", "upper"), mech.REGISTRY[n].bounds, strict=True):
+            r = grp[grp["value"] == b]
+            if r.empty:
+                continue
+            r = r.iloc[0]
+            ok = bool(r["stable"]) and bool(base.get("stable"))
+            rec[f"d ln e{top} at {side}"] = (r[f"level_e_rmse_{top}_m"]
+                                             - base[f"level_e_rmse_{top}_m"]) if ok else np.nan
+            rec[f"slope{top} at {side}"] = r[f"slope_e_rmse_{top}_m"] if ok else np.nan
+            rec[f"ratio{top} at {side}"] = (r[f"e_rmse_{top}_at_{a[0]:g}"]
+                                            / r[f"e_rmse_{top}_at_{a[1]:g}"]) if ok else np.nan
+        rec["unstable alone at"] = ", ".join(f"{v:g}" for v, st in zip(grp["value"],
+                                                                       grp["stable"],
+                                                                       strict=True) if not st)
+        out[n] = rec
+    return pd.DataFrame.from_dict(out, orient="index")
 
 
 def default_alphas(prototypes: Sequence[str] = PROTOTYPES) -> tuple[float, ...]:
