@@ -354,7 +354,10 @@ def test_a_mechanism_defined_here_is_screened(test_mechanism, tmp_path):
     assert table.loc["test_mass_ratio", "stable steps"] == 2
     assert np.isfinite(table.loc["test_mass_ratio", "mu* ln e5"])
     assert table.loc["drag_ratio", "mu ln e5"] > 0.5          # more drag, more error
-    assert result.n_runs == (2 * 3 + 1) * 2 * 2
+    # 6 Morris profiles, the all-defaults one and each mechanism alone at its two bounds
+    assert result.n_runs == (2 * 3 + 1 + 4) * 2 * 2
+    assert set(result.extremes["mechanism"]) == {"test_mass_ratio", "drag_ratio"}
+    assert table.loc["drag_ratio", "d ln e5 at upper"] > 0.5  # drag x 4 alone
     assert "tracking depend on spin" in result.verdict()
     html = screen_report(result).write(tmp_path / "screen.html").read_text()
     page = parse(html)
