@@ -358,7 +358,7 @@ def test_a_mechanism_defined_here_is_screened(test_mechanism, tmp_path):
     assert result.n_runs == (2 * 3 + 1 + 4) * 2 * 2
     assert set(result.extremes["mechanism"]) == {"test_mass_ratio", "drag_ratio"}
     assert table.loc["drag_ratio", "d ln e5 at upper"] > 0.5  # drag x 4 alone
-    assert "tracking depend on spin" in result.verdict()
+    assert result.verdict().startswith("measured at 5 m/s: e_RMSE ratio alpha 0.5 / 0.75")
     html = screen_report(result).write(tmp_path / "screen.html").read_text()
     page = parse(html)
     assert "test_mass_ratio" in html and len(page.images) == 2 and not page.errors

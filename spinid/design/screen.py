@@ -4,9 +4,7 @@ Two designs over every numeric mechanism of the registry (:mod:`spinid.sim.mecha
 Morris's elementary-effects method (SALib) over the plausible box (each mechanism's prior
 mean +- one prior standard deviation, clipped to its physical bounds; ``--full-range``: the
 whole physical range), and each mechanism alone at each of its physical bounds (the largest
-effect it can have by itself, and whether it alone destabilises the loop). Over the whole
-joint range the loop does not survive: in an r = 4 Morris design of 20 mechanisms over their
-full physical ranges, all 84 profiles had a diverged flight or an unsettled hover. Each design
+effect it can have by itself, and whether it alone destabilises the loop). Each design
 point is one
 uncertainty profile; it is flown at the flown prototypes' alphas (the paper table's I, II,
 III rows: 0.5, 0.65, 0.75) with the sweep's own runs and seeds (:mod:`spinid.design.plan`,
@@ -18,8 +16,10 @@ III rows: 0.5, 0.65, 0.75) with the sweep's own runs and seeds (:mod:`spinid.des
 * **spin slope** ``d ln e_RMSE_v / d ln Omega_z``: the least-squares slope of ``ln e_RMSE_v``
   against ``ln Omega_z`` over the alphas (the measured table's slope at 5 m/s over I, II,
   III is 0.53, driven by I; between I and II it is 1.58);
-* **stability**: the point is unstable when a flight diverges, a hover never settles, or a
-  profile is invalid for the airframe (an indefinite inertia).
+* **stability**: the point is unstable when a flight diverges (leaves the reference by 20 m
+  or goes non-finite) or the profile is invalid for the airframe (an indefinite inertia); a
+  hover the spin-rate estimator finds no steady window in is counted (``unsettled_hovers``)
+  and measured by its gyro statistics, as the sweep reports it.
 
 Why Morris: it needs ``r (k + 1)`` profiles for ``k`` factors (Sobol needs ``N (2k + 2)``
 with ``N`` in the hundreds), ranks factors by ``mu*`` (mean absolute effect: does it
@@ -193,9 +193,10 @@ def _fly(item):
 def point_outputs(outcomes: Mapping, plan: SweepPlan) -> dict[str, float]:
     """Level, spin slope and stability of one profile from its runs (module docstring)."""
     runs = list(outcomes.values())
-    stable = all(o is not None and not o.metrics.get("diverged")
-                 and (o.key.task != HOVER or o.spin.get("steady", True)) for o in runs)
-    out: dict[str, float] = {"stable": float(stable)}
+    stable = all(o is not None and not o.metrics.get("diverged") for o in runs)
+    out: dict[str, float] = {"stable": float(stable), "unsettled_hovers": float(sum(
+        o is not None and o.key.task == HOVER and not o.spin.get("steady", True)
+        for o in runs))}
     if not stable:
         return out
     table = sweep_table(dict(outcomes), plan)
@@ -243,9 +244,15 @@ class ScreenResult:
         ratio = pts[f"e_rmse_{top}_at_{a[0]:g}"] / pts[f"e_rmse_{top}_at_{a[1]:g}"]
         m = self.measured
         best = int(np.argmax(ratio.to_numpy())) if len(pts) else None
-        # the measured level of the slower prototype within x1.3, and the ratio within x1.3
-        level = pts[f"e_rmse_{top}_at_{a[1]:g}"] / m["e_second"]
-        near = ratio[(level > 1 / 1.3) & (level < 1.3)]
+        # as measured: the slower prototype's e_RMSE and every hover rate within x1.3 of
+        # the measured ones, and the ratio of the two fastest within x1.3
+        def within(x, ref):
+            return (x / ref > 1 / 1.3) & (x / ref < 1.3)
+
+        level = within(pts[f"e_rmse_{top}_at_{a[1]:g}"], m["e_second"])
+        spin = np.logical_and.reduce([within(pts[f"omega_z_at_{x:g}"], w)
+                                      for x, w in zip(a, m["omega"], strict=True)])
+        near = ratio[level & spin]
         reach = bool(len(near)) and near.max() >= m["ratio_first_second"] / 1.3
         lines = [f"measured at {top} m/s: e_RMSE ratio alpha {a[0]:g} / {a[1]:g} = "
                  f"{m['ratio_first_second']:.2f}, slope d ln e / d ln Omega = "
@@ -258,9 +265,12 @@ class ScreenResult:
                      f"{pts[key].max():.2f} (all mechanisms at their defaults: ratio "
                      f"{self.base_point.get('ratio', float('nan')):.2f}, slope "
                      f"{self.base_point.get(key, float('nan')):.2f})")
-        lines.append(f"among the {len(near)} with alpha {a[1]:g}'s e_RMSE within x1.3 of the "
-                     f"measured {m['e_second']:.3f} m the largest ratio is "
-                     + (f"{near.max():.2f}" if len(near) else "-"))
+        lines.append(f"{int(level.sum())} have alpha {a[1]:g}'s e_RMSE within x1.3 of the "
+                     f"measured {m['e_second']:.3f} m (largest ratio among them "
+                     + (f"{ratio[level].max():.2f}" if level.any() else "-")
+                     + f"), {int((level & spin).sum())} also every hover rate within x1.3 of "
+                     f"the measured {', '.join(f'{w:g}' for w in m['omega'])} rad/s (largest "
+                     "ratio " + (f"{near.max():.2f}" if len(near) else "-") + ")")
         lines.append("a physically bounded combination reaches the measured ratio within x1.3"
                      if reach else "no physically bounded mechanism (nor combination in the "
                      "design) makes tracking depend on spin as measured")
@@ -269,18 +279,20 @@ class ScreenResult:
 
 def measured_reference(design: ScreenDesign) -> dict[str, float]:
     """The measured table's slope ``d ln e_RMSE_top / d ln Omega_z`` over the rows at the
-    design's alphas, and the e_RMSE ratio of the two lowest alphas (fastest spinners)."""
+    design's alphas, the e_RMSE ratio of the two lowest alphas (fastest spinners), the second
+    one's e_RMSE and the hover rates (alpha order)."""
     df = load_paper_table()
     rows = df[(df["task"] == LEMNISCATE) & df["alpha"].isin(design.alphas)]
     rows = rows.sort_values("alpha")
     top = design.top
     if len(rows) < 2 or f"e_rmse_{top}_m" not in rows:
         return {"slope": float("nan"), "ratio_first_second": float("nan"),
-                "e_second": float("nan")}
+                "e_second": float("nan"), "omega": [float("nan")] * len(design.alphas)}
     e = rows[f"e_rmse_{top}_m"].to_numpy(dtype=float)
     w = rows["omega_z_mean_radps"].to_numpy(dtype=float)
     return {"slope": float(np.polyfit(np.log(w), np.log(e), 1)[0]),
-            "ratio_first_second": float(e[0] / e[1]), "e_second": float(e[1])}
+            "ratio_first_second": float(e[0] / e[1]), "e_second": float(e[1]),
+            "omega": [float(x) for x in w]}
 
 
 def elementary_effects(design: ScreenDesign, X: np.ndarray,
