@@ -381,18 +381,16 @@ def test_screen_command_refuses_bad_requests_in_one_line(argv, message, tmp_path
     assert not (tmp_path / "s.csv").exists()
 
 
-@pytest.mark.slow
-def test_a_mechanism_defined_here_is_calibrated(test_mechanism):
-    """... and through the calibration's search (built from the registry's entry)."""
-    from spinid.design.calibration import RunSettings, calibrate, measured_rows
-    from spinid.design.executor import ExecutorConfig
+def test_a_mechanism_defined_here_enters_the_calibrations_design(test_mechanism):
+    """... and the calibration's emulator design takes it from the registry's entry (its
+    bounds, grid and prior), with no other edit."""
+    from spinid.design.calibration import BayesSettings, RunSettings, design_spec
 
-    rows = measured_rows(["II"])
-    space = SearchSpace((Parameter.of(test_mechanism),), FIXED)
-    res = calibrate(rows, space, RunSettings(1, 0, 13.0, 7.0), ExecutorConfig(jobs=1),
-                    max_evaluations=3, max_passes=1)
-    assert {e.point["test_mass_ratio"] for e in res.history} == {1.0, 1.05, 1.1}
-    assert res.profile["test_mass_ratio"] in (1.0, 1.05, 1.1)
+    spec = design_spec(SearchSpace((Parameter.of(test_mechanism),), FIXED), RunSettings(),
+                       BayesSettings(design_points=8, design_test=0))
+    (inp,) = spec.mechanisms
+    assert (inp.name, inp.lower, inp.upper, inp.quantum) == ("test_mass_ratio", 0.9, 1.2, 0.01)
+    assert (inp.prior_mean, inp.prior_sd) == test_mechanism.prior
 
 
 def test_morris_statistics_are_salibs_on_a_complete_design():
