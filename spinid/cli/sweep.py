@@ -209,6 +209,11 @@ def calibrate_uncertainty(
     seed: int = typer.Option(0, "--seed", help="Seed of the design, the sampler and the "
                              "predictive draws."),
     jobs: int = typer.Option(None, "--jobs", help="Worker processes [default: CPU count]."),
+    executor: str = typer.Option("process", "--executor", help="process or dask (the design "
+                                 "of experiments, the sampler chains and the confirmation "
+                                 "runs)."),
+    scheduler: str = typer.Option(None, "--scheduler", help="Dask scheduler address "
+                                  "[default: a local Dask cluster of --jobs workers]."),
     output: str = typer.Option(..., "-o", "--output", help="Profile TOML to write (the "
                                "all-prototype profile; pass it to sweep-alpha as "
                                "--uncertainty PATH)."),
@@ -253,7 +258,7 @@ def calibrate_uncertainty(
     flown = _flown(params)
     settings = cal.RunSettings(1, base_seed, hover_duration, None, flown=flown)
     bayes = cal.BayesSettings(design_points, design_test, walkers, mcmc_steps, seed)
-    executor = ExecutorConfig(jobs=jobs, progress=progress)
+    executor = ExecutorConfig(kind=executor, jobs=jobs, scheduler=scheduler, progress=progress)
     result = cal.calibrate(rows, space, settings, executor, bayes=bayes, base=airframe,
                            source=source, leave_one_out=leave_one_out)
     profile, loo = result.profile, result.loo

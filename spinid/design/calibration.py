@@ -295,14 +295,14 @@ def design_spec(space: SearchSpace, settings: RunSettings, bayes: BayesSettings,
                       base_seed=settings.base_seed, flown=settings.flown)
 
 
-def emulator_for(spec, executor: ExecutorConfig | None = None):
-    """The design's runs (cached) and the emulator fitted on them (cached beside them as
-    JSON: the fit is deterministic, seeded restarts)."""
+def emulator_for(spec, runner: TaskRunner):
+    """The design's runs (cached; flown on ``runner``) and the emulator fitted on them
+    (cached beside them as JSON: the fit is deterministic, seeded restarts)."""
     from spinid.atomic import atomic_write_bytes
     from spinid.design.emulator import Emulator, design_runs, fit_emulator
     from spinid.sim.compile_cache import cache_dir
 
-    runs = design_runs(spec, executor)
+    runs = design_runs(spec, runner=runner)
     path = cache_dir() / "emulator" / f"{spec.key()}-gp.json"
     if path.is_file():
         try:
@@ -461,19 +461,19 @@ def calibrate(rows: Sequence[MeasuredRow], space: SearchSpace | None = None,
     start = space.profile(space.start(), PrototypeYawLaw(
         spec.b_ref_n_m_s, tuple(r.alpha for r in rows), tuple(0.0 for _ in rows)))
     with TaskRunner(executor or ExecutorConfig()) as runner:       # one pool for all
-        return _calibrate(rows, space, settings, executor, bayes, source, leave_one_out,
-                          spec, start, runner, t0)
+        return _calibrate(rows, space, settings, bayes, source, leave_one_out, spec, start,
+                          runner, t0)
 
 
-def _calibrate(rows, space, settings, executor, bayes, source, leave_one_out, spec, start,
-               runner, t0) -> CalibrationResult:
+def _calibrate(rows, space, settings, bayes, source, leave_one_out, spec, start, runner,
+               t0) -> CalibrationResult:
     """:func:`calibrate` on an open runner."""
     from spinid.design.emulator import is_cached
     from spinid.design.posterior import Data, Model, Prior, predict
 
     if not is_cached(spec):           # before minutes of design runs (confirmation checks too)
         preflight(rows, start, settings, runner)
-    runs, emu = emulator_for(spec, executor)
+    runs, emu = emulator_for(spec, runner)
     model = Model(emu, [Prior.of(p) for p in space.parameters],
                   Data.from_rows(rows, list(emu.gps)),
                   fixed={n: v for n, v in spec.fixed.items() if isinstance(v, int | float)

@@ -38,6 +38,7 @@ a profile TOML keeps them, so the sweep rebuilds the very same emulator without 
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
@@ -302,10 +303,11 @@ def is_cached(spec: DesignSpec) -> bool:
 
 
 def design_runs(spec: DesignSpec, executor: ExecutorConfig | None = None,
-                cache: bool = True) -> pd.DataFrame:
+                cache: bool = True, runner: TaskRunner | None = None) -> pd.DataFrame:
     """The flown design (train and test points), from the cache when it holds the recipe;
     chunks of :data:`CHUNK` points are written to the cache as they finish, so an
-    interrupted design resumes where it stopped."""
+    interrupted design resumes where it stopped. ``runner``: an open runner to fly on
+    (default: one of ``executor`` for this call)."""
     from spinid.atomic import atomic_write_bytes
 
     path = _cache_path(spec)
@@ -317,7 +319,8 @@ def design_runs(spec: DesignSpec, executor: ExecutorConfig | None = None,
             return have
     todo = points if have is None else points.iloc[len(have):]
     done = [] if have is None else [have]
-    with TaskRunner(executor or ExecutorConfig()) as runner:
+    with contextlib.nullcontext(runner) if runner is not None else TaskRunner(
+            executor or ExecutorConfig()) as runner:
         offset = len(points) - len(todo)
         for start in range(0, len(todo), CHUNK):
             stop = min(start + CHUNK, len(todo))
