@@ -27,7 +27,7 @@ class TruthMassRatio(Mechanism):
 
     name, unit, label = "test_mass_ratio", "", "truth mass"
     default = 1.0
-    bounds, prior, step, quantum = (0.9, 1.2), (1.05, 0.05), 0.05, 0.01
+    bounds, prior, quantum = (0.9, 1.2), (1.05, 0.05), 0.01
     source = "a payload the controller's model lacks: a few % of the take-off mass"
 
     def apply(self, spec, value):

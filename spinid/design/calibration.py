@@ -56,14 +56,13 @@ PREDICTED = ("e_rmse_2_m", "e_rmse_3_m", "e_rmse_4_m", "e_rmse_5_m", "df_rms_5_n
 
 @dataclass(frozen=True)
 class Parameter:
-    """One searched profile parameter: physical bounds, prior and coordinate step."""
+    """One calibrated profile parameter: physical bounds, prior and grid."""
 
     name: str
     lower: float
     upper: float
     prior_mean: float
     prior_sd: float
-    step: float
     quantum: float
     basis: str
 
@@ -75,8 +74,8 @@ class Parameter:
     @classmethod
     def of(cls, m: Mechanism) -> Parameter:
         """The searched parameter of a registered mechanism (:mod:`spinid.sim.mechanisms`):
-        its physical bounds, prior, step, grid and source."""
-        return cls(m.name, *m.bounds, *m.prior, m.step, m.quantum, m.source)
+        its physical bounds, prior, grid and source."""
+        return cls(m.name, *m.bounds, *m.prior, m.quantum, m.source)
 
 
 #: the default search, built from the mechanism registry (each mechanism bounded and with a
@@ -101,10 +100,10 @@ class SearchSpace:
         if both:
             raise DesignError(f"calibration: {', '.join(both)} both fixed and searched")
         for p in self.parameters:
-            if not (p.lower <= p.prior_mean <= p.upper and p.prior_sd > 0 and p.step > 0
+            if not (p.lower <= p.prior_mean <= p.upper and p.prior_sd > 0
                     and p.quantum > 0):
                 raise DesignError(f"calibration: parameter {p.name} needs lower <= prior mean "
-                                  "<= upper and positive prior sd, step and quantum")
+                                  "<= upper and positive prior sd and quantum")
         UncertaintyProfile(**self.fixed, **self.start())        # validates names and values
 
     def start(self) -> dict[str, float]:

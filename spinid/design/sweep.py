@@ -14,7 +14,8 @@ One yaw-damping truth (issue 11): the truth law is fitted to EVERY measured hove
 paper's table, with whatever mechanisms the run has present. Without an uncertainty profile
 (``--uncertainty default``, ``spinid simulate``, the bundled datasets) that is
 :func:`spinid.model.yaw_damping.calibrated_yaw_law`; a calibrated profile carries the same
-rates' law re-fitted to a fixed point with its mechanisms present (``[yaw_law]``,
+rates' law calibrated with its mechanisms present (``[yaw_law]``, per prototype and
+interpolated in alpha: :class:`spinid.model.yaw_damping.PrototypeYawLaw`,
 :mod:`spinid.design.calibration`), which replaces it. The default profile ``calibrated``
 (:func:`calibrated_profile_path`) is the one fitted to all flown prototypes of the bundled
 table (I, II, III), so every measured row is in-sample and its leave-one-out predictions are

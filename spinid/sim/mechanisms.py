@@ -11,7 +11,7 @@ simulator's benign defaults (an estimator latency, an unmodelled drag, a product
   and spanned by the screen (:mod:`spinid.design.screen`); ``prior`` (mean, standard
   deviation) and ``source``: where bounds and prior come from (a datasheet, a measurement
   a user can make, the paper), never from the measured table the calibration fits;
-* ``step`` and ``quantum``: the calibration's coordinate step and grid;
+* ``quantum``: the grid values are rounded to (calibration, emulator design, screen);
 * ``side``: ``truth`` (the plant), ``controller`` (the flight controller's settings) or
   ``estimator`` (what the controller is told; the physics stays the truth's);
 * ``stream``: the name of its own random stream (:func:`spinid.sim.noise.named_stream`),
@@ -34,7 +34,7 @@ API for the calibration and the screen
 --------------------------------------
 ``REGISTRY[name]`` / :func:`mechanisms` (registration order) give the objects; each has
 ``bounds`` (physical; the profile refuses values outside), ``prior`` ``(mean, sd)``,
-``step``, ``quantum`` (grid), ``source``, ``default``, ``side``, ``stream``,
+``quantum`` (grid), ``source``, ``default``, ``side``, ``stream``,
 ``omega_scaling``, ``flag``; ``searched`` (in the default calibration search) and
 ``calibration_fixed`` (the value the calibration holds when not searched, or
 :data:`NOT_FIXED`), collected by :func:`searched` and :func:`calibration_fixed`
@@ -82,7 +82,6 @@ class Mechanism:
     default: ClassVar[object] = 0.0
     bounds: ClassVar[tuple[float, float]]
     prior: ClassVar[tuple[float, float]]
-    step: ClassVar[float]
     quantum: ClassVar[float]
     source: ClassVar[str]
     side: ClassVar[str] = "truth"
@@ -158,9 +157,9 @@ def register(cls: type[Mechanism]) -> type[Mechanism]:
     if not m.flag:
         lo, hi = m.bounds
         mean, sd = m.prior
-        if not (lo < hi and lo <= mean <= hi and sd > 0 and m.step > 0 and m.quantum > 0):
+        if not (lo < hi and lo <= mean <= hi and sd > 0 and m.quantum > 0):
             raise ValueError(f"mechanism {m.name}: needs lower < upper, prior mean within the "
-                             "bounds and positive prior sd, step and quantum")
+                             "bounds and positive prior sd and quantum")
         if m.default is not None:
             m.validate(m.default, f"mechanism {m.name} default")
     REGISTRY[m.name] = m
@@ -211,7 +210,7 @@ class EstimatorLatency(Mechanism):
 
     name, unit, label = "estimator_latency_s", "s", "estimator latency"
     default = 0.004
-    bounds, prior, step, quantum = (0.0, 0.050), (0.015, 0.010), 0.008, 0.002
+    bounds, prior, quantum = (0.0, 0.050), (0.015, 0.010), 0.002
     source = ("LiDAR-inertial scan processing: 10-50 ms behind (FAST-LIVO2 on an onboard "
               "computer), position and velocity only")
     side, omega_scaling, required, searched = "estimator", "Omega", True, True
@@ -231,7 +230,7 @@ class Turbulence(Mechanism):
     a larger ``sigma(Omega_z)``."""
 
     name, unit, label = "turbulence_mps", "m/s", "turbulence"
-    bounds, prior, step, quantum = (0.0, 1.5), (0.1, 0.2), 0.1, 0.05
+    bounds, prior, quantum = (0.0, 1.5), (0.1, 0.2), 0.05
     source = ("indoor arena with rotor-downwash recirculation: 0.1-0.5 m/s RMS, outdoor "
               "low-altitude light air up to 1.5 m/s")
     required, calibration_fixed = True, 0.0
@@ -261,7 +260,7 @@ class DragRatio(Mechanism):
 
     name, unit, label = "drag_ratio", "", "truth drag"
     default = 1.0
-    bounds, prior, step, quantum = (0.5, 4.0), (2.0, 1.0), 0.5, 0.05
+    bounds, prior, quantum = (0.5, 4.0), (2.0, 1.0), 0.05
     source = ("unmodelled translational aerodynamics: the identified drag leaves 2.71 m/s^2 "
               "RMS of acceleration unexplained (paper Table III)")
     required, searched = True, True
@@ -285,7 +284,7 @@ class AttitudeLatency(Mechanism):
 
     name, unit, label = "attitude_latency_s", "s", "attitude latency"
     default, optional = None, True
-    bounds, prior, step, quantum = (0.0, 0.020), (0.004, 0.004), 0.002, 0.002
+    bounds, prior, quantum = (0.0, 0.020), (0.004, 0.004), 0.002
     source = ("EKF attitude propagated with the gyro at IMU rate: one IMU sample, 2-5 ms; "
               "20 ms for an attitude published at 50 Hz")
     side, omega_scaling, calibration_fixed = "estimator", "Omega", 0.004
@@ -304,7 +303,7 @@ class RotorThrustNoise(Mechanism):
     every spin rate."""
 
     name, unit, label = "rotor_thrust_noise", "", "rotor thrust fluctuation"
-    bounds, prior, step, quantum = (0.0, 0.20), (0.05, 0.05), 0.04, 0.01
+    bounds, prior, quantum = (0.0, 0.20), (0.05, 0.05), 0.01
     source = "unsteady rotor thrust in recirculating indoor air, a few to 10 % of thrust"
     stream, searched = "rotor_thrust", True
     display_scale, display_unit = 100.0, "%"
@@ -321,7 +320,7 @@ class _ProductOfInertia(Mechanism):
     positive definite."""
 
     unit = "kg m^2"
-    bounds, prior, step, quantum = (-1.0e-3, 1.0e-3), (0.0, 3.0e-4), 4.0e-4, 5.0e-5
+    bounds, prior, quantum = (-1.0e-3, 1.0e-3), (0.0, 3.0e-4), 5.0e-5
     source = "a payload (265 g LiDAR) centimetres off the body axes: J_ab = -sum m a b"
     omega_scaling = "Omega^2"
     index: ClassVar[tuple[int, int]]
@@ -364,7 +363,7 @@ class _LeverArm(Mechanism):
     ``Omega_z``."""
 
     unit = "m"
-    bounds, prior, step, quantum = (-0.08, 0.08), (0.0, 0.03), 0.03, 0.005
+    bounds, prior, quantum = (-0.08, 0.08), (0.0, 0.03), 0.005
     source = ("the estimator's IMU inside the forward-mounted LiDAR, centimetres from the "
               "centre of mass; measurable with a ruler")
     side, omega_scaling = "estimator", "Omega"
@@ -418,7 +417,7 @@ class CommandDelay(Mechanism):
     ``Omega_z``."""
 
     name, unit, label = "command_delay_s", "s", "command delay"
-    bounds, prior, step, quantum = (0.0, 0.020), (0.0, 0.010), 0.004, 0.002
+    bounds, prior, quantum = (0.0, 0.020), (0.0, 0.010), 0.002
     source = "companion computer -> flight controller link (serial/DDS): 0-20 ms"
     side, omega_scaling, searched = "controller", "Omega", True
     display_scale, display_unit = 1e3, "ms"
@@ -442,7 +441,7 @@ class IndiCutoff(Mechanism):
 
     name, unit, label = "indi_cutoff_hz", "Hz", "INDI filter cutoff"
     default = 40.0
-    bounds, prior, step, quantum = (10.0, 80.0), (40.0, 15.0), 10.0, 1.0
+    bounds, prior, quantum = (10.0, 80.0), (40.0, 15.0), 1.0
     source = ("flight-controller gyro / D-term low-pass settings: PX4 IMU_GYRO_CUTOFF 40 Hz "
               "default, 10-30 Hz on vibrating airframes, up to 80 Hz with notch filters")
     side, omega_scaling = "controller", "Omega"
@@ -469,7 +468,7 @@ class SpinRateScaleError(_EstimatorHook):
     pitch, position and velocity are untouched."""
 
     name, unit, label = "spin_rate_scale_error", "", "spin-rate scale error"
-    bounds, prior, step, quantum = (-0.03, 0.03), (0.0, 0.01), 0.01, 0.001
+    bounds, prior, quantum = (-0.03, 0.03), (0.0, 0.01), 0.001
     source = ("MEMS gyro sensitivity tolerance +-1-2 % (e.g. Bosch BMI088 datasheet, "
               "+-1 % typical) plus temperature drift")
     omega_scaling = "Omega"
@@ -500,7 +499,7 @@ class LidarImuTimeOffset(_EstimatorHook):
     ``Omega_z`` (and the NMPC's roll/pitch plan is rotated by it)."""
 
     name, unit, label = "lidar_imu_time_offset_s", "s", "LiDAR-IMU time offset"
-    bounds, prior, step, quantum = (-0.005, 0.005), (0.0, 0.002), 0.002, 0.0005
+    bounds, prior, quantum = (-0.005, 0.005), (0.0, 0.002), 0.0005
     source = ("LiDAR-IMU clock synchronisation: < 0.1 ms with PTP / GPS-PPS, 1-5 ms with "
               "software timestamps over USB or Ethernet")
     omega_scaling = "Omega"
@@ -519,7 +518,7 @@ class LidarExtrinsicTilt(_EstimatorHook):
     the square of the spin (a slow spinner suffers most)."""
 
     name, unit, label = "lidar_extrinsic_tilt_rad", "rad", "LiDAR-IMU extrinsic tilt"
-    bounds, prior, step, quantum = (-0.0087, 0.0087), (0.0, 0.003), 0.003, 0.0005
+    bounds, prior, quantum = (-0.0087, 0.0087), (0.0, 0.003), 0.0005
     source = ("LiDAR-IMU extrinsic calibration (hand-eye or FAST-LIO online refinement): "
               "0.1-0.5 deg rotation error")
     omega_scaling = "1/Omega^2"
@@ -571,7 +570,7 @@ class StaleCoverage(_SpinScaledPositionNoise):
 
     name, label = "stale_coverage_m_per_s", "stale-coverage odometry error"
     unit = "m/s"
-    bounds, prior, step, quantum = (0.0, 0.02), (0.005, 0.005), 0.005, 0.001
+    bounds, prior, quantum = (0.0, 0.02), (0.005, 0.005), 0.001
     source = ("LiDAR-inertial odometry drift in weakly constrained views: 0.5-2 cm per second "
               "without a fresh view (FAST-LIO degenerate-corridor drift, ~1 % of distance)")
     stream, omega_scaling = "stale_coverage", "1/Omega"
@@ -594,7 +593,7 @@ class MotionDistortion(_SpinScaledPositionNoise):
 
     name, label = "motion_distortion_m_per_radps", "motion-distortion odometry error"
     unit = "m s/rad"
-    bounds, prior, step, quantum = (0.0, 0.003), (0.0005, 0.0005), 0.0005, 0.0001
+    bounds, prior, quantum = (0.0, 0.003), (0.0005, 0.0005), 0.0001
     source = ("a 1 % de-skew residual of the scan's rotation Omega T_scan at 3 m indoor "
               "feature range: 3 mm per rad/s")
     stream, omega_scaling = "motion_distortion", "Omega"
@@ -632,7 +631,7 @@ class RotorDrag(_RotorTerm):
 
     name, label, term = "rotor_drag_k_d", "truth rotor drag k_d", "k_d"
     unit = "N s^2/(m rad)"
-    bounds, prior, step, quantum = (0.0, 8.0e-5), (2.0e-5, 2.0e-5), 2.0e-5, 5.0e-6
+    bounds, prior, quantum = (0.0, 8.0e-5), (2.0e-5, 2.0e-5), 5.0e-6
     source = ("all of prototype II's identified lumped drag (D = 0.35 N s/m) as rotor drag "
               "at the hover rotor speed 1566 rad/s: k_d = D / (3 varpi_h) = 7.4e-5")
     omega_scaling = "Omega"
@@ -648,7 +647,7 @@ class TranslationalLift(_RotorTerm):
 
     name, label, term = "rotor_translational_lift_k_h", "truth translational lift k_h", "k_h"
     unit = "N s^2/m^2"
-    bounds, prior, step, quantum = (0.0, 1.0e-3), (3.0e-4, 3.0e-4), 2.0e-4, 5.0e-5
+    bounds, prior, quantum = (0.0, 1.0e-3), (3.0e-4, 3.0e-4), 5.0e-5
     source = ("blade-element thrust C_T (1 + 3/2 mu^2): k_h = 1.5 T_h / (varpi_h R)^2 = "
               "5.5e-4 N s^2/m^2 for 3.7 N at 1566 rad/s and a 6.4 cm blade (Leishman, "
               "Principles of Helicopter Aerodynamics, ch. 3)")
@@ -666,7 +665,7 @@ class MotorSpinDownRatio(Mechanism):
 
     name, unit, label = "motor_spin_down_ratio", "", "motor spin-down / spin-up time"
     default = 1.0
-    bounds, prior, step, quantum = (1.0, 3.0), (1.5, 0.5), 0.5, 0.1
+    bounds, prior, quantum = (1.0, 3.0), (1.5, 0.5), 0.1
     source = ("ESC braking: 1 with active braking (complementary PWM, BLHeli_32 / AM32), "
               "2-3 when the rotor coasts down (no braking, light props)")
     omega_scaling = "Omega"
