@@ -5,7 +5,7 @@ of the leave-one-out intervals."""
 import numpy as np
 import pytest
 
-from spinid.design.decision import next_alpha, probability_line, study
+from spinid.design.decision import next_alpha, probability_line, profile_study, study
 from spinid.design.emulator import ALPHA
 from spinid.design.posterior import (
     GROUPS,
@@ -47,6 +47,18 @@ def test_the_shipped_profile_carries_a_usable_posterior(bundled):
     assert np.all(np.isfinite(lp))                   # every kept sample inside the support
     p = load_profile(calibrated_profile_path())
     assert p.yaw_law.kind == "by_alpha" and len(p.yaw_law.alphas) == 3
+
+
+def test_a_criterion_speed_the_emulator_lacks_gives_a_reason_not_an_error():
+    """The shipped emulator models U95 and Delta f at 5 m/s only: a sweep whose highest speed
+    is 3 m/s (the rule's criterion) has e_RMSE_3 but no U95_3, so no selection study."""
+    profile = load_profile(calibrated_profile_path())
+    rule = SelectionRule()
+    study_3, reason = profile_study(profile, [0.5, 0.65], rule, "3")
+    assert study_3 is None and reason == ("the emulator has no U95 at 3 m/s, the rule's "
+                                          "criterion speed")
+    study_5, reason = profile_study(profile, [0.5, 0.65], rule, "5")
+    assert study_5 is not None and reason == ""
 
 
 def test_posterior_of_a_known_profile_contains_the_truth(bundled):

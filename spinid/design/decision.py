@@ -135,7 +135,8 @@ def finite(x: float) -> float | None:
 def profile_study(profile, alphas: Sequence[float], rule: SelectionRule, speed: str,
                   seed: int = 0) -> tuple[SelectionStudy | None, str]:
     """The selection study of a calibrated profile's posterior over ``alphas``, or ``None``
-    and the reason it cannot be made (no posterior, alphas or speed outside the emulator)."""
+    and the reason it cannot be made (no posterior, alphas or the criterion speed's
+    e_RMSE or U95 outside the emulator)."""
     from spinid.design.emulator import ALPHA
     from spinid.design.posterior import model_from_profile
 
@@ -146,6 +147,8 @@ def profile_study(profile, alphas: Sequence[float], rule: SelectionRule, speed: 
     if min(alphas) < ax.lower - 1e-9 or max(alphas) > ax.upper + 1e-9:
         return None, (f"the alphas leave the emulator's design range [{ax.lower:g}, "
                       f"{ax.upper:g}]")
-    if f"e_rmse_{speed}_m" not in model.emulator.gps:
-        return None, f"the emulator has no e_RMSE at {speed} m/s"
+    for column, label in ((f"e_rmse_{speed}_m", "e_RMSE"), (f"u95_{speed}", "U95")):
+        if column not in model.emulator.gps:
+            return None, (f"the emulator has no {label} at {speed} m/s, the rule's "
+                          "criterion speed")
     return study(model, samples, alphas, rule, speed, seed), ""
