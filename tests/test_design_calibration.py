@@ -104,7 +104,12 @@ def test_posterior_recovers_the_lever_arm_and_leave_one_out_has_intervals(
     assert len(prof.provenance["leave_one_out"]) == 3
     assert isinstance(prof.yaw_law, PrototypeYawLaw) and len(prof.yaw_law.alphas) == 3
     assert prof.posterior["samples"]["parameters"][0] == "imu_lever_arm_x_m"
-    assert "Leave-one-out" in (out / "c.html").read_text()
+    html = (out / "c.html").read_text()
+    assert "Leave-one-out" in html and "What explains each quantity" in html
+    # the lever arm is the only searched mechanism: it carries the mechanisms' whole share
+    explained = pd.DataFrame(doc["explained"])
+    assert {"imu_lever_arm_x_m", "interaction", "discrepancy", "residual"} <= set(explained)
+    assert (explained["interaction"].abs() < 1e-9).all()
     assert len(pd.read_csv(out / "s.csv")) > 100
     # the point estimate was confirmed with real runs of every row
     fit = pd.DataFrame(doc["fit"])

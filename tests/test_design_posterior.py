@@ -2,6 +2,8 @@
 truth contains it, selection probabilities, the next-alpha advice and (slow) the coverage
 of the leave-one-out intervals."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -12,6 +14,7 @@ from spinid.design.posterior import (
     Data,
     Model,
     coverage_study,
+    explained_shares,
     model_from_profile,
     predict,
     sample,
@@ -19,6 +22,7 @@ from spinid.design.posterior import (
 )
 from spinid.design.selection import SelectionRule, select_alpha
 from spinid.design.sweep import calibrated_profile_path
+from spinid.sim.mechanisms import REGISTRY
 from spinid.sim.uncertainty import load_profile
 
 ALPHAS = (0.5, 0.65, 0.75)
@@ -59,6 +63,31 @@ def test_a_criterion_speed_the_emulator_lacks_gives_a_reason_not_an_error():
                                           "criterion speed")
     study_5, reason = profile_study(profile, [0.5, 0.65], rule, "5")
     assert study_5 is not None and reason == ""
+
+
+def test_explained_shares_recover_the_one_mechanism_that_made_the_data(bundled):
+    """Data made by the emulator at a point where only the drag differs from the defaults
+    (no discrepancy): the drag explains the whole departure, every other part nothing."""
+    model, samples = bundled
+    defaults = {p.name: float(REGISTRY[p.name].default) for p in model.priors}
+    phi = samples[:1].copy()
+    theta, _, sigma = model.split(phi)
+    names = [p.name for p in model.priors]
+    theta[0] = [defaults[n] for n in names]
+    theta[0, names.index("drag_ratio")] = 2.5
+    sigma[:] = 1e-3
+    mean, _ = model.emulate_rows(phi)
+    log_y = np.array([mean[q][0, r] for r, q in model.data.obs])
+    synthetic = Model(model.emulator, model.priors, dataclasses.replace(model.data, log_y=log_y),
+                      model.fixed, model.groups)
+    rows = explained_shares(synthetic, phi, defaults)
+    tracking = [r for r in rows if r["quantity"].startswith("e_rmse_")]
+    assert len(tracking) >= 3
+    for r in tracking:                    # drag moves every e_RMSE by a clear factor
+        assert r["total_log"] > 0.1
+        assert r["shares"]["drag_ratio"] == pytest.approx(1.0, abs=1e-9)
+        for part in ("interaction", "discrepancy", "residual", *set(names) - {"drag_ratio"}):
+            assert abs(r["shares"][part]) < 1e-6, part
 
 
 def test_posterior_of_a_known_profile_contains_the_truth(bundled):

@@ -283,6 +283,7 @@ def calibrate_uncertainty(
                         "yaw_law": profile.yaw_law.describe() if profile.yaw_law else None},
             "prototypes": list(result.prototypes), "posterior": posterior,
             "fit": result.fit_table().to_dict(orient="records"),
+            "explained": result.explained().to_dict(orient="records"),
             "emulator": {"held_out": result.emulator.held_out,
                          "design_points": result.design_runs,
                          "diverged": result.emulator.n_diverged},

@@ -49,6 +49,8 @@ from spinid.sim.flown import FlownModel
 from spinid.sim.mechanisms import Mechanism
 from spinid.sim.uncertainty import UncertaintyProfile
 
+#: quantities whose explained shares the text summary lists (the report lists all)
+EXPLAINED_IN_TEXT = ("e_rmse_5_m", "df_rms_5_n", "u95_5")
 #: quantities of a leave-one-out prediction (the sweep table's columns)
 PREDICTED = ("e_rmse_2_m", "e_rmse_3_m", "e_rmse_4_m", "e_rmse_5_m", "df_rms_5_n", "u95_5",
              "omega_z_mean_radps", "omega_z_std_radps", "T_s_s")
@@ -404,8 +406,22 @@ class CalibrationResult:
         and the really simulated value (the confirmation)."""
         return self.fit
 
+    def explained(self) -> pd.DataFrame:
+        """What share of each measured quantity each mechanism explains at the point estimate
+        (:func:`spinid.design.posterior.explained_shares`): per (prototype, quantity) the log
+        ratio of the measured value to the simulator without mechanisms, and the share of it
+        each mechanism, their interaction, the model discrepancy and the residual carry."""
+        from spinid.design.posterior import explained_shares
+
+        model = self.posterior.model
+        defaults = {p.name: float(mechanisms.REGISTRY[p.name].default) for p in model.priors}
+        return pd.DataFrame([{"prototype": r["prototype"], "quantity": r["quantity"],
+                              "ln_measured_over_bare": r["total_log"], **r["shares"]}
+                             for r in explained_shares(model, self.posterior.map, defaults)])
+
     def text(self) -> str:
-        """Plain-text summary: posterior, point estimate, in-sample fit and confirmation."""
+        """Plain-text summary: posterior, point estimate, in-sample fit and confirmation,
+        and the share of the criterion quantities each mechanism explains."""
         post = self.posterior
         lines = [f"Bayesian calibration of the simulator against the MEASURED rows of "
                  f"prototype(s) {', '.join(self.prototypes)} at once (emcee, "
@@ -417,7 +433,12 @@ class CalibrationResult:
                          f"{v['ci90'][1]:+.4g}]")
         lines += [f"  point estimate (highest posterior density): {self.profile.describe()}",
                   f"  {self.n_runs} confirmation runs; {self.elapsed_s:.0f} s in all",
-                  self.fit.to_string(index=False, float_format=lambda v: f"{v:.3f}")]
+                  self.fit.to_string(index=False, float_format=lambda v: f"{v:.3f}"),
+                  "  share of ln(measured / simulator without mechanisms) explained at the "
+                  "point estimate (one-at-a-time; criterion quantities):"]
+        shares = self.explained()
+        shares = shares[shares["quantity"].isin(EXPLAINED_IN_TEXT)]
+        lines.append(shares.to_string(index=False, float_format=lambda v: f"{v:+.2f}"))
         return "\n".join(lines)
 
 

@@ -413,6 +413,62 @@ def predict(model: Model, phi: np.ndarray, alphas: Sequence[float], rng: np.rand
     return out
 
 
+def explained_shares(model: Model, phi: np.ndarray, defaults: Mapping[str, float]) -> list[dict]:
+    """What share of each measured quantity each mechanism explains (issue 21.3), at one
+    parameter row ``phi`` (the point estimate).
+
+    For every observed (prototype ``r``, quantity ``q``) the measured departure from the
+    simulator without mechanisms, ``T = ln y_rq - ln eta_q(alpha_r, s_r, theta_0)``
+    (``theta_0``: every mechanism at its :attr:`~spinid.sim.mechanisms.Mechanism.default`,
+    the prototype's own yaw scale kept), is split into
+
+    * ``c_k = ln eta_q(theta) - ln eta_q(theta with mechanism k at its default)``: mechanism
+      ``k``'s one-at-a-time effect at ``theta``;
+    * ``interaction``: the mechanisms' joint effect ``ln eta_q(theta) - ln eta_q(theta_0)``
+      less the sum of the ``c_k``;
+    * ``discrepancy``: the conditional mean of ``delta_g(q)`` given the residuals (the model
+      discrepancy's share, module docstring; none for the hover mean rate);
+    * ``residual``: what is left, ``T`` less all of the above (measurement noise and the
+      emulator's error).
+
+    Returns one dict per observation: ``prototype``, ``quantity``, ``total_log`` (``T``) and
+    ``shares`` ``{part: part / T}`` (``NaN`` where ``|T| < 1e-9``).
+    """
+    phi = np.atleast_2d(np.asarray(phi, dtype=float))[:1]
+    theta, log_s, sigma = model.split(phi)
+    names = [p.name for p in model.priors]
+    variants = [theta]
+    for k, n in enumerate(names):
+        v = theta.copy()
+        v[0, k] = defaults[n]
+        variants.append(v)
+    variants.append(np.array([[defaults[n] for n in names]]))
+    stacked = np.vstack(variants)
+    rows = np.broadcast_to(log_s, (len(stacked), log_s.shape[1]))
+    mean, sd = model.emulator.predict(model.inputs(stacked, model.data.alpha, rows))
+    mean = {q: v.reshape(len(stacked), -1) for q, v in mean.items()}
+    point_mean, point_sd = model.emulate_rows(phi)
+    delta = np.zeros(len(model.data.obs))
+    for g in model.groups:
+        resid, cov, obs_rows, spin = model.group_system(phi, point_mean, point_sd, g)
+        sig = sigma[0, model.groups.index(g)]
+        k_obs = sig ** 2 * _se(spin[0, obs_rows], spin[0, obs_rows], SPIN_LENGTH)
+        delta[model._obs[g]] = k_obs @ np.linalg.solve(cov[0], resid[0])
+    out = []
+    for i, (r, q) in enumerate(model.data.obs):
+        at_point, base = mean[q][0, r], mean[q][-1, r]
+        effects = {n: at_point - mean[q][1 + k, r] for k, n in enumerate(names)}
+        total = float(model.data.log_y[i] - base)
+        parts = {**effects, "interaction": at_point - base - sum(effects.values()),
+                 "discrepancy": delta[i]}
+        parts["residual"] = total - sum(parts.values())
+        share = {n: float(v / total) if abs(total) >= 1e-9 else math.nan
+                 for n, v in parts.items()}
+        out.append({"prototype": model.data.prototypes[r], "quantity": q,
+                    "total_log": total, "shares": share})
+    return out
+
+
 def _add_to_group(logs: dict, g: str, delta: np.ndarray) -> None:
     """Add one discrepancy draw to every (log) quantity of group ``g``, in place."""
     for q in logs:

@@ -69,6 +69,16 @@ def calibration_report(result: CalibrationResult, loo: Sequence[dict] | None, ta
                 "interval of the measured value, and at the point estimate the emulated and "
                 "the really simulated value (confirmation runs).")
     rep.table(result.fit_table().set_index(["prototype", "quantity"]), float_fmt="{:.3f}")
+    rep.section("What explains each quantity", "Per measured quantity, ln(measured / the "
+                "simulator without mechanisms) at each prototype's yaw damping, and the share "
+                "of it carried at the point estimate by each mechanism (one at a time: that "
+                "mechanism set back to its default), by their interaction, by the model "
+                "discrepancy (its conditional mean) and by the residual (measurement noise "
+                "and emulator error). A share near 1 for one mechanism at every prototype "
+                "is an alpha-independent level; the discrepancy's is what no mechanism "
+                "explains. Shares of a near-zero log ratio (the hover rate, which the yaw "
+                "damping carries) are not meaningful.")
+    rep.table(result.explained().set_index(["prototype", "quantity"]), float_fmt="{:+.2f}")
     rep.section("Emulator", "Error on the held-out design points (log units): RMS and "
                 "largest error of the latent mean, and the share of runs inside the 90 % "
                 "interval of one run.")
