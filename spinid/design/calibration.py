@@ -69,9 +69,9 @@ class Parameter:
     basis: str
 
     def snap(self, value: float) -> float:
-        """``value`` clipped to the bounds and rounded to a multiple of ``quantum``."""
-        v = min(max(value, self.lower), self.upper)
-        return round(round(v / self.quantum) * self.quantum, 12)
+        """``value`` on the grid and inside the bounds (:func:`spinid.sim.mechanisms.
+        snap_to_grid`)."""
+        return mechanisms.snap_to_grid(value, self.quantum, self.lower, self.upper)
 
     @classmethod
     def of(cls, m: Mechanism) -> Parameter:

@@ -175,8 +175,7 @@ class ScreenDesign:
         values = {}
         for n, v in zip(self.mechanisms, row, strict=True):
             m = mech.REGISTRY[n]
-            lo, hi = m.bounds
-            values[n] = min(max(round(round(float(v) / m.quantum) * m.quantum, 12), lo), hi)
+            values[n] = mech.snap_to_grid(v, m.quantum, *m.bounds)
         return UncertaintyProfile(**self.settings, **values, name=name)
 
 

@@ -149,6 +149,13 @@ class Mechanism:
         raise NotImplementedError
 
 
+def snap_to_grid(value: float, quantum: float, lower: float, upper: float) -> float:
+    """``value`` rounded to a multiple of ``quantum`` (to 12 decimals, so grid values print
+    and hash alike), then clipped to ``[lower, upper]``: always inside the bounds, even where
+    a bound is not itself on the grid (the extrinsic tilt's +-0.0087 rad, grid 0.0005)."""
+    return min(max(round(round(float(value) / quantum) * quantum, 12), lower), upper)
+
+
 def register(cls: type[Mechanism]) -> type[Mechanism]:
     """Class decorator: add one instance of ``cls`` to :data:`REGISTRY` (checked)."""
     m = cls()
