@@ -85,6 +85,15 @@ DESIGN_SOURCES = ("runs.py", "plan.py", "table.py")
 CHUNK = 12
 
 
+def truncated_normal_ppf(u, lower: float, upper: float, mean: float, sd: float) -> np.ndarray:
+    """Inverse CDF at ``u`` in [0, 1) of the normal ``(mean, sd)`` truncated to
+    ``[lower, upper]`` (a mechanism's prior: design points and prior draws)."""
+    from scipy.stats import truncnorm
+
+    a, b = (lower - mean) / sd, (upper - mean) / sd
+    return truncnorm.ppf(u, a, b, loc=mean, scale=sd)
+
+
 @dataclass(frozen=True)
 class Input:
     """One emulator input: name, physical bounds, grid quantum (0: continuous) and, for a
@@ -102,11 +111,7 @@ class Input:
         prior's inverse CDF when the input has one (snapped to the quantum)."""
         u = np.asarray(u, dtype=float)
         if self.prior_sd is not None:
-            from scipy.stats import truncnorm
-
-            a = (self.lower - self.prior_mean) / self.prior_sd
-            b = (self.upper - self.prior_mean) / self.prior_sd
-            v = truncnorm.ppf(u, a, b, loc=self.prior_mean, scale=self.prior_sd)
+            v = truncated_normal_ppf(u, self.lower, self.upper, self.prior_mean, self.prior_sd)
         else:
             v = self.lower + u * (self.upper - self.lower)
         if self.quantum > 0:

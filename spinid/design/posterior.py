@@ -50,7 +50,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from spinid.design.emulator import ALPHA, LEVEL, YAW_SCALE, YAW_SCALE_BOUNDS, Emulator
+from spinid.design.emulator import (
+    ALPHA,
+    LEVEL,
+    YAW_SCALE,
+    YAW_SCALE_BOUNDS,
+    Emulator,
+    truncated_normal_ppf,
+)
 from spinid.errors import DesignError
 from spinid.model.yaw_damping import YAW_LENGTH_ALPHA, YAW_PRIOR_SD, interpolate_log_scale
 
@@ -100,10 +107,8 @@ class Prior:
 
     def draw(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """``n`` draws (inverse-CDF of the truncated normal)."""
-        from scipy.stats import truncnorm
-
-        a, b = (self.lower - self.mean) / self.sd, (self.upper - self.mean) / self.sd
-        return truncnorm.ppf(rng.uniform(size=n), a, b, loc=self.mean, scale=self.sd)
+        return truncated_normal_ppf(rng.uniform(size=n), self.lower, self.upper, self.mean,
+                                    self.sd)
 
 
 def _se(a: np.ndarray, b: np.ndarray, length: float) -> np.ndarray:
