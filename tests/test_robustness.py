@@ -108,6 +108,12 @@ def test_guard_follows_symlinks_hard_links_and_bag_directories(tmp_path):
     # distinct files, prototype names and missing paths pass
     check_files({"logs": [log], "airframe": "II", "params": tmp_path / "nope.toml"},
                 {"output": tmp_path / "p.toml", "report": None})
+    # NAME=PATH inputs are read as the command parses them, spaces around either side stripped
+    airframe = tmp_path / "af.toml"
+    airframe.write_text("")
+    for item in (f"II={airframe}", f"II= {airframe}", f" II =  {airframe} "):
+        with pytest.raises(OverwriteError, match="would overwrite the input --airframe-file"):
+            check_files({"airframe_file": [item]}, {"output": airframe})
 
 
 def test_guarded_keeps_the_signature_and_refuses_unknown_names():

@@ -74,7 +74,8 @@ def _input_paths(value: Any) -> list[Path]:
     out = []
     for p in _paths(value):
         name, eq, rest = str(p).partition("=")
-        out.append(Path(rest) if eq and name and rest and not p.exists() else p)
+        named = eq and name.strip() and rest.strip() and not p.exists()
+        out.append(Path(rest.strip()) if named else p)
     return out
 
 
@@ -100,31 +101,34 @@ def _check_distinct(name: str, paths: list[Path]) -> None:
             if a.exists() and b.exists() and _same(a, b):
                 raise OverwriteError(f"{what} {a} is given twice ({b} is the same file); "
                                      "give each once")
+    from spinid.digest import file_sha256
+
+    sha256 = functools.cache(file_sha256)     # a log is hashed once, for both checks
     files = [p for p in paths if p.is_file()]
     by_size: dict[int, list[Path]] = {}
     for p in files:
         by_size.setdefault(p.stat().st_size, []).append(p)
     for group in (g for g in by_size.values() if len(g) > 1):
-        from spinid.logs.ingest import sha256_of  # only for files of equal size
-
         seen: dict[str, Path] = {}
-        for p in group:
-            digest = sha256_of(p)[0]["sha256"]
+        for p in group:                       # only files of equal size are hashed
+            digest = sha256(p)
             if digest in seen:
                 raise OverwriteError(f"{what} {p} has the same content as {seen[digest]} "
                                      f"(SHA-256 {digest[:12]}...): a log counted twice "
                                      "doubles its samples; give each once")
             seen[digest] = p
-    _check_recorded_sources(what, paths)
+    _check_recorded_sources(what, paths, sha256)
 
 
-def _check_recorded_sources(what: str, paths: list[Path]) -> None:
+def _check_recorded_sources(what: str, paths: list[Path],
+                            sha256: Callable[[Path], str]) -> None:
     """Refuse a log beside a table ingested from it, or two tables holding one log (their
-    recorded source SHA-256; a log is hashed only when its size matches a source's)."""
+    recorded source SHA-256; a log is hashed, by ``sha256``, only when its size matches a
+    source's)."""
     tables = [p for p in paths if p.suffix == ".parquet" and p.is_file()]
     if not tables:
         return
-    from spinid.digest import file_sha256
+    from spinid.logs.ingest import log_files
     from spinid.logs.table import recorded_sources
 
     claimed: dict[str, Path] = {}
@@ -141,9 +145,8 @@ def _check_recorded_sources(what: str, paths: list[Path]) -> None:
     for p in paths:
         if p in tables:
             continue
-        files = sorted(f for f in p.iterdir() if f.is_file()) if p.is_dir() else [p]
-        for f in files:
-            table = (claimed.get(file_sha256(f)) if f.is_file() and f.stat().st_size in sizes
+        for f in log_files(p):
+            table = (claimed.get(sha256(f)) if f.is_file() and f.stat().st_size in sizes
                      else None)
             if table is not None:
                 raise OverwriteError(f"{what} {p} is the source of the table {table} (its "

@@ -36,11 +36,15 @@ def log_parameters(src: Source) -> dict[str, float]:
             if k.startswith(PARAMETER_PREFIXES)}
 
 
+def log_files(path: Path) -> list[Path]:
+    """The files of a log: the file itself, or every file in a bag directory (sorted)."""
+    return sorted(p for p in path.iterdir() if p.is_file()) if path.is_dir() else [path]
+
+
 def sha256_of(path: Path) -> list[dict]:
     """``[{path, bytes, sha256}]`` of a file, or of every file in a bag directory."""
-    files = sorted(p for p in path.iterdir() if p.is_file()) if path.is_dir() else [path]
     return [{"path": str(f.resolve()), "bytes": f.stat().st_size, "sha256": file_sha256(f)}
-            for f in files]
+            for f in log_files(path)]
 
 
 def _label(src: Source, choice) -> str:
