@@ -29,14 +29,6 @@ def loo_table(loo: Sequence[dict]) -> pd.DataFrame:
     return pd.DataFrame(out).T.rename_axis("held out")
 
 
-def ratio_table(loo: Sequence[dict]) -> pd.DataFrame:
-    """Predicted median / measured of each held-out prototype per quantity."""
-    return pd.DataFrame({r["held_out"]: {q: r["predicted"][q] / r["measured"][q]
-                                         for q in PREDICTED if q in r["predicted"]
-                                         and r["measured"].get(q)}
-                         for r in loo}).T.rename_axis("held out")
-
-
 def calibration_report(result: CalibrationResult, loo: Sequence[dict] | None, table: Path,
                        command: list[str] | None = None) -> Report:
     """Summary, posterior, in-sample fit with the confirmation runs, the emulator's held-out
