@@ -38,13 +38,11 @@ from spinid.identify.features import library_from_dict
 from spinid.identify.pipeline import FitReport, aero_model_dict
 from spinid.model.airframe import AERO_BOUNDS, MIN_DRAG_DIAGONAL_PER_S, read_toml
 
-#: the [aero] key whose physical bound a paper term of [aero_model] shares, by term group
-PAPER_TERM_BOUNDS = {"D_over_m": "aero.drag_over_mass_per_s", "c": "aero.residual_bias_n_m",
-                     "A_v": "aero.residual_velocity_n_s", "B_omega": "aero.residual_rate_n_m_s"}
-
 #: group name -> [aero] key
 AERO_KEYS = {"D_over_m": "drag_over_mass_per_s", "c": "residual_bias_n_m",
              "A_v": "residual_velocity_n_s", "B_omega": "residual_rate_n_m_s"}
+#: the [aero] key whose physical bound a paper term of [aero_model] shares, by term group
+PAPER_TERM_BOUNDS = {group: f"aero.{key}" for group, key in AERO_KEYS.items()}
 
 
 def _tolist(a, diagonal: bool) -> list:
