@@ -38,6 +38,7 @@ import numpy as np
 import pandas as pd
 
 from spinid.errors import LogError
+from spinid.identify.regression import segment_slices
 from spinid.logs import schema as S
 from spinid.model.rotations import rotate_body_to_world, rotate_world_to_body, yaw_of
 
@@ -384,11 +385,8 @@ def flight_spectra(table: pd.DataFrame, source: str, *,
         raise LogError(f"{source}: {rows.size} samples in {t0:g}-{t1:g} s, too few for a "
                        "spectrum (need 64)")
     fs = 1.0 / float(np.median(np.diff(t[rows])))
-    seg_id = (table[S.SEGMENT].to_numpy()[rows] if S.SEGMENT in table.columns
-              else np.zeros(rows.size))
-    cuts = np.flatnonzero(np.diff(seg_id) != 0) + 1
-    stretches = [slice(int(a), int(b)) for a, b in zip(np.r_[0, cuts], np.r_[cuts, rows.size],
-                                                        strict=True)]
+    stretches = segment_slices(table[S.SEGMENT].to_numpy()[rows]
+                               if S.SEGMENT in table.columns else None, rows.size)
     longest = max(s.stop - s.start for s in stretches)
     nperseg = int(min(round(segment_s * fs), longest // 2 if longest >= 128 else longest))
     used = [s for s in stretches if s.stop - s.start >= nperseg]
