@@ -349,8 +349,7 @@ def measured_table(rows: Sequence[dict]) -> pd.DataFrame:
     """Rows as a measured table, columns in the paper reference file's order."""
     df = pd.DataFrame(list(rows))
     check_columns(df, "measured table")
-    speeds = sorted({speed_of_column(c) for c in df.columns if c.startswith("e_rmse_")
-                     and c.endswith("_m")})
+    speeds = list(table_speeds_of(df.columns))
     cols = [*TABLE_COLUMNS, *(speed_columns(speeds) if speeds else [])]
     for c in cols:
         if c not in df.columns:
